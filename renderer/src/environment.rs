@@ -1,0 +1,349 @@
+//! Environment stage: an equirectangular HDR map becomes an RGBA16F cube map (compute), then its MIP
+//! chain (compute, solid-angle-weighted 2x2 reduction). Every later stage reads this cube: the
+//! convolutions, the background and (later) the shadows.
+
+use crate::context::Context;
+use crate::envmap::Equirect;
+use crate::gpu::{self, state, Bind, Buffer, Image, ImageDesc, Kernel};
+use crate::{reference, shaders};
+use anyhow::{bail, Result};
+use ash::vk;
+
+pub const CUBE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
+
+/// The environment cube map and what writes it.
+pub struct Environment {
+    pub cube: Image,
+    /// Face size of level 0 in texels.
+    pub size: u32,
+    /// 2D-array views of each level, for compute shaders (storage and texelFetch).
+    pub level_views: Vec<vk::ImageView>,
+    /// Trilinear, clamp-to-edge (cube sampling is seamless across faces in Vulkan).
+    pub sampler: vk::Sampler,
+    to_cube: Kernel,
+    downsample: Kernel,
+    downsample_sets: Vec<vk::DescriptorSet>,
+    /// Exact solid angle of every texel of a face, levels 0..levels-1 back to back (float64,
+    /// rounded once): the weights of `cube_downsample.comp`.
+    solid_angles: Buffer,
+    /// Where each level starts in `solid_angles`.
+    solid_angle_offsets: Vec<u32>,
+}
+
+/// An equirect map in a GPU storage buffer (RGBA32F texels), ready to be resampled.
+pub struct EquirectGpu {
+    pub buffer: Buffer,
+    pub width: u32,
+    pub height: u32,
+    set: vk::DescriptorSet,
+}
+
+/// Face size for a map: about one cube texel per equirect texel at the equator (width / 4),
+/// rounded down to a power of two so the MIP chain halves exactly down to 1x1.
+pub fn face_size_for(eq: &Equirect) -> u32 {
+    let quarter = (eq.width / 4).clamp(16, 2048) as u32;
+    1 << (31 - quarter.leading_zeros())
+}
+
+#[repr(C)]
+#[derive(Clone, Copy)]
+struct ToCubePush {
+    width: u32,
+    height: u32,
+    face_size: u32,
+    supersampling: u32,
+}
+
+/// Taps per side of each cube texel when resampling the equirect map (see equirect_to_cube.comp).
+pub const SUPERSAMPLING: u32 = 4;
+
+impl Environment {
+    pub fn new(ctx: &Context, size: u32) -> Result<Environment> {
+        if !size.is_power_of_two() || size < 4 {
+            bail!("cube face size {size} must be a power of two >= 4");
+        }
+        let levels = size.trailing_zeros() + 1;
+        let cube = gpu::create_image(
+            ctx,
+            &ImageDesc::new_cube(
+                "environment cube",
+                CUBE_FORMAT,
+                size,
+                levels,
+                vk::ImageUsageFlags::STORAGE
+                    | vk::ImageUsageFlags::SAMPLED
+                    | vk::ImageUsageFlags::TRANSFER_SRC,
+            ),
+        )?;
+        let level_views = (0..levels)
+            .map(|l| gpu::cube_level_view(ctx, &cube, l))
+            .collect::<Result<Vec<_>>>()?;
+        let sampler = gpu::create_sampler(
+            ctx,
+            vk::SamplerAddressMode::CLAMP_TO_EDGE,
+            levels as f32,
+            "environment",
+        )?;
+        use vk::DescriptorType as D;
+        let to_cube = gpu::create_kernel(
+            ctx,
+            shaders::EQUIRECT_TO_CUBE_COMP,
+            "equirect_to_cube",
+            &[D::STORAGE_BUFFER, D::STORAGE_IMAGE],
+            std::mem::size_of::<ToCubePush>() as u32,
+        )?;
+        let downsample = gpu::create_kernel(
+            ctx,
+            shaders::CUBE_DOWNSAMPLE_COMP,
+            "cube_downsample",
+            &[D::STORAGE_IMAGE, D::STORAGE_IMAGE, D::STORAGE_BUFFER],
+            8,
+        )?;
+        let mut table = Vec::new();
+        let mut solid_angle_offsets = Vec::new();
+        for l in 0..levels {
+            solid_angle_offsets.push(table.len() as u32);
+            let n = (size >> l) as usize;
+            for j in 0..n {
+                for i in 0..n {
+                    table.push(reference::cube_texel_solid_angle(n, i, j) as f32);
+                }
+            }
+        }
+        let solid_angles = gpu::create_buffer_with_data(
+            ctx,
+            &table,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            "cube solid angles",
+        )?;
+        let downsample_sets = (1..levels as usize)
+            .map(|l| {
+                gpu::allocate_set(
+                    ctx,
+                    downsample.set_layout,
+                    &[
+                        Bind::StorageImage(level_views[l - 1]),
+                        Bind::StorageImage(level_views[l]),
+                        Bind::StorageBuffer(solid_angles.handle),
+                    ],
+                )
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Environment {
+            cube,
+            size,
+            level_views,
+            sampler,
+            to_cube,
+            downsample,
+            downsample_sets,
+            solid_angles,
+            solid_angle_offsets,
+        })
+    }
+
+    pub fn levels(&self) -> u32 {
+        self.cube.levels
+    }
+
+    /// The level whose faces are `size` texels wide.
+    pub fn level_of_size(&self, size: u32) -> Option<u32> {
+        (0..self.levels()).find(|&l| self.size >> l == size)
+    }
+
+    pub fn destroy(self, ctx: &Context) {
+        for s in self.downsample_sets {
+            gpu::free_set(ctx, s);
+        }
+        gpu::destroy_buffer(ctx, self.solid_angles);
+        gpu::destroy_kernel(ctx, self.to_cube);
+        gpu::destroy_kernel(ctx, self.downsample);
+        unsafe {
+            ctx.device.destroy_sampler(self.sampler, None);
+            for v in self.level_views {
+                ctx.device.destroy_image_view(v, None);
+            }
+        }
+        gpu::destroy_image(ctx, self.cube);
+    }
+}
+
+/// Uploads the map as RGBA32F texels in a storage buffer.
+pub fn upload_equirect(ctx: &Context, env: &Environment, eq: &Equirect) -> Result<EquirectGpu> {
+    if eq.texels.len() != eq.width * eq.height || eq.width == 0 {
+        bail!(
+            "{}: {} texels for a {}x{} map",
+            eq.name,
+            eq.texels.len(),
+            eq.width,
+            eq.height
+        );
+    }
+    let rgba: Vec<[f32; 4]> = eq.texels.iter().map(|t| [t[0], t[1], t[2], 1.0]).collect();
+    let buffer = gpu::create_buffer_with_data(
+        ctx,
+        &rgba,
+        vk::BufferUsageFlags::STORAGE_BUFFER,
+        "equirect texels",
+    )?;
+    let set = gpu::allocate_set(
+        ctx,
+        env.to_cube.set_layout,
+        &[
+            Bind::StorageBuffer(buffer.handle),
+            Bind::StorageImage(env.level_views[0]),
+        ],
+    )?;
+    Ok(EquirectGpu {
+        buffer,
+        width: eq.width as u32,
+        height: eq.height as u32,
+        set,
+    })
+}
+
+pub fn destroy_equirect(ctx: &Context, e: EquirectGpu) {
+    gpu::free_set(ctx, e.set);
+    gpu::destroy_buffer(ctx, e.buffer);
+}
+
+/// Records the resampling of `src` into level 0 of `env.cube`; leaves level 0 in GENERAL, written.
+pub fn record_equirect_to_cube(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    src: &EquirectGpu,
+    env: &Environment,
+) {
+    gpu::image_barrier(
+        ctx,
+        cmd,
+        env.cube.handle,
+        gpu::level_range(&env.cube, 0),
+        state::UNDEFINED,
+        state::COMPUTE_WRITE,
+    );
+    let push = ToCubePush {
+        width: src.width,
+        height: src.height,
+        face_size: env.size,
+        supersampling: SUPERSAMPLING,
+    };
+    let g = gpu::groups(env.size, 8);
+    gpu::dispatch(ctx, cmd, &env.to_cube, src.set, &push, [g, g, 6]);
+}
+
+/// Records the MIP chain from level 0 (GENERAL, written by a compute pass) down to 1x1, then moves
+/// every level to SHADER_READ_ONLY_OPTIMAL for compute and fragment sampling.
+pub fn record_mip_chain(ctx: &Context, cmd: vk::CommandBuffer, env: &Environment) {
+    for level in 1..env.levels() {
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            env.cube.handle,
+            gpu::level_range(&env.cube, level - 1),
+            state::COMPUTE_WRITE,
+            state::COMPUTE_READ,
+        );
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            env.cube.handle,
+            gpu::level_range(&env.cube, level),
+            state::UNDEFINED,
+            state::COMPUTE_WRITE,
+        );
+        let dst_size = env.size >> level;
+        let g = gpu::groups(dst_size, 8);
+        let push = [dst_size, env.solid_angle_offsets[level as usize - 1]];
+        gpu::dispatch(
+            ctx,
+            cmd,
+            &env.downsample,
+            env.downsample_sets[level as usize - 1],
+            &push,
+            [g, g, 6],
+        );
+    }
+    let last = env.levels() - 1;
+    // Levels 0..last-1 were last read (or, for a 1-level cube, written) by compute; the last level
+    // was written. One barrier each, into the sampled layout.
+    for level in 0..env.levels() {
+        let from = if level == last {
+            state::COMPUTE_WRITE
+        } else {
+            state::COMPUTE_READ
+        };
+        let from = (from.0, from.1, from.2 | vk::AccessFlags::SHADER_WRITE);
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            env.cube.handle,
+            gpu::level_range(&env.cube, level),
+            from,
+            state::SAMPLED,
+        );
+    }
+}
+
+/// Copies every face of one level to a host-visible buffer (RGBA16F, face-major, rows top to
+/// bottom) and returns the texels as f32 RGBA. For tests and cube map export; waits for the GPU.
+/// Expects the cube in SHADER_READ_ONLY_OPTIMAL and leaves it there.
+pub fn read_cube_level(ctx: &Context, cube: &Image, level: u32) -> Result<Vec<[f32; 4]>> {
+    let size = (cube.extent.width >> level).max(1);
+    let count = (6 * size * size) as usize;
+    let buffer = gpu::create_buffer(
+        ctx,
+        (count * 8) as u64,
+        vk::BufferUsageFlags::TRANSFER_DST,
+        gpu_allocator::MemoryLocation::GpuToCpu,
+        "cube readback",
+    )?;
+    let range = gpu::level_range(cube, level);
+    let result = ctx.run_commands(|cmd| {
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            cube.handle,
+            range,
+            state::SAMPLED,
+            state::TRANSFER_SRC,
+        );
+        let region = vk::BufferImageCopy::default()
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: level,
+                base_array_layer: 0,
+                layer_count: 6,
+            })
+            .image_extent(vk::Extent3D {
+                width: size,
+                height: size,
+                depth: 1,
+            });
+        unsafe {
+            ctx.device.cmd_copy_image_to_buffer(
+                cmd,
+                cube.handle,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                buffer.handle,
+                &[region],
+            )
+        };
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            cube.handle,
+            range,
+            state::TRANSFER_SRC,
+            state::SAMPLED,
+        );
+        gpu::compute_to_host_barrier(ctx, cmd);
+        Ok(())
+    });
+    let texels = result.and_then(|_| gpu::read_buffer::<[u16; 4]>(&buffer, count));
+    gpu::destroy_buffer(ctx, buffer);
+    Ok(texels?
+        .into_iter()
+        .map(|t| t.map(|h| half::f16::from_bits(h).to_f32()))
+        .collect())
+}

@@ -1,0 +1,35 @@
+//! arlight: image-based lighting and sphere-occlusion shadows for mobile AR, on Vulkan.
+//!
+//! One module per stage, in pipeline order:
+//! - `environment`: an HDR map becomes the environment cube map and its MIP chain (compute);
+//! - `convolve`: diffuse irradiance and GGX-prefiltered glossy reflection from that cube (compute);
+//! - `forward`: the single tile-friendly render pass (background, object, tone mapping, resolve).
+//!
+//! Around them: `context` and `gpu` (the Vulkan plumbing), `envmap` and `model` (loading HDR maps
+//! and glTF files), `reference` (the float64 ground truth every GPU stage is tested against) and
+//! `render` (headless runs of the whole pipeline).
+
+pub mod context;
+pub mod convolve;
+pub mod environment;
+pub mod envmap;
+pub mod forward;
+pub mod gpu;
+pub mod model;
+pub mod reference;
+pub mod render;
+
+/// SPIR-V of every stage in `shaders-glsl/`, compiled by build.rs.
+pub mod shaders {
+    include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
+}
+
+/// The environment map `arlight render` uses when none is given (CC0, see assets/LICENSE.md).
+pub fn default_environment_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/courtyard.hdr")
+}
+
+/// The model `arlight render` uses when none is given (CC0, see assets/LICENSE.md).
+pub fn default_model_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/pmndrs_bunny.glb")
+}

@@ -1,0 +1,256 @@
+//! Headless runs: the stages in order (environment → convolve → forward → readback), each between
+//! GPU timestamps. Used by `arlight render` and by the tests.
+
+use crate::context::Context;
+use crate::convolve::{self, Ibl, IblDesc};
+use crate::environment::{self, Environment};
+use crate::envmap::Equirect;
+use crate::forward::{self, Camera, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
+use crate::gpu::{self, Timestamps};
+use crate::model::Model;
+use anyhow::{bail, Result};
+use ash::vk;
+use glam::Vec3;
+
+/// GPU time of each pass, in milliseconds, in recording order.
+pub type PassTimes = Vec<(&'static str, f64)>;
+
+/// The environment cube and its convolutions, ready for shading.
+pub struct Lighting {
+    pub env: Environment,
+    pub ibl: Ibl,
+}
+
+impl Lighting {
+    pub fn destroy(self, ctx: &Context) {
+        self.ibl.destroy(ctx);
+        self.env.destroy(ctx);
+    }
+}
+
+/// Runs the environment and convolve stages for `eq`: equirect → cube (face `face_size`, or
+/// `environment::face_size_for`), MIP chain, irradiance, GGX prefilter.
+pub fn prepare_lighting(
+    ctx: &Context,
+    eq: &Equirect,
+    face_size: Option<u32>,
+    desc: IblDesc,
+) -> Result<(Lighting, PassTimes)> {
+    let env = Environment::new(
+        ctx,
+        face_size.unwrap_or_else(|| environment::face_size_for(eq)),
+    )?;
+    let ibl = match Ibl::new(ctx, &env, desc) {
+        Ok(ibl) => ibl,
+        Err(e) => {
+            env.destroy(ctx);
+            return Err(e);
+        }
+    };
+    let lighting = Lighting { env, ibl };
+    let result = (|| {
+        let src = environment::upload_equirect(ctx, &lighting.env, eq)?;
+        let mut ts = Timestamps::new(ctx, 8)?;
+        let run = ctx.run_commands(|cmd| {
+            ts.reset(ctx, cmd);
+            let (env, ibl) = (&lighting.env, &lighting.ibl);
+            ts.pass(ctx, cmd, "equirect→cube", || {
+                environment::record_equirect_to_cube(ctx, cmd, &src, env)
+            });
+            ts.pass(ctx, cmd, "cube MIP chain", || {
+                environment::record_mip_chain(ctx, cmd, env)
+            });
+            ts.pass(ctx, cmd, "irradiance", || {
+                convolve::record_irradiance(ctx, cmd, ibl)
+            });
+            ts.pass(ctx, cmd, "GGX prefilter", || {
+                convolve::record_prefilter(ctx, cmd, ibl)
+            });
+            Ok(())
+        });
+        let times = run.and_then(|_| ts.read(ctx));
+        ts.destroy(ctx);
+        environment::destroy_equirect(ctx, src);
+        times
+    })();
+    match result {
+        Ok(times) => Ok((lighting, times)),
+        Err(e) => {
+            lighting.destroy(ctx);
+            Err(e)
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct FrameSettings {
+    pub width: u32,
+    pub height: u32,
+    pub format: OutputFormat,
+    pub exposure: f32,
+    /// `None`: `Camera::framing` of the model's bounds.
+    pub camera: Option<Camera>,
+}
+
+impl Default for FrameSettings {
+    fn default() -> Self {
+        FrameSettings {
+            width: 640,
+            height: 480,
+            format: OutputFormat::Srgb8,
+            exposure: 1.0,
+            camera: None,
+        }
+    }
+}
+
+/// A read-back frame.
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    pub format: OutputFormat,
+    /// Srgb8: RGBA8 sRGB bytes. LinearHdr: empty.
+    pub rgba8: Vec<u8>,
+    /// LinearHdr: linear RGBA. Srgb8: empty.
+    pub linear: Vec<[f32; 4]>,
+    pub camera: Camera,
+}
+
+impl Frame {
+    /// Writes the frame as an 8-bit sRGB PNG (LinearHdr frames are clamped and encoded).
+    pub fn save_png(&self, path: &std::path::Path) -> Result<()> {
+        use anyhow::Context as _;
+        let bytes = match self.format {
+            OutputFormat::Srgb8 => self.rgba8.clone(),
+            OutputFormat::LinearHdr => self
+                .linear
+                .iter()
+                .flat_map(|p| {
+                    let e = |v: f32| {
+                        (crate::reference::srgb_encode(v.clamp(0.0, 1.0) as f64) * 255.0).round()
+                            as u8
+                    };
+                    [e(p[0]), e(p[1]), e(p[2]), 255]
+                })
+                .collect(),
+        };
+        image::save_buffer(
+            path,
+            &bytes,
+            self.width,
+            self.height,
+            image::ColorType::Rgba8,
+        )
+        .with_context(|| format!("writing {}", path.display()))
+    }
+}
+
+/// Renders one frame of `model` under `lighting` and reads it back.
+pub fn render_frame(
+    ctx: &Context,
+    lighting: &Lighting,
+    model: &Model,
+    settings: &FrameSettings,
+) -> Result<(Frame, PassTimes)> {
+    if settings.width == 0
+        || settings.height == 0
+        || settings.width > 8192
+        || settings.height > 8192
+    {
+        bail!(
+            "image size {}x{} is outside 1..=8192",
+            settings.width,
+            settings.height
+        );
+    }
+    let mut pass = ForwardPass::new(
+        ctx,
+        settings.format,
+        vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+        &lighting.env,
+        &lighting.ibl,
+    )?;
+    let cleanup_pass = |pass: ForwardPass| pass.destroy(ctx);
+    let scene = match SceneGpu::upload(ctx, &pass, model) {
+        Ok(s) => s,
+        Err(e) => {
+            cleanup_pass(pass);
+            return Err(e);
+        }
+    };
+    let target = match Target::new(ctx, &pass, settings.width, settings.height) {
+        Ok(t) => t,
+        Err(e) => {
+            scene.destroy(ctx);
+            cleanup_pass(pass);
+            return Err(e);
+        }
+    };
+    let result = (|| {
+        let bytes = settings.width as u64
+            * settings.height as u64
+            * forward::output_pixel_bytes(settings.format);
+        let readback = gpu::create_buffer(
+            ctx,
+            bytes,
+            vk::BufferUsageFlags::TRANSFER_DST,
+            gpu_allocator::MemoryLocation::GpuToCpu,
+            "frame readback",
+        )?;
+        let camera = settings.camera.unwrap_or_else(|| {
+            Camera::framing(Vec3::from(model.bounds_min), Vec3::from(model.bounds_max))
+        });
+        let uniforms = FrameUniforms::new(
+            &camera,
+            target.aspect(),
+            settings.exposure,
+            lighting.ibl.specular_max_lod(),
+            settings.format,
+        );
+        let mut ts = Timestamps::new(ctx, 4)?;
+        let run = ctx.run_commands(|cmd| {
+            ts.reset(ctx, cmd);
+            ts.pass(ctx, cmd, "forward", || {
+                forward::record_forward(ctx, cmd, &mut pass, &target, &scene, &uniforms)
+            })?;
+            ts.pass(ctx, cmd, "readback", || {
+                forward::record_readback(ctx, cmd, &target, &readback)
+            });
+            Ok(())
+        });
+        let times = run.and_then(|_| ts.read(ctx));
+        ts.destroy(ctx);
+        let n = (settings.width * settings.height) as usize;
+        let frame = times.and_then(|times| {
+            let (rgba8, linear) = match settings.format {
+                OutputFormat::Srgb8 => (gpu::read_buffer::<u8>(&readback, 4 * n)?, Vec::new()),
+                OutputFormat::LinearHdr => {
+                    let h = gpu::read_buffer::<[u16; 4]>(&readback, n)?;
+                    (
+                        Vec::new(),
+                        h.into_iter()
+                            .map(|p| p.map(|b| half::f16::from_bits(b).to_f32()))
+                            .collect(),
+                    )
+                }
+            };
+            Ok((
+                Frame {
+                    width: settings.width,
+                    height: settings.height,
+                    format: settings.format,
+                    rgba8,
+                    linear,
+                    camera,
+                },
+                times,
+            ))
+        });
+        gpu::destroy_buffer(ctx, readback);
+        frame
+    })();
+    target.destroy(ctx);
+    scene.destroy(ctx);
+    cleanup_pass(pass);
+    result
+}

@@ -1,0 +1,30 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Environment stage: one MIP level of the cube map from the level above, per face.
+// Each parent texel is the solid-angle-weighted mean of its four children, so radiance times solid
+// angle (the quantity every convolution integrates) is preserved from level to level; a plain box
+// filter would over-weight the small corner texels of each face. The children's exact solid angles
+// come from a float64 table (the same for all six faces by symmetry): in f32 the closed form
+// cancels catastrophically for small texels, and the differential form drifts by O(d^2) per level.
+
+#include "half.glsl"
+layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
+layout(set = 0, binding = 0, rgba16f) uniform readonly image2DArray src;
+layout(set = 0, binding = 1, rgba16f) uniform writeonly image2DArray dst;
+layout(std430, set = 0, binding = 2) readonly buffer SolidAngles { float solid_angle[]; } table;
+layout(push_constant) uniform Push { uint dst_size; uint table_offset; } pc;
+
+void main() {
+    uvec3 id = gl_GlobalInvocationID;
+    if (id.x >= pc.dst_size || id.y >= pc.dst_size) return;
+    uint child_size = 2u * pc.dst_size;
+    vec3 sum = vec3(0.0);
+    float wsum = 0.0;
+    for (uint k = 0u; k < 4u; ++k) {
+        uvec2 c = 2u * id.xy + uvec2(k & 1u, k >> 1u);
+        float w = table.solid_angle[pc.table_offset + c.y * child_size + c.x];
+        sum += w * imageLoad(src, ivec3(c, id.z)).rgb;
+        wsum += w;
+    }
+    imageStore(dst, ivec3(id), nearest_half(vec4(sum / wsum, 1.0)));
+}

@@ -1,0 +1,72 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Forward pass, object: glTF metallic-roughness material lit by the IBL (ibl.glsl).
+#include "frame.glsl"
+#include "ibl.glsl"
+
+layout(set = 0, binding = 2) uniform samplerCube irradiance_cube;
+layout(set = 0, binding = 3) uniform samplerCube specular_cube;
+layout(set = 0, binding = 4) uniform sampler2D dfg_table;
+
+layout(set = 1, binding = 0) uniform sampler2D base_color_tex;
+layout(set = 1, binding = 1) uniform sampler2D metallic_roughness_tex;
+layout(set = 1, binding = 2) uniform sampler2D normal_tex;
+layout(set = 1, binding = 3) uniform sampler2D occlusion_tex;
+layout(set = 1, binding = 4) uniform sampler2D emissive_tex;
+
+layout(push_constant) uniform Material {
+    vec4 base_color;
+    vec4 emissive_normal_scale;   // xyz emissive factor, w normal scale
+    vec4 metal_rough_occ_cutoff;  // metallic, roughness, occlusion strength, alpha cutoff (< 0: opaque)
+    uint flags;                   // bit 0: has a normal texture
+} material;
+
+layout(location = 0) in vec3 in_position;
+layout(location = 1) in vec3 in_normal;
+layout(location = 2) in vec2 in_uv;
+layout(location = 3) in vec4 in_tangent;
+layout(location = 0) out vec4 out_color;
+
+vec3 shading_normal(vec3 n) {
+    if ((material.flags & 1u) == 0u) return n;
+    vec3 tn = texture(normal_tex, in_uv).xyz * 2.0 - 1.0;
+    tn.xy *= material.emissive_normal_scale.w;
+    vec3 t, b;
+    if (dot(in_tangent.xyz, in_tangent.xyz) > 0.0) {
+        t = normalize(in_tangent.xyz - n * dot(n, in_tangent.xyz));
+        b = cross(n, t) * (in_tangent.w < 0.0 ? -1.0 : 1.0);
+    } else {
+        // No TANGENT attribute: cotangent frame from screen-space derivatives (Schueler 2013,
+        // "Followup: Normal Mapping Without Precomputed Tangents").
+        vec3 dp1 = dFdx(in_position), dp2 = dFdy(in_position);
+        vec2 duv1 = dFdx(in_uv), duv2 = dFdy(in_uv);
+        vec3 dp2perp = cross(dp2, n), dp1perp = cross(n, dp1);
+        t = dp2perp * duv1.x + dp1perp * duv2.x;
+        b = dp2perp * duv1.y + dp1perp * duv2.y;
+        float m = max(dot(t, t), dot(b, b));
+        if (!(m > 1e-20)) return n; // uv without gradient: no frame to map into
+        float s = inversesqrt(m);
+        t *= s;
+        b *= s;
+    }
+    vec3 mapped = mat3(t, b, n) * tn;
+    return dot(mapped, mapped) > 0.0 ? normalize(mapped) : n;
+}
+
+void main() {
+    vec4 base = material.base_color * texture(base_color_tex, in_uv);
+    float cutoff = material.metal_rough_occ_cutoff.w;
+    if (cutoff >= 0.0 && base.a < cutoff) discard;
+    vec4 mr = texture(metallic_roughness_tex, in_uv); // glTF: G roughness, B metallic
+    float metallic = clamp(material.metal_rough_occ_cutoff.x * mr.b, 0.0, 1.0);
+    float roughness = clamp(material.metal_rough_occ_cutoff.y * mr.g, 0.0, 1.0);
+    float occlusion = 1.0 + material.metal_rough_occ_cutoff.z * (texture(occlusion_tex, in_uv).r - 1.0);
+    vec3 n = normalize(in_normal);
+    if (!gl_FrontFacing) n = -n;
+    n = shading_normal(n);
+    vec3 v = normalize(frame.camera_pos.xyz - in_position);
+    vec3 color = ibl_shade(irradiance_cube, specular_cube, dfg_table, frame.params.y, n, v, base.rgb,
+                           metallic, roughness, occlusion);
+    color += material.emissive_normal_scale.xyz * texture(emissive_tex, in_uv).rgb;
+    out_color = finish(color, base.a);
+}

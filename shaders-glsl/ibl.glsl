@@ -1,0 +1,45 @@
+// Image-based lighting of a metallic-roughness surface, shared by the forward pass and the
+// probe_ibl.comp test harness.
+// - Diffuse: the irradiance cube (E(n)/pi per texel, see irradiance.comp).
+// - Specular: the split-sum approximation (Karis 2013): the GGX-prefiltered cube at
+//   lod = roughness * (levels - 1), times the environment BRDF (A, B) from the DFG table.
+// - Energy lost by single-scattering GGX at high roughness is restored with the multiple-scattering
+//   term of Fdez-Aguera 2019 ("A Multiple-Scattering Microfacet Model for Real-Time Image-Based
+//   Lighting", JCGT 8(1)), so a white furnace returns its albedo for rough metals too.
+#ifndef IBL_GLSL
+#define IBL_GLSL
+
+vec3 ibl_irradiance(samplerCube irradiance, vec3 n) { return textureLod(irradiance, n, 0.0).rgb; }
+
+vec3 ibl_prefiltered(samplerCube specular, vec3 r, float roughness, float max_lod) {
+    return textureLod(specular, r, roughness * max_lod).rgb;
+}
+
+// (A, B) of the split sum. The table's texel i holds n.v = (i + 0.5) / size (and likewise roughness
+// along t), so the normalised coordinate is the value itself; clamp-to-edge handles the ends.
+vec2 ibl_dfg(sampler2D dfg, float n_dot_v, float roughness) {
+    return textureLod(dfg, vec2(n_dot_v, roughness), 0.0).rg;
+}
+
+vec3 ibl_shade(samplerCube irradiance, samplerCube specular, sampler2D dfg, float max_lod,
+               vec3 n, vec3 v, vec3 base_color, float metallic, float roughness, float occlusion) {
+    float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
+    vec3 f0 = mix(vec3(0.04), base_color, metallic);
+    vec3 diffuse_color = base_color * (1.0 - metallic);
+    vec2 ab = ibl_dfg(dfg, n_dot_v, roughness);
+    vec3 r = reflect(-v, n);
+    vec3 prefiltered = ibl_prefiltered(specular, r, roughness, max_lod);
+    vec3 e = ibl_irradiance(irradiance, n);
+    // Fdez-Aguera 2019, eq. 15-19: roughness-dependent Fresnel, single and multiple scattering.
+    vec3 fr = max(vec3(1.0 - roughness), f0) - f0;
+    vec3 k_s = f0 + fr * pow(1.0 - n_dot_v, 5.0);
+    vec3 fss_ess = k_s * ab.x + ab.y;
+    float ess = ab.x + ab.y;
+    float ems = 1.0 - ess;
+    vec3 f_avg = f0 + (1.0 - f0) / 21.0;
+    vec3 fms_ems = ems * fss_ess * f_avg / (1.0 - f_avg * ems);
+    vec3 k_d = diffuse_color * (1.0 - fss_ess - fms_ems);
+    return occlusion * (fss_ess * prefiltered + (fms_ems + k_d) * e);
+}
+
+#endif

@@ -1,0 +1,29 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Test harness: evaluates the forward pass's IBL lookups (ibl.glsl) at arbitrary directions, so the
+// irradiance and prefiltered cubes are checked through the same code the pass runs, against float64.
+#include "ibl.glsl"
+
+layout(local_size_x = 64) in;
+layout(set = 0, binding = 0) uniform samplerCube irradiance_cube;
+layout(set = 0, binding = 1) uniform samplerCube specular_cube;
+layout(set = 0, binding = 2) uniform sampler2D dfg_table;
+struct Probe { vec4 n_roughness; vec4 v_metallic; vec4 base_color; };
+struct Result { vec4 irradiance; vec4 prefiltered; vec4 dfg; vec4 shaded; };
+layout(std430, set = 0, binding = 3) readonly buffer Probes { Probe probes[]; };
+layout(std430, set = 0, binding = 4) writeonly buffer Results { Result results[]; };
+layout(push_constant) uniform Push { uint count; float max_lod; } pc;
+
+void main() {
+    uint i = gl_GlobalInvocationID.x;
+    if (i >= pc.count) return;
+    Probe p = probes[i];
+    vec3 n = normalize(p.n_roughness.xyz);
+    vec3 v = normalize(p.v_metallic.xyz);
+    float rough = p.n_roughness.w;
+    results[i].irradiance = vec4(ibl_irradiance(irradiance_cube, n), 0.0);
+    results[i].prefiltered = vec4(ibl_prefiltered(specular_cube, n, rough, pc.max_lod), 0.0);
+    results[i].dfg = vec4(ibl_dfg(dfg_table, clamp(dot(n, v), 1e-4, 1.0), rough), 0.0, 0.0);
+    results[i].shaded = vec4(ibl_shade(irradiance_cube, specular_cube, dfg_table, pc.max_lod, n, v,
+                                       p.base_color.rgb, p.v_metallic.w, rough, 1.0), 0.0);
+}

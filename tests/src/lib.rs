@@ -1,0 +1,194 @@
+//! Shared helpers of arlight's GPU tests: a validated context that fails the test on any validation
+//! message, the shared real data, and small procedural scenes with known answers.
+
+use glam::{DVec3, Vec3};
+use renderer::context::{Context, ContextDesc};
+use renderer::model::{Material, Model, Primitive, Vertex};
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+/// `../shared/data` beside the repository (real maps and models; CI lays it there too).
+pub fn shared_data() -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+    assert!(
+        p.is_dir(),
+        "the shared data folder {} is missing (it sits beside the repository)",
+        p.display()
+    );
+    p
+}
+
+static GPU: Mutex<()> = Mutex::new(());
+
+/// Runs `f` with a Vulkan context under the Khronos validation layer (synchronization validation
+/// on), one test at a time (lavapipe already uses every core). Fails the test on any validation
+/// message, including those emitted while the context is destroyed (leaked objects).
+pub fn with_gpu<R>(f: impl FnOnce(&Context) -> anyhow::Result<R>) -> R {
+    let _guard = GPU.lock().unwrap_or_else(|e| e.into_inner());
+    let ctx = Context::new(&ContextDesc {
+        validation: true,
+        ..Default::default()
+    })
+    .unwrap_or_else(|e| panic!("creating a validated Vulkan context: {e:#}"));
+    let log = ctx.message_log();
+    let result = f(&ctx);
+    drop(ctx);
+    let messages = log.lock().unwrap().clone();
+    assert!(
+        messages.is_empty(),
+        "{} validation message(s):\n{}",
+        messages.len(),
+        messages.join("\n")
+    );
+    result.unwrap_or_else(|e| panic!("{e:#}"))
+}
+
+/// A UV sphere of `radius` centred at `centre` with one material.
+pub fn uv_sphere(
+    centre: Vec3,
+    radius: f32,
+    rings: u32,
+    segments: u32,
+    material: Material,
+) -> Model {
+    let mut vertices = Vec::new();
+    for r in 0..=rings {
+        let theta = std::f32::consts::PI * r as f32 / rings as f32;
+        for s in 0..=segments {
+            let phi = 2.0 * std::f32::consts::PI * s as f32 / segments as f32;
+            let n = Vec3::new(
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                -theta.sin() * phi.sin(),
+            );
+            vertices.push(Vertex {
+                position: (centre + radius * n).to_array(),
+                normal: n.to_array(),
+                uv: [s as f32 / segments as f32, r as f32 / rings as f32],
+                tangent: [0.0; 4],
+            });
+        }
+    }
+    let mut indices = Vec::new();
+    let row = segments + 1;
+    for r in 0..rings {
+        for s in 0..segments {
+            let (a, b) = (r * row + s, (r + 1) * row + s);
+            // Counter-clockwise seen from outside.
+            indices.extend_from_slice(&[a, b, a + 1, a + 1, b, b + 1]);
+        }
+    }
+    let triangle_count = indices.len() / 3;
+    Model {
+        name: "uv sphere".into(),
+        vertices,
+        primitives: vec![Primitive {
+            first_index: 0,
+            index_count: indices.len() as u32,
+            material: 0,
+        }],
+        indices,
+        materials: vec![material],
+        textures: Vec::new(),
+        bounds_min: (centre - Vec3::splat(radius)).to_array(),
+        bounds_max: (centre + Vec3::splat(radius)).to_array(),
+        triangle_count,
+        skipped_primitives: 0,
+    }
+}
+
+pub fn material(base: [f32; 3], metallic: f32, roughness: f32) -> Material {
+    Material {
+        base_color_factor: [base[0], base[1], base[2], 1.0],
+        metallic_factor: metallic,
+        roughness_factor: roughness,
+        ..Material::default()
+    }
+}
+
+/// The eye ray through the centre of pixel (x, y) of a `width` x `height` frame (Vulkan: y down).
+pub fn pixel_ray(
+    view_proj: glam::Mat4,
+    eye: Vec3,
+    x: u32,
+    y: u32,
+    width: u32,
+    height: u32,
+) -> DVec3 {
+    let ndc = glam::Vec4::new(
+        (x as f32 + 0.5) / width as f32 * 2.0 - 1.0,
+        (y as f32 + 0.5) / height as f32 * 2.0 - 1.0,
+        1.0,
+        1.0,
+    );
+    let far = view_proj.inverse() * ndc;
+    (far.truncate() / far.w - eye).as_dvec3().normalize()
+}
+
+/// First intersection of a ray with a sphere.
+pub fn ray_sphere(origin: DVec3, dir: DVec3, centre: DVec3, radius: f64) -> Option<DVec3> {
+    let oc = origin - centre;
+    let b = oc.dot(dir);
+    let c = oc.length_squared() - radius * radius;
+    let disc = b * b - c;
+    (disc >= 0.0).then(|| origin + dir * (-b - disc.sqrt()))
+}
+
+/// |a - b| / |b| with the Euclidean norm over RGB.
+pub fn rel_err(a: DVec3, b: DVec3) -> f64 {
+    (a - b).length() / b.length().max(1e-12)
+}
+
+/// Float64 GGX-prefiltered radiance in direction r (n = v = r, Karis 2013), over every texel of
+/// the full map: sum L D(h) (r.l) dw / sum D(h) (r.l) dw, the integral that prefilter_ggx.comp
+/// estimates by importance sampling.
+pub fn prefiltered_ggx(e: &renderer::envmap::Equirect, r: DVec3, roughness: f64) -> DVec3 {
+    let alpha = (roughness * roughness).max(1e-4);
+    let mut num = DVec3::ZERO;
+    let mut den = 0.0;
+    for row in 0..e.height {
+        let omega = renderer::reference::equirect_texel_solid_angle(e.width, e.height, row);
+        for col in 0..e.width {
+            let l = e.texel_dir(row, col);
+            let r_dot_l = r.dot(l);
+            if r_dot_l <= 0.0 {
+                continue;
+            }
+            let h = (r + l).normalize();
+            let w = renderer::reference::ggx_d(r.dot(h), alpha) * r_dot_l * omega;
+            let t = e.texel(row, col);
+            num += DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64) * w;
+            den += w;
+        }
+    }
+    num / den
+}
+
+/// Float64 twin of ibl.glsl's ibl_shade (occlusion 1), with the float64 irradiance, prefiltered
+/// radiance and split-sum terms.
+pub fn shade_reference(
+    e: &renderer::envmap::Equirect,
+    n: DVec3,
+    v: DVec3,
+    base: DVec3,
+    metallic: f64,
+    roughness: f64,
+) -> DVec3 {
+    use renderer::reference as r;
+    let n_dot_v = n.dot(v).clamp(1e-4, 1.0);
+    let f0 = DVec3::splat(0.04).lerp(base, metallic);
+    let diffuse_color = base * (1.0 - metallic);
+    let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 4096);
+    let refl = (2.0 * n.dot(v) * n - v).normalize();
+    let prefiltered = prefiltered_ggx(e, refl, roughness);
+    let irr = r::irradiance(e, n);
+    let fr = DVec3::splat(1.0 - roughness).max(f0) - f0;
+    let k_s = f0 + fr * (1.0 - n_dot_v).powi(5);
+    let fss_ess = k_s * a + DVec3::splat(b);
+    let ess = a + b;
+    let ems = 1.0 - ess;
+    let f_avg = f0 + (DVec3::ONE - f0) / 21.0;
+    let fms_ems = ems * fss_ess * f_avg / (DVec3::ONE - f_avg * ems);
+    let k_d = diffuse_color * (DVec3::ONE - fss_ess - fms_ems);
+    fss_ess * prefiltered + (fms_ems + k_d) * irr
+}

@@ -1,0 +1,130 @@
+//! Environment stage against float64: equirect → cube resampling and the MIP chain.
+
+use arlight_tests::{shared_data, with_gpu};
+use glam::DVec3;
+use renderer::environment::{self, Environment};
+use renderer::envmap::{load_equirect, Equirect};
+use renderer::gpu::Timestamps;
+use renderer::reference;
+
+/// Runs the environment stage and returns every level of the cube as f32 RGBA.
+fn gpu_cube(eq: &Equirect, size: u32) -> Vec<Vec<[f32; 4]>> {
+    with_gpu(|ctx| {
+        let env = Environment::new(ctx, size)?;
+        let src = environment::upload_equirect(ctx, &env, eq)?;
+        let mut ts = Timestamps::new(ctx, 2)?;
+        ctx.run_commands(|cmd| {
+            ts.reset(ctx, cmd);
+            environment::record_equirect_to_cube(ctx, cmd, &src, &env);
+            environment::record_mip_chain(ctx, cmd, &env);
+            Ok(())
+        })?;
+        let levels = (0..env.levels())
+            .map(|l| environment::read_cube_level(ctx, &env.cube, l))
+            .collect();
+        ts.destroy(ctx);
+        environment::destroy_equirect(ctx, src);
+        env.destroy(ctx);
+        levels
+    })
+}
+
+/// The spread (largest minus smallest) of the four bilinear taps for direction d, over channels:
+/// the scale of the error a slightly misplaced tap position causes.
+fn tap_spread(e: &Equirect, d: DVec3) -> f64 {
+    let (u, v) = reference::equirect_uv(d);
+    let x = u * e.width as f64 - 0.5;
+    let y = v * e.height as f64 - 0.5;
+    let (x0, y0) = (x.floor() as i64, y.floor() as i64);
+    let (mut lo, mut hi) = (f64::MAX, 0.0f64);
+    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+        let col = (x0 + dx).rem_euclid(e.width as i64) as usize;
+        let row = (y0 + dy).clamp(0, e.height as i64 - 1) as usize;
+        for c in e.texel(row, col) {
+            lo = lo.min(c as f64);
+            hi = hi.max(c as f64);
+        }
+    }
+    hi - lo
+}
+
+#[test]
+fn equirect_to_cube_matches_float64_resampling() {
+    let eq = load_equirect(&shared_data().join("env/sunset.hdr")).unwrap();
+    let n = 128usize;
+    let levels = gpu_cube(&eq, n as u32);
+    let level0 = &levels[0];
+    let mut worst = 0.0f64;
+    for face in 0..6 {
+        for j in 0..n {
+            for i in 0..n {
+                let ss = environment::SUPERSAMPLING as usize;
+                let want = reference::cube_texel_from_equirect(&eq, face, n, i, j, ss);
+                let got = level0[face * n * n + j * n + i];
+                let mut spread = 0.0f64;
+                for sj in 0..ss {
+                    for si in 0..ss {
+                        let s = (i as f64 + (si as f64 + 0.5) / ss as f64) / n as f64;
+                        let t = (j as f64 + (sj as f64 + 0.5) / ss as f64) / n as f64;
+                        spread = spread.max(tap_spread(&eq, reference::cube_dir(face, s, t)));
+                    }
+                }
+                for c in 0..3 {
+                    // fp16 storage: half an ulp, 2^-11 relative (equirect_to_cube.comp rounds to
+                    // nearest itself). Tap positions come from f32 arithmetic and equirect.glsl's
+                    // own atan (~1e-7 rad): allow 0.1% of a texel of position error, times the
+                    // spread of the taps' texels.
+                    let allowed = want[c].abs() * 2f64.powi(-11) * 1.01 + spread * 1e-3 + 1e-6;
+                    let err = (got[c] as f64 - want[c]).abs();
+                    worst = worst.max(err / allowed);
+                    assert!(
+                        err <= allowed,
+                        "face {face} texel ({i},{j}) channel {c}: GPU {} vs float64 {} (allowed {allowed})",
+                        got[c],
+                        want[c]
+                    );
+                }
+            }
+        }
+    }
+    println!("equirect→cube: worst error = {worst:.3} of the allowed bound");
+}
+
+#[test]
+fn mip_chain_preserves_radiance_times_solid_angle() {
+    let eq = load_equirect(&shared_data().join("env/courtyard.hdr")).unwrap();
+    let n0 = 64usize;
+    let levels = gpu_cube(&eq, n0 as u32);
+    assert_eq!(levels.len(), 7);
+    let integral = |level: &Vec<[f32; 4]>, n: usize| -> DVec3 {
+        let mut s = DVec3::ZERO;
+        for face in 0..6 {
+            for j in 0..n {
+                for i in 0..n {
+                    let t = level[face * n * n + j * n + i];
+                    s += DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64)
+                        * reference::cube_texel_solid_angle(n, i, j);
+                }
+            }
+        }
+        s
+    };
+    let base = integral(&levels[0], n0);
+    for (l, level) in levels.iter().enumerate().skip(1) {
+        let n = n0 >> l;
+        let got = integral(level, n);
+        let rel = (got - base).length() / base.length();
+        println!("level {l} ({n}²): ∫L dω relative change {rel:.2e}");
+        // Exact float64 solid-angle weights: what remains is f32 arithmetic and one fp16 rounding
+        // per level, at most 2^-11 relative per texel; it averages out over the many texels of the
+        // fine levels but not over the six of the 1x1 level.
+        assert!(
+            rel < 2f64.powi(-11),
+            "level {l}: integral {got} vs level 0 {base} (rel {rel})"
+        );
+    }
+    // The 1x1 level is the mean radiance of its face; all six together: E of a constant map.
+    for t in &levels[6] {
+        assert!(t.iter().all(|v| v.is_finite()));
+    }
+}

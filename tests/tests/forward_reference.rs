@@ -1,0 +1,143 @@
+//! The forward pass against a CPU float64 reference of the same shading, pixel by pixel: a sphere
+//! (analytic ray hit → n, v) lit by the shipped courtyard map, and the background pixels (the
+//! environment seen through the camera). A broken pass, a flipped axis or a wrong tone curve
+//! cannot stay green.
+
+use arlight_tests::{
+    material, pixel_ray, ray_sphere, rel_err, shade_reference, uv_sphere, with_gpu,
+};
+use glam::{DVec3, Vec3};
+use renderer::convolve::IblDesc;
+use renderer::envmap::load_equirect;
+use renderer::forward::OutputFormat;
+use renderer::reference::{pbr_neutral, sample_equirect_bilinear, srgb_encode};
+use renderer::render::{self, FrameSettings};
+
+const W: u32 = 160;
+const H: u32 = 120;
+
+/// The 8-bit value the pass should write for linear radiance `c`.
+fn display(c: DVec3) -> DVec3 {
+    let t = pbr_neutral(c);
+    DVec3::new(srgb_encode(t.x), srgb_encode(t.y), srgb_encode(t.z)) * 255.0
+}
+
+#[test]
+fn sphere_and_background_match_the_float64_shading() {
+    let eq = load_equirect(&renderer::default_environment_path()).unwrap();
+    let centre = Vec3::new(0.0, 0.15, 0.0);
+    let radius = 0.15f32;
+    // Roughness on specular levels (m / 5): between levels the split sum's trilinear blend of two
+    // lobes adds its own error, measured separately (prefiltered_levels_match_float64).
+    let cases = [
+        ("rough dielectric", [0.8, 0.6, 0.4], 0.0, 0.6),
+        ("glossy metal", [0.95, 0.93, 0.88], 1.0, 0.4),
+    ];
+    let frames = with_gpu(|ctx| {
+        let (lighting, _) = render::prepare_lighting(ctx, &eq, None, IblDesc::default())?;
+        let settings = FrameSettings {
+            width: W,
+            height: H,
+            format: OutputFormat::Srgb8,
+            ..Default::default()
+        };
+        let mut out = Vec::new();
+        for (_, base, metallic, roughness) in cases {
+            // A fine tessellation: the interpolated normal stays within 0.1° of the true sphere's.
+            let model = uv_sphere(centre, radius, 96, 192, material(base, metallic, roughness));
+            match render::render_frame(ctx, &lighting, &model, &settings) {
+                Ok(f) => out.push(f.0),
+                Err(e) => {
+                    lighting.destroy(ctx);
+                    return Err(e);
+                }
+            }
+        }
+        lighting.destroy(ctx);
+        Ok(out)
+    });
+    for ((name, base, metallic, roughness), frame) in cases.iter().zip(&frames) {
+        let cam = frame.camera;
+        let vp = cam.view_proj(W as f32 / H as f32);
+        let eye = cam.eye.as_dvec3();
+        let (mut object_px, mut background_px, mut worst_obj, mut worst_bg) =
+            (0, 0, 0.0f64, 0.0f64);
+        for y in (2..H).step_by(4) {
+            for x in (2..W).step_by(4) {
+                let d = pixel_ray(vp, cam.eye, x, y, W, H);
+                let i = 4 * (y * W + x) as usize;
+                let got = DVec3::new(
+                    frame.rgba8[i] as f64,
+                    frame.rgba8[i + 1] as f64,
+                    frame.rgba8[i + 2] as f64,
+                );
+                match ray_sphere(eye, d, centre.as_dvec3(), radius as f64) {
+                    Some(p) => {
+                        let n = (p - centre.as_dvec3()).normalize();
+                        let v = -d;
+                        if n.dot(v) < 0.35 {
+                            continue; // near the silhouette: MSAA edge pixels, skip
+                        }
+                        let c = shade_reference(
+                            &eq,
+                            n,
+                            v,
+                            Vec3::from(*base).as_dvec3(),
+                            *metallic as f64,
+                            *roughness as f64,
+                        );
+                        let want = display(c);
+                        // ±3% in radiance (irradiance ≤1%, prefiltered levels ≤8% of the specular part), 8-bit output.
+                        let tol =
+                            (display(c * 1.03) - display(c * 0.97)).abs() * 0.5 + DVec3::splat(2.0);
+                        let err = (got - want).abs();
+                        worst_obj = worst_obj.max((err / tol).max_element());
+                        assert!(
+                            err.cmple(tol).all(),
+                            "{name}: object pixel ({x},{y}) n={n:.3}: GPU {got:.1} vs float64 {want:.1} (tolerance {tol:.1})"
+                        );
+                        object_px += 1;
+                    }
+                    None => {
+                        // The background samples the cube map, a second bilinear resampling of
+                        // the map (256² faces from 1024 columns): compare where the map is smooth
+                        // at the scale of a cube texel, so the test measures the pass, not the blur.
+                        let c = sample_equirect_bilinear(&eq, d);
+                        let t1 = d.cross(DVec3::Y).normalize();
+                        let t2 = d.cross(t1);
+                        let step = 2.0 / 256.0;
+                        let spread = [t1, -t1, t2, -t2]
+                            .iter()
+                            .map(|t| {
+                                rel_err(
+                                    sample_equirect_bilinear(&eq, (d + *t * step).normalize()),
+                                    c,
+                                )
+                            })
+                            .fold(0.0f64, f64::max);
+                        if spread > 0.03 {
+                            continue;
+                        }
+                        let want = display(c);
+                        let tol =
+                            (display(c * 1.04) - display(c * 0.96)).abs() * 0.5 + DVec3::splat(2.0);
+                        let err = (got - want).abs();
+                        worst_bg = worst_bg.max((err / tol).max_element());
+                        assert!(
+                            err.cmple(tol).all(),
+                            "{name}: background pixel ({x},{y}) dir={d:.3}: GPU {got:.1} vs float64 {want:.1} (tolerance {tol:.1})"
+                        );
+                        background_px += 1;
+                    }
+                }
+            }
+        }
+        println!(
+            "{name}: {object_px} object pixels (worst {worst_obj:.2} of tolerance), {background_px} background pixels (worst {worst_bg:.2})"
+        );
+        assert!(
+            object_px >= 10 && background_px >= 10,
+            "too few pixels compared"
+        );
+    }
+}

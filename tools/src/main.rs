@@ -1,0 +1,138 @@
+//! `arlight`: the command-line front end of the renderer.
+//!
+//! `arlight render` (no arguments needed) draws the shipped bunny under the shipped courtyard map
+//! to `arlight.png` and prints each pass's GPU time.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use renderer::context::{Context, ContextDesc};
+use renderer::convolve::IblDesc;
+use renderer::forward::OutputFormat;
+use renderer::render::{self, FrameSettings, PassTimes};
+use renderer::{envmap, model};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(
+    name = "arlight",
+    version,
+    about = "Image-based lighting for mobile AR, on Vulkan"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a glTF object lit by an HDR environment, headless, to a PNG.
+    Render(RenderArgs),
+    /// List the Vulkan devices arlight can use.
+    Devices,
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// Equirectangular environment map (.hdr or .exr) [default: the shipped courtyard.hdr].
+    #[arg(long)]
+    env: Option<PathBuf>,
+    /// glTF 2.0 model (.glb or .gltf) [default: the shipped bunny].
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Output PNG.
+    #[arg(long, default_value = "arlight.png")]
+    out: PathBuf,
+    #[arg(long, default_value_t = 1280)]
+    width: u32,
+    #[arg(long, default_value_t = 720)]
+    height: u32,
+    /// Use the first device whose name contains this (see `arlight devices`).
+    #[arg(long)]
+    device: Option<String>,
+    /// Exposure multiplier applied before tone mapping.
+    #[arg(long, default_value_t = 1.0)]
+    exposure: f32,
+    /// Enable the Khronos validation layer (also: ARLIGHT_VALIDATION=1).
+    #[arg(long)]
+    validation: bool,
+}
+
+fn print_times(times: &PassTimes) {
+    let total: f64 = times.iter().map(|t| t.1).sum();
+    for (name, ms) in times {
+        println!("  {name:<16} {ms:>9.3} ms");
+    }
+    println!("  {:<16} {total:>9.3} ms", "total GPU");
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    let env_path = args.env.unwrap_or_else(renderer::default_environment_path);
+    let model_path = args.model.unwrap_or_else(renderer::default_model_path);
+    let t0 = Instant::now();
+    let eq = envmap::load_equirect(&env_path)?;
+    let model = model::load_model(&model_path)?;
+    let ctx = Context::new(&ContextDesc {
+        validation: args.validation,
+        device_name: args.device,
+        ..Default::default()
+    })?;
+    println!("device: {}", ctx.device_description());
+    println!(
+        "environment: {} ({}x{}), model: {} ({} triangles)",
+        env_path.display(),
+        eq.width,
+        eq.height,
+        model_path.display(),
+        model.triangle_count
+    );
+    let (lighting, mut times) = render::prepare_lighting(&ctx, &eq, None, IblDesc::default())?;
+    let settings = FrameSettings {
+        width: args.width,
+        height: args.height,
+        format: OutputFormat::Srgb8,
+        exposure: args.exposure,
+        camera: None,
+    };
+    let result = render::render_frame(&ctx, &lighting, &model, &settings);
+    lighting.destroy(&ctx);
+    let (frame, frame_times) = result?;
+    times.extend(frame_times);
+    frame.save_png(&args.out)?;
+    if ctx.timestamp_period_ns.is_some() {
+        println!("GPU time per pass (timestamp queries):");
+        print_times(&times);
+    } else {
+        println!("this device's queue has no timestamps: no GPU times");
+    }
+    println!(
+        "wrote {} ({}x{}) in {:.2} s",
+        args.out.display(),
+        frame.width,
+        frame.height,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn devices() -> Result<()> {
+    for d in renderer::context::list_devices()? {
+        println!("{d}");
+    }
+    let ctx = Context::new(&ContextDesc::default())?;
+    println!("chosen by default: {}", ctx.device_description());
+    Ok(())
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(a) => render(a),
+        Command::Devices => devices(),
+    };
+    if let Err(e) = result {
+        // One clear line (the context chain joined), exit code 1: no panic, no backtrace.
+        eprintln!("arlight: error: {e:#}");
+        std::process::exit(1);
+    }
+}
