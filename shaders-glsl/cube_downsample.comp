@@ -12,10 +12,10 @@ layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
 layout(set = 0, binding = 0, rgba16f) uniform readonly image2DArray src;
 layout(set = 0, binding = 1, rgba16f) uniform writeonly image2DArray dst;
 layout(std430, set = 0, binding = 2) readonly buffer SolidAngles { float solid_angle[]; } table;
-layout(push_constant) uniform Push { uint dst_size; uint table_offset; } pc;
+layout(push_constant) uniform Push { uint dst_size; uint table_offset; uint face_base; } pc; // faces face_base + z
 
 void main() {
-    uvec3 id = gl_GlobalInvocationID;
+    uvec3 id = gl_GlobalInvocationID + uvec3(0u, 0u, pc.face_base);
     if (id.x >= pc.dst_size || id.y >= pc.dst_size) return;
     uint child_size = 2u * pc.dst_size;
     vec3 sum = vec3(0.0);

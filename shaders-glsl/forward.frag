@@ -4,6 +4,7 @@
 #include "frame.glsl"
 #include "ibl.glsl"
 
+layout(set = 0, binding = 1) uniform samplerCube environment;
 layout(set = 0, binding = 2) uniform samplerCube irradiance_cube;
 layout(set = 0, binding = 3) uniform samplerCube specular_cube;
 layout(set = 0, binding = 4) uniform sampler2D dfg_table;
@@ -65,8 +66,12 @@ void main() {
     if (!gl_FrontFacing) n = -n;
     n = shading_normal(n);
     vec3 v = normalize(frame.camera_pos.xyz - in_position);
-    vec3 color = ibl_shade(irradiance_cube, specular_cube, dfg_table, frame.params.y, n, v, base.rgb,
-                           metallic, roughness, occlusion);
+    // McGuire et al. 2013's diffuse (the lowest MIP level in the normal's direction) is kept as a
+    // comparison mode for the seed's Fig. 4.
+    vec3 e = frame.diffuse.x > 0.5 ? textureLod(environment, n, frame.diffuse.y).rgb
+                                   : ibl_irradiance(irradiance_cube, n);
+    vec3 color = ibl_shade(e, specular_cube, dfg_table, frame.params.y, n, v, base.rgb, metallic,
+                           roughness, occlusion);
     color += material.emissive_normal_scale.xyz * texture(emissive_tex, in_uv).rgb;
     out_color = finish(color, base.a);
 }

@@ -8,6 +8,7 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     mat4 inv_view_proj;
     vec4 camera_pos;   // xyz
     vec4 params;       // x exposure, y specular max lod, z 1 = tone map (sRGB target) / 0 = linear HDR target
+    vec4 diffuse;      // x 0 = irradiance cube / 1 = McGuire et al. 2013 (environment's lowest level), y its LOD
 } frame;
 
 // Output of every fragment of the pass: exposure, then tone mapping when the target is 8-bit sRGB

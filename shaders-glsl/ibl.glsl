@@ -21,7 +21,8 @@ vec2 ibl_dfg(sampler2D dfg, float n_dot_v, float roughness) {
     return textureLod(dfg, vec2(n_dot_v, roughness), 0.0).rg;
 }
 
-vec3 ibl_shade(samplerCube irradiance, samplerCube specular, sampler2D dfg, float max_lod,
+// `e`: the irradiance at n (E(n)/pi), from whichever diffuse method the caller uses.
+vec3 ibl_shade(vec3 e, samplerCube specular, sampler2D dfg, float max_lod,
                vec3 n, vec3 v, vec3 base_color, float metallic, float roughness, float occlusion) {
     float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
     vec3 f0 = mix(vec3(0.04), base_color, metallic);
@@ -29,7 +30,6 @@ vec3 ibl_shade(samplerCube irradiance, samplerCube specular, sampler2D dfg, floa
     vec2 ab = ibl_dfg(dfg, n_dot_v, roughness);
     vec3 r = reflect(-v, n);
     vec3 prefiltered = ibl_prefiltered(specular, r, roughness, max_lod);
-    vec3 e = ibl_irradiance(irradiance, n);
     // Fdez-Aguera 2019, eq. 15-19: roughness-dependent Fresnel, single and multiple scattering.
     vec3 fr = max(vec3(1.0 - roughness), f0) - f0;
     vec3 k_s = f0 + fr * pow(1.0 - n_dot_v, 5.0);

@@ -11,12 +11,67 @@ use crate::context::Context;
 use crate::environment::{Environment, CUBE_FORMAT};
 use crate::gpu::{self, state, Bind, Buffer, Image, ImageDesc, Kernel};
 use crate::{reference, shaders};
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use ash::vk;
+
+/// How the irradiance cube is computed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Diffuse {
+    /// Sum over every texel of the `irradiance_source_size` level, exact texel solid angles.
+    BruteForce,
+    /// The seed's all-faces method: exact clipped form factors of the `patches` x `patches`
+    /// texels of each face (allfaces_irradiance.comp).
+    AllFaces { patches: u32 },
+    /// Ramamoorthi & Hanrahan's SH9, projected from the `irradiance_source_size` level and
+    /// evaluated into the irradiance cube (sh_project.comp). `hanning` > 0: Hanning window of that
+    /// width against ringing (Sloan 2008, "Stupid Spherical Harmonics Tricks"); 0: none.
+    Sh9 { hanning: f32 },
+}
+
+/// Hanning window factors for bands 0..2: (1 + cos(pi l / w)) / 2 for l < w, 0 beyond; w <= 0: none.
+pub fn hanning_window(width: f32) -> [f32; 3] {
+    if width <= 0.0 {
+        return [1.0; 3];
+    }
+    [0, 1, 2].map(|l| {
+        if (l as f32) < width {
+            0.5 * (1.0 + (std::f32::consts::PI * l as f32 / width).cos())
+        } else {
+            0.0
+        }
+    })
+}
+
+/// Workgroups of the SH9 projection's first pass.
+const SH_GROUPS: u32 = 48;
+
+#[repr(C)]
+#[derive(Clone, Copy)]
+struct ShPush {
+    mode: u32,
+    size: u32,
+    groups: u32,
+    dst_size: u32,
+    table_offset: u32,
+    _pad: [u32; 3],
+    window: [f32; 4],
+}
+
+/// The SH9 path's kernel, buffers and set.
+struct ShPath {
+    kernel: Kernel,
+    partials: Buffer,
+    /// The 9 premultiplied RGB coefficients (vec4 each): E(n)/pi = sum c_i Y_i(n).
+    coefficients: Buffer,
+    set: vk::DescriptorSet,
+    push: ShPush,
+}
 
 /// Resolutions and sample counts of the convolution (the speed/accuracy knobs).
 #[derive(Clone, Copy, Debug)]
 pub struct IblDesc {
+    /// The diffuse method.
+    pub diffuse: Diffuse,
     /// Face size of the irradiance cube.
     pub irradiance_size: u32,
     /// Face size of the environment level the irradiance sum runs over (6 x size^2 texels).
@@ -35,6 +90,7 @@ pub struct IblDesc {
 impl Default for IblDesc {
     fn default() -> Self {
         IblDesc {
+            diffuse: Diffuse::BruteForce,
             irradiance_size: 32,
             irradiance_source_size: 64,
             specular_size: 128,
@@ -42,6 +98,35 @@ impl Default for IblDesc {
             specular_samples: 128,
             dfg_size: 64,
             dfg_samples: 512,
+        }
+    }
+}
+
+/// Speed/accuracy presets, chosen from `arlight eval ibl`'s measurements (docs/IBL_EVAL.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Quality {
+    /// SH9: a 9-coefficient reduction, ~1 ms on lavapipe, but 3–40% RMS irradiance error (worst
+    /// on maps with a sun) and no glossy change: for environments that change every frame.
+    Low,
+    /// Brute force over a 16² source level: 0.3% RMS on the courtyard map at 1/14 of `High`'s cost.
+    Medium,
+    /// Brute force over a 64² source level: ~0.1–0.2% RMS on the real maps (the default).
+    High,
+}
+
+impl IblDesc {
+    pub fn for_quality(q: Quality) -> IblDesc {
+        let d = IblDesc::default();
+        match q {
+            Quality::Low => IblDesc {
+                diffuse: Diffuse::Sh9 { hanning: 0.0 },
+                ..d
+            },
+            Quality::Medium => IblDesc {
+                irradiance_source_size: 16,
+                ..d
+            },
+            Quality::High => d,
         }
     }
 }
@@ -59,7 +144,10 @@ pub struct Ibl {
     table: Buffer,
     convolve_kernel: Kernel,
     prefilter_kernel: Kernel,
-    irradiance_dispatch: Convolution,
+    irradiance_dispatch: IrradianceDispatch,
+    allfaces_kernel: Kernel,
+    /// Stands in for the probe buffers of allfaces_irradiance.comp when it writes a cube.
+    dummy: Buffer,
     irradiance_view: vk::ImageView,
     specular_views: Vec<vk::ImageView>,
     /// Per specular level: how it is computed.
@@ -70,6 +158,21 @@ pub struct Ibl {
 struct Convolution {
     set: vk::DescriptorSet,
     push: ConvolvePush,
+}
+
+enum IrradianceDispatch {
+    BruteForce(Convolution),
+    AllFaces(vk::DescriptorSet, AllFacesPush),
+    Sh9(Box<ShPath>),
+}
+
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub struct AllFacesPush {
+    k: u32,
+    dst_size: u32,
+    mode: u32,
+    count: u32,
 }
 
 enum SpecularLevel {
@@ -240,13 +343,107 @@ impl Ibl {
             Ok(Convolution { set, push })
         };
         let irradiance_view = gpu::cube_level_view(ctx, &irradiance, 0)?;
-        let irradiance_dispatch = convolution(
-            desc.irradiance_source_size,
-            irradiance_view,
-            desc.irradiance_size,
-            0,
-            0.0,
+        let allfaces_kernel = create_allfaces_kernel(ctx)?;
+        let dummy = gpu::create_buffer_with_data(
+            ctx,
+            &[[0f32; 4]],
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            "dummy",
         )?;
+        let irradiance_dispatch = match desc.diffuse {
+            Diffuse::BruteForce => IrradianceDispatch::BruteForce(convolution(
+                desc.irradiance_source_size,
+                irradiance_view,
+                desc.irradiance_size,
+                0,
+                0.0,
+            )?),
+            Diffuse::AllFaces { patches } => {
+                let level = env.level_of_size(patches).with_context(|| {
+                    format!(
+                        "all-faces patches {patches}: not a level of the {}² environment cube",
+                        env.size
+                    )
+                })?;
+                let set = gpu::allocate_set(
+                    ctx,
+                    allfaces_kernel.set_layout,
+                    &[
+                        Bind::Sampled(env.level_views[level as usize], env.sampler),
+                        Bind::StorageImage(irradiance_view),
+                        Bind::StorageBuffer(dummy.handle),
+                        Bind::StorageBuffer(dummy.handle),
+                    ],
+                )?;
+                IrradianceDispatch::AllFaces(
+                    set,
+                    AllFacesPush {
+                        k: patches,
+                        dst_size: desc.irradiance_size,
+                        mode: 0,
+                        count: 0,
+                    },
+                )
+            }
+            Diffuse::Sh9 { hanning } => {
+                let kernel = gpu::create_kernel(
+                    ctx,
+                    shaders::SH_PROJECT_COMP,
+                    "sh_project",
+                    &[
+                        D::COMBINED_IMAGE_SAMPLER,
+                        D::STORAGE_BUFFER,
+                        D::STORAGE_BUFFER,
+                        D::STORAGE_BUFFER,
+                        D::STORAGE_IMAGE,
+                    ],
+                    std::mem::size_of::<ShPush>() as u32,
+                )?;
+                let partials = gpu::create_buffer(
+                    ctx,
+                    (SH_GROUPS * 9 * 16) as u64,
+                    vk::BufferUsageFlags::STORAGE_BUFFER,
+                    gpu_allocator::MemoryLocation::GpuOnly,
+                    "sh9 partials",
+                )?;
+                let coefficients = gpu::create_buffer(
+                    ctx,
+                    9 * 16,
+                    vk::BufferUsageFlags::STORAGE_BUFFER,
+                    gpu_allocator::MemoryLocation::GpuToCpu,
+                    "sh9 coefficients",
+                )?;
+                let level = irradiance_source_level;
+                let set = gpu::allocate_set(
+                    ctx,
+                    kernel.set_layout,
+                    &[
+                        Bind::Sampled(env.level_views[level as usize], env.sampler),
+                        Bind::StorageBuffer(env.solid_angles.handle),
+                        Bind::StorageBuffer(partials.handle),
+                        Bind::StorageBuffer(coefficients.handle),
+                        Bind::StorageImage(irradiance_view),
+                    ],
+                )?;
+                let w = hanning_window(hanning);
+                let push = ShPush {
+                    mode: 0,
+                    size: env.size >> level,
+                    groups: SH_GROUPS,
+                    dst_size: desc.irradiance_size,
+                    table_offset: env.solid_angle_offsets[level as usize],
+                    _pad: [0; 3],
+                    window: [w[0], w[1], w[2], 0.0],
+                };
+                IrradianceDispatch::Sh9(Box::new(ShPath {
+                    kernel,
+                    partials,
+                    coefficients,
+                    set,
+                    push,
+                }))
+            }
+        };
         let specular_views = (0..levels)
             .map(|l| gpu::cube_level_view(ctx, &specular, l))
             .collect::<Result<Vec<_>>>()?;
@@ -293,10 +490,24 @@ impl Ibl {
             convolve_kernel,
             prefilter_kernel,
             irradiance_dispatch,
+            allfaces_kernel,
+            dummy,
             irradiance_view,
             specular_views,
             specular_dispatch,
         })
+    }
+
+    /// The SH9 coefficients of the last run (E(n)/pi = sum c_i Y_i(n), windowed), when the diffuse
+    /// method is SH9.
+    pub fn sh9_coefficients(&self) -> Result<Option<[[f32; 4]; 9]>> {
+        match &self.irradiance_dispatch {
+            IrradianceDispatch::Sh9(p) => {
+                let c = gpu::read_buffer::<[f32; 4]>(&p.coefficients, 9)?;
+                Ok(Some(std::array::from_fn(|i| c[i])))
+            }
+            _ => Ok(None),
+        }
     }
 
     /// The largest LOD of the specular cube: roughness 1 samples it.
@@ -305,7 +516,18 @@ impl Ibl {
     }
 
     pub fn destroy(self, ctx: &Context) {
-        gpu::free_set(ctx, self.irradiance_dispatch.set);
+        match self.irradiance_dispatch {
+            IrradianceDispatch::BruteForce(c) => gpu::free_set(ctx, c.set),
+            IrradianceDispatch::AllFaces(set, _) => gpu::free_set(ctx, set),
+            IrradianceDispatch::Sh9(p) => {
+                gpu::free_set(ctx, p.set);
+                gpu::destroy_kernel(ctx, p.kernel);
+                gpu::destroy_buffer(ctx, p.partials);
+                gpu::destroy_buffer(ctx, p.coefficients);
+            }
+        }
+        gpu::destroy_kernel(ctx, self.allfaces_kernel);
+        gpu::destroy_buffer(ctx, self.dummy);
         for s in self.specular_dispatch {
             match s {
                 SpecularLevel::Sampled(set, _) => gpu::free_set(ctx, set),
@@ -379,9 +601,37 @@ pub fn record_irradiance(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
         state::UNDEFINED,
         state::COMPUTE_WRITE,
     );
-    let c = &ibl.irradiance_dispatch;
-    let g = gpu::groups(c.push.dst_size, 8);
-    gpu::dispatch(ctx, cmd, &ibl.convolve_kernel, c.set, &c.push, [g, g, 6]);
+    let g = gpu::groups(ibl.desc.irradiance_size, 8);
+    match &ibl.irradiance_dispatch {
+        IrradianceDispatch::BruteForce(c) => {
+            gpu::dispatch(ctx, cmd, &ibl.convolve_kernel, c.set, &c.push, [g, g, 6])
+        }
+        IrradianceDispatch::AllFaces(set, push) => {
+            gpu::dispatch(ctx, cmd, &ibl.allfaces_kernel, *set, push, [g, g, 6])
+        }
+        IrradianceDispatch::Sh9(p) => {
+            gpu::dispatch(ctx, cmd, &p.kernel, p.set, &p.push, [SH_GROUPS, 1, 1]);
+            gpu::compute_barrier(ctx, cmd);
+            gpu::dispatch(
+                ctx,
+                cmd,
+                &p.kernel,
+                p.set,
+                &ShPush { mode: 1, ..p.push },
+                [1, 1, 1],
+            );
+            gpu::compute_barrier(ctx, cmd);
+            let texels = 6 * ibl.desc.irradiance_size * ibl.desc.irradiance_size;
+            gpu::dispatch(
+                ctx,
+                cmd,
+                &p.kernel,
+                p.set,
+                &ShPush { mode: 2, ..p.push },
+                [gpu::groups(texels, 64), 1, 1],
+            );
+        }
+    }
     gpu::image_barrier(
         ctx,
         cmd,
@@ -450,10 +700,20 @@ pub struct ProbeResult {
     pub dfg: [f32; 4],
     /// The full IBL shading (ibl_shade) with occlusion 1.
     pub shaded: [f32; 4],
+    /// McGuire et al. 2013: the environment's lowest MIP level at n.
+    pub mcguire_diffuse: [f32; 4],
+    /// McGuire et al. 2013: the environment's box MIP chain at r = n, level from the Blinn-Phong
+    /// exponent matching the probe's roughness.
+    pub mcguire_glossy: [f32; 4],
 }
 
 /// Evaluates the IBL lookups of the forward pass at arbitrary probes on the GPU (test harness).
-pub fn probe(ctx: &Context, ibl: &Ibl, probes: &[Probe]) -> Result<Vec<ProbeResult>> {
+pub fn probe(
+    ctx: &Context,
+    env: &Environment,
+    ibl: &Ibl,
+    probes: &[Probe],
+) -> Result<Vec<ProbeResult>> {
     use vk::DescriptorType as D;
     let kernel = gpu::create_kernel(
         ctx,
@@ -465,8 +725,9 @@ pub fn probe(ctx: &Context, ibl: &Ibl, probes: &[Probe]) -> Result<Vec<ProbeResu
             D::COMBINED_IMAGE_SAMPLER,
             D::STORAGE_BUFFER,
             D::STORAGE_BUFFER,
+            D::COMBINED_IMAGE_SAMPLER,
         ],
-        8,
+        16,
     )?;
     let input =
         gpu::create_buffer_with_data(ctx, probes, vk::BufferUsageFlags::STORAGE_BUFFER, "probes")?;
@@ -486,9 +747,15 @@ pub fn probe(ctx: &Context, ibl: &Ibl, probes: &[Probe]) -> Result<Vec<ProbeResu
             Bind::Sampled(ibl.dfg.view, ibl.sampler),
             Bind::StorageBuffer(input.handle),
             Bind::StorageBuffer(output.handle),
+            Bind::Sampled(env.cube.view, env.sampler),
         ],
     )?;
-    let push: [u32; 2] = [probes.len() as u32, ibl.specular_max_lod().to_bits()];
+    let push: [u32; 4] = [
+        probes.len() as u32,
+        ibl.specular_max_lod().to_bits(),
+        (env.size as f32).to_bits(),
+        ((env.levels() - 1) as f32).to_bits(),
+    ];
     let run = ctx.run_commands(|cmd| {
         gpu::dispatch(
             ctx,
@@ -507,4 +774,101 @@ pub fn probe(ctx: &Context, ibl: &Ibl, probes: &[Probe]) -> Result<Vec<ProbeResu
     gpu::destroy_buffer(ctx, output);
     gpu::destroy_kernel(ctx, kernel);
     results
+}
+
+fn create_allfaces_kernel(ctx: &Context) -> Result<Kernel> {
+    use vk::DescriptorType as D;
+    gpu::create_kernel(
+        ctx,
+        shaders::ALLFACES_IRRADIANCE_COMP,
+        "allfaces_irradiance",
+        &[
+            D::COMBINED_IMAGE_SAMPLER,
+            D::STORAGE_IMAGE,
+            D::STORAGE_BUFFER,
+            D::STORAGE_BUFFER,
+        ],
+        std::mem::size_of::<AllFacesPush>() as u32,
+    )
+}
+
+/// The all-faces irradiance evaluated directly at each of `dirs` (the per-pixel variant: what a
+/// fragment shader evaluating it would cost), from the `patches` level of `env`. Returns E(n)/pi per
+/// direction and the GPU time of the evaluation in ms (None without timestamps).
+pub fn allfaces_at(
+    ctx: &Context,
+    env: &Environment,
+    patches: u32,
+    dirs: &[[f32; 4]],
+) -> Result<(Vec<[f32; 4]>, Option<f64>)> {
+    let level = env.level_of_size(patches).with_context(|| {
+        format!(
+            "all-faces patches {patches}: not a level of the {}² environment cube",
+            env.size
+        )
+    })?;
+    let kernel = create_allfaces_kernel(ctx)?;
+    let input = gpu::create_buffer_with_data(
+        ctx,
+        dirs,
+        vk::BufferUsageFlags::STORAGE_BUFFER,
+        "allfaces dirs",
+    )?;
+    let output = gpu::create_buffer(
+        ctx,
+        (dirs.len() * 16) as u64,
+        vk::BufferUsageFlags::STORAGE_BUFFER,
+        gpu_allocator::MemoryLocation::GpuToCpu,
+        "allfaces results",
+    )?;
+    // Any 2D-array storage view will do for the unused image binding: mode 1 never writes it.
+    let set = gpu::allocate_set(
+        ctx,
+        kernel.set_layout,
+        &[
+            Bind::Sampled(env.level_views[level as usize], env.sampler),
+            Bind::StorageImage(env.level_views[0]),
+            Bind::StorageBuffer(input.handle),
+            Bind::StorageBuffer(output.handle),
+        ],
+    )?;
+    let mut ts = gpu::Timestamps::new(ctx, 1)?;
+    let push = AllFacesPush {
+        k: patches,
+        dst_size: 0,
+        mode: 1,
+        count: dirs.len() as u32,
+    };
+    // Rows of 8 workgroups (64 invocations wide, 8 high): 512 directions per row.
+    let gx = 8u32;
+    let gy = gpu::groups(dirs.len() as u32, 512);
+    let run = ctx.run_commands(|cmd| {
+        ts.reset(ctx, cmd);
+        // The cube's level 0 is SAMPLED; the storage binding needs GENERAL for the (unused, but
+        // declared writeonly, so counted as written by synchronization validation) image.
+        let range = gpu::level_range(&env.cube, 0);
+        let storage = (
+            vk::ImageLayout::GENERAL,
+            vk::PipelineStageFlags::COMPUTE_SHADER,
+            vk::AccessFlags::SHADER_WRITE,
+        );
+        gpu::image_barrier(ctx, cmd, env.cube.handle, range, state::SAMPLED, storage);
+        ts.pass(ctx, cmd, "allfaces per pixel", || {
+            gpu::dispatch(ctx, cmd, &kernel, set, &push, [gx, gy, 1])
+        });
+        gpu::image_barrier(ctx, cmd, env.cube.handle, range, storage, state::SAMPLED);
+        gpu::compute_to_host_barrier(ctx, cmd);
+        Ok(())
+    });
+    let result = run.and_then(|_| {
+        let values = gpu::read_buffer::<[f32; 4]>(&output, dirs.len())?;
+        let ms = ts.read(ctx)?.first().map(|t| t.1);
+        Ok((values, ms))
+    });
+    ts.destroy(ctx);
+    gpu::free_set(ctx, set);
+    gpu::destroy_buffer(ctx, input);
+    gpu::destroy_buffer(ctx, output);
+    gpu::destroy_kernel(ctx, kernel);
+    result
 }

@@ -25,9 +25,9 @@ pub struct Environment {
     downsample_sets: Vec<vk::DescriptorSet>,
     /// Exact solid angle of every texel of a face, levels 0..levels-1 back to back (float64,
     /// rounded once): the weights of `cube_downsample.comp`.
-    solid_angles: Buffer,
+    pub solid_angles: Buffer,
     /// Where each level starts in `solid_angles`.
-    solid_angle_offsets: Vec<u32>,
+    pub solid_angle_offsets: Vec<u32>,
 }
 
 /// An equirect map in a GPU storage buffer (RGBA32F texels), ready to be resampled.
@@ -72,7 +72,8 @@ impl Environment {
                 levels,
                 vk::ImageUsageFlags::STORAGE
                     | vk::ImageUsageFlags::SAMPLED
-                    | vk::ImageUsageFlags::TRANSFER_SRC,
+                    | vk::ImageUsageFlags::TRANSFER_SRC
+                    | vk::ImageUsageFlags::TRANSFER_DST,
             ),
         )?;
         let level_views = (0..levels)
@@ -97,7 +98,7 @@ impl Environment {
             shaders::CUBE_DOWNSAMPLE_COMP,
             "cube_downsample",
             &[D::STORAGE_IMAGE, D::STORAGE_IMAGE, D::STORAGE_BUFFER],
-            8,
+            12,
         )?;
         let mut table = Vec::new();
         let mut solid_angle_offsets = Vec::new();
@@ -232,57 +233,248 @@ pub fn record_equirect_to_cube(
     gpu::dispatch(ctx, cmd, &env.to_cube, src.set, &push, [g, g, 6]);
 }
 
-/// Records the MIP chain from level 0 (GENERAL, written by a compute pass) down to 1x1, then moves
-/// every level to SHADER_READ_ONLY_OPTIMAL for compute and fragment sampling.
+/// The seed's six-colour cube (supplemental section 2, Fig. 4): one colour per face, in face order
+/// +X red, -X cyan, +Y green, -Y magenta, +Z blue, -Z yellow.
+pub const SIX_COLOURS: [[f32; 3]; 6] = [
+    [1.0, 0.0, 0.0],
+    [0.0, 1.0, 1.0],
+    [0.0, 1.0, 0.0],
+    [1.0, 0.0, 1.0],
+    [0.0, 0.0, 1.0],
+    [1.0, 1.0, 0.0],
+];
+
+/// Level-0 texels of the six-colour cube with `size`² faces (for `record_cube_from_texels`).
+pub fn six_colour_texels(size: usize) -> Vec<[f32; 4]> {
+    SIX_COLOURS
+        .iter()
+        .flat_map(|c| std::iter::repeat_n([c[0], c[1], c[2], 1.0], size * size))
+        .collect()
+}
+
+/// A set of cube faces, bit f for face f (Vulkan order +X, -X, +Y, -Y, +Z, -Z).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Faces(pub u8);
+
+impl Faces {
+    pub const ALL: Faces = Faces(0x3f);
+    pub const NONE: Faces = Faces(0);
+
+    pub fn is_empty(self) -> bool {
+        self.0 & 0x3f == 0
+    }
+
+    /// Runs of consecutive faces as (first face, count): one barrier and one dispatch each.
+    pub fn runs(self) -> Vec<(u32, u32)> {
+        let mut runs: Vec<(u32, u32)> = Vec::new();
+        for f in 0..6 {
+            if self.0 & (1 << f) != 0 {
+                match runs.last_mut() {
+                    Some(r) if r.0 + r.1 == f => r.1 += 1,
+                    _ => runs.push((f, 1)),
+                }
+            }
+        }
+        runs
+    }
+}
+
+fn faces_range(
+    env: &Environment,
+    level: u32,
+    (base, count): (u32, u32),
+) -> vk::ImageSubresourceRange {
+    vk::ImageSubresourceRange {
+        base_array_layer: base,
+        layer_count: count,
+        ..gpu::level_range(&env.cube, level)
+    }
+}
+
+/// Records a copy of `faces` of `texels` (RGBA, face-major, rows top to bottom, `6 * size * size`
+/// of them) into level 0, leaving those faces as `record_equirect_to_cube` does (GENERAL, written).
+/// For environments given per face (the seed's six-colour cube) and partial updates. `fresh`: the
+/// cube has never been built (UNDEFINED), else it is sampled (after a MIP chain). Returns the
+/// staging buffer: free it after the run.
+pub fn record_cube_from_texels(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    env: &Environment,
+    texels: &[[f32; 4]],
+    faces: Faces,
+    fresh: bool,
+) -> Result<Buffer> {
+    let n = env.size as usize;
+    if texels.len() != 6 * n * n {
+        bail!("{} texels for a cube of 6 x {n}²", texels.len());
+    }
+    if let Some(bad) = texels.iter().position(|t| t.iter().any(|v| !v.is_finite())) {
+        bail!("cube texel {bad} is not finite");
+    }
+    let halves: Vec<u8> = texels
+        .iter()
+        .flat_map(|t| t.iter().flat_map(|v| half::f16::from_f32(*v).to_le_bytes()))
+        .collect();
+    let staging = gpu::create_buffer_with_data(
+        ctx,
+        &halves,
+        vk::BufferUsageFlags::TRANSFER_SRC,
+        "cube texels",
+    )?;
+    let before = if fresh {
+        state::UNDEFINED
+    } else {
+        state::SAMPLED
+    };
+    for run in faces.runs() {
+        let range = faces_range(env, 0, run);
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            env.cube.handle,
+            range,
+            before,
+            state::TRANSFER_DST,
+        );
+        let region = vk::BufferImageCopy::default()
+            .buffer_offset((run.0 as usize * n * n * 8) as u64)
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: run.0,
+                layer_count: run.1,
+            })
+            .image_extent(vk::Extent3D {
+                width: env.size,
+                height: env.size,
+                depth: 1,
+            });
+        unsafe {
+            ctx.device.cmd_copy_buffer_to_image(
+                cmd,
+                staging.handle,
+                env.cube.handle,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &[region],
+            )
+        };
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            env.cube.handle,
+            range,
+            state::TRANSFER_DST,
+            state::COMPUTE_WRITE,
+        );
+    }
+    Ok(staging)
+}
+
+/// Records the MIP chain from level 0 (GENERAL, written by a compute pass) down to 1x1 for every
+/// face, then moves every level to SHADER_READ_ONLY_OPTIMAL for compute and fragment sampling.
 pub fn record_mip_chain(ctx: &Context, cmd: vk::CommandBuffer, env: &Environment) {
+    record_mip_faces(ctx, cmd, env, Faces::ALL, true);
+}
+
+/// Records the MIP chain of `faces` only, after their level 0 was rewritten (GENERAL, written)
+/// while the rest of the cube stayed sampled: no work for faces a frame did not touch. Leaves the
+/// whole cube SHADER_READ_ONLY_OPTIMAL. Nothing is recorded for an empty set.
+pub fn record_mip_update(ctx: &Context, cmd: vk::CommandBuffer, env: &Environment, faces: Faces) {
+    record_mip_faces(ctx, cmd, env, faces, false);
+}
+
+fn record_mip_faces(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    env: &Environment,
+    faces: Faces,
+    fresh: bool,
+) {
+    let runs = faces.runs();
+    if runs.is_empty() {
+        return;
+    }
+    // The downsample's storage views span all six faces, so every face of every level it touches
+    // must be in GENERAL, also the faces it leaves alone (a layout transition keeps their texels).
+    let general_rw = (
+        vk::ImageLayout::GENERAL,
+        vk::PipelineStageFlags::COMPUTE_SHADER,
+        vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE,
+    );
+    if fresh {
+        let rest = vk::ImageSubresourceRange {
+            base_mip_level: 1,
+            level_count: env.levels() - 1,
+            ..gpu::full_range(&env.cube)
+        };
+        if env.levels() > 1 {
+            gpu::image_barrier(
+                ctx,
+                cmd,
+                env.cube.handle,
+                rest,
+                state::UNDEFINED,
+                general_rw,
+            );
+        }
+    } else {
+        // Level 0 of `faces` was just written (GENERAL); everything else is sampled.
+        let rest = vk::ImageSubresourceRange {
+            base_mip_level: 1,
+            level_count: env.levels() - 1,
+            ..gpu::full_range(&env.cube)
+        };
+        if env.levels() > 1 {
+            gpu::image_barrier(ctx, cmd, env.cube.handle, rest, state::SAMPLED, general_rw);
+        }
+        for f in 0..6 {
+            if faces.0 & (1 << f) == 0 {
+                gpu::image_barrier(
+                    ctx,
+                    cmd,
+                    env.cube.handle,
+                    faces_range(env, 0, (f, 1)),
+                    state::SAMPLED,
+                    general_rw,
+                );
+            }
+        }
+    }
+    for &run in &runs {
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            env.cube.handle,
+            faces_range(env, 0, run),
+            state::COMPUTE_WRITE,
+            general_rw,
+        );
+    }
     for level in 1..env.levels() {
-        gpu::image_barrier(
-            ctx,
-            cmd,
-            env.cube.handle,
-            gpu::level_range(&env.cube, level - 1),
-            state::COMPUTE_WRITE,
-            state::COMPUTE_READ,
-        );
-        gpu::image_barrier(
-            ctx,
-            cmd,
-            env.cube.handle,
-            gpu::level_range(&env.cube, level),
-            state::UNDEFINED,
-            state::COMPUTE_WRITE,
-        );
         let dst_size = env.size >> level;
         let g = gpu::groups(dst_size, 8);
-        let push = [dst_size, env.solid_angle_offsets[level as usize - 1]];
-        gpu::dispatch(
-            ctx,
-            cmd,
-            &env.downsample,
-            env.downsample_sets[level as usize - 1],
-            &push,
-            [g, g, 6],
-        );
+        for &run in &runs {
+            let push = [dst_size, env.solid_angle_offsets[level as usize - 1], run.0];
+            gpu::dispatch(
+                ctx,
+                cmd,
+                &env.downsample,
+                env.downsample_sets[level as usize - 1],
+                &push,
+                [g, g, run.1],
+            );
+        }
+        // Level `level` is read by the next dispatch.
+        gpu::compute_barrier(ctx, cmd);
     }
-    let last = env.levels() - 1;
-    // Levels 0..last-1 were last read (or, for a 1-level cube, written) by compute; the last level
-    // was written. One barrier each, into the sampled layout.
-    for level in 0..env.levels() {
-        let from = if level == last {
-            state::COMPUTE_WRITE
-        } else {
-            state::COMPUTE_READ
-        };
-        let from = (from.0, from.1, from.2 | vk::AccessFlags::SHADER_WRITE);
-        gpu::image_barrier(
-            ctx,
-            cmd,
-            env.cube.handle,
-            gpu::level_range(&env.cube, level),
-            from,
-            state::SAMPLED,
-        );
-    }
+    gpu::image_barrier(
+        ctx,
+        cmd,
+        env.cube.handle,
+        gpu::full_range(&env.cube),
+        general_rw,
+        state::SAMPLED,
+    );
 }
 
 /// Copies every face of one level to a host-visible buffer (RGBA16F, face-major, rows top to

@@ -81,6 +81,8 @@ pub struct FrameUniforms {
     pub camera_pos: [f32; 4],
     /// x exposure, y specular max LOD, z tone map (1) or linear (0), w unused.
     pub params: [f32; 4],
+    /// x: 0 = the irradiance cube, 1 = McGuire et al. 2013's lowest environment level (y: its LOD).
+    pub diffuse: [f32; 4],
 }
 
 impl FrameUniforms {
@@ -106,6 +108,7 @@ impl FrameUniforms {
                 },
                 0.0,
             ],
+            diffuse: [0.0; 4],
         }
     }
 }

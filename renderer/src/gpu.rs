@@ -405,6 +405,24 @@ pub mod state {
     pub const TRANSFER_SRC: (L, S, A) = (L::TRANSFER_SRC_OPTIMAL, S::TRANSFER, A::TRANSFER_READ);
 }
 
+/// Orders compute dispatches that write and then read the same buffers or storage images.
+pub fn compute_barrier(ctx: &Context, cmd: vk::CommandBuffer) {
+    let barrier = vk::MemoryBarrier::default()
+        .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::SHADER_READ)
+        .dst_access_mask(vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE);
+    unsafe {
+        ctx.device.cmd_pipeline_barrier(
+            cmd,
+            vk::PipelineStageFlags::COMPUTE_SHADER,
+            vk::PipelineStageFlags::COMPUTE_SHADER,
+            vk::DependencyFlags::empty(),
+            &[barrier],
+            &[],
+            &[],
+        )
+    };
+}
+
 /// Makes earlier compute writes to buffers visible to later compute reads and to the host.
 pub fn compute_to_host_barrier(ctx: &Context, cmd: vk::CommandBuffer) {
     let barrier = vk::MemoryBarrier::default()

@@ -9,6 +9,9 @@
 //! and glTF files), `reference` (the float64 ground truth every GPU stage is tested against) and
 //! `render` (headless runs of the whole pipeline).
 
+/// The ash version the renderer's handles come from, for callers that record commands.
+pub use ash;
+
 pub mod context;
 pub mod convolve;
 pub mod environment;
@@ -18,6 +21,9 @@ pub mod gpu;
 pub mod model;
 pub mod reference;
 pub mod render;
+pub mod sh;
+pub mod shadow_reference;
+pub mod spheres;
 
 /// SPIR-V of every stage in `shaders-glsl/`, compiled by build.rs.
 pub mod shaders {

@@ -717,6 +717,61 @@ fn bounds(vertices: &[Vertex]) -> (Vec3, Vec3) {
     })
 }
 
+/// A UV sphere (already placed: no `place` step), for tests and comparison renders such as the
+/// seed's Fig. 4.
+pub fn uv_sphere(
+    centre: Vec3,
+    radius: f32,
+    rings: u32,
+    segments: u32,
+    material: Material,
+) -> Model {
+    let mut vertices = Vec::new();
+    for r in 0..=rings {
+        let theta = std::f32::consts::PI * r as f32 / rings as f32;
+        for s in 0..=segments {
+            let phi = 2.0 * std::f32::consts::PI * s as f32 / segments as f32;
+            let n = glam::Vec3::new(
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                -theta.sin() * phi.sin(),
+            );
+            vertices.push(Vertex {
+                position: (centre + radius * n).to_array(),
+                normal: n.to_array(),
+                uv: [s as f32 / segments as f32, r as f32 / rings as f32],
+                tangent: [0.0; 4],
+            });
+        }
+    }
+    let mut indices = Vec::new();
+    let row = segments + 1;
+    for r in 0..rings {
+        for s in 0..segments {
+            let (a, b) = (r * row + s, (r + 1) * row + s);
+            // Counter-clockwise seen from outside.
+            indices.extend_from_slice(&[a, b, a + 1, a + 1, b, b + 1]);
+        }
+    }
+    let triangle_count = indices.len() / 3;
+    Model {
+        name: "uv sphere".into(),
+        vertices,
+        primitives: vec![Primitive {
+            first_index: 0,
+            index_count: indices.len() as u32,
+            material: 0,
+        }],
+        indices,
+        materials: vec![material],
+        textures: Vec::new(),
+        bounds_min: (centre - glam::Vec3::splat(radius)).to_array(),
+        bounds_max: (centre + glam::Vec3::splat(radius)).to_array(),
+        triangle_count,
+        skipped_primitives: 0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -197,6 +197,88 @@ fn irradiance_tile(texels: &[WeightedTexel], normals: &[DVec3]) -> Vec<DVec3> {
     (0..normals.len()).map(|k| sum[k] / weight[k]).collect()
 }
 
+/// Float64 GGX-prefiltered radiance in direction `r` (n = v = r, Karis 2013), over every texel of
+/// the map: sum L D(h) (r.l) dw / sum D(h) (r.l) dw with h = normalize(r + l): the integral that the
+/// prefiltered specular cube stores at perceptual roughness `roughness` (alpha = roughness^2).
+pub fn prefiltered_ggx(e: &Equirect, r: DVec3, roughness: f64) -> DVec3 {
+    let alpha = (roughness * roughness).max(1e-4);
+    let mut num = DVec3::ZERO;
+    let mut den = 0.0;
+    for row in 0..e.height {
+        let omega = equirect_texel_solid_angle(e.width, e.height, row);
+        for col in 0..e.width {
+            let l = e.texel_dir(row, col);
+            let r_dot_l = r.dot(l);
+            if r_dot_l <= 0.0 {
+                continue;
+            }
+            let h = (r + l).normalize();
+            let w = ggx_d(r.dot(h), alpha) * r_dot_l * omega;
+            let t = e.texel(row, col);
+            num += DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64) * w;
+            den += w;
+        }
+    }
+    if den > 0.0 {
+        num / den
+    } else {
+        DVec3::ZERO
+    }
+}
+
+/// `prefiltered_ggx` for many (direction, roughness) pairs, on every core.
+pub fn prefiltered_ggx_many(e: &Equirect, queries: &[(DVec3, f64)]) -> Vec<DVec3> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .max(1);
+    let chunk = queries.len().div_ceil(threads).max(1);
+    let mut out = vec![DVec3::ZERO; queries.len()];
+    std::thread::scope(|scope| {
+        for (qs, os) in queries.chunks(chunk).zip(out.chunks_mut(chunk)) {
+            scope.spawn(move || {
+                for (q, o) in qs.iter().zip(os.iter_mut()) {
+                    *o = prefiltered_ggx(e, q.0, q.1);
+                }
+            });
+        }
+    });
+    out
+}
+
+/// Exact (1/pi) * integral of max(0, n.w) over the spherical polygon with great-circle edges through
+/// the unit directions `poly` (either winding): Lambert's formula after clipping to the horizon of
+/// `n`. The float64 twin of lambert.glsl, used for the all-faces diffuse.
+pub fn polygon_form_factor(n: DVec3, poly: &[DVec3]) -> f64 {
+    let h: Vec<f64> = poly.iter().map(|v| n.dot(*v)).collect();
+    let mut clipped = Vec::with_capacity(poly.len() + 1);
+    for i in 0..poly.len() {
+        let j = (i + 1) % poly.len();
+        if h[i] >= 0.0 {
+            clipped.push(poly[i]);
+        }
+        if (h[i] >= 0.0) != (h[j] >= 0.0) {
+            let t = h[i] / (h[i] - h[j]);
+            clipped.push(poly[i].lerp(poly[j], t).normalize());
+        }
+    }
+    let mut sum = 0.0;
+    for i in 0..clipped.len() {
+        let (a, b) = (clipped[i], clipped[(i + 1) % clipped.len()]);
+        let c = a.cross(b);
+        let s = c.length();
+        if s > 0.0 {
+            sum += s.atan2(a.dot(b)) * n.dot(c) / s;
+        }
+    }
+    sum.abs() / (2.0 * PI)
+}
+
+/// The four corners (unit directions, in order) of patch (`i`, `j`) of a face split into `k` x `k`.
+pub fn cube_patch_corners(face: usize, k: usize, i: usize, j: usize) -> [DVec3; 4] {
+    let c = |a: usize, b: usize| cube_dir(face, a as f64 / k as f64, b as f64 / k as f64);
+    [c(i, j), c(i + 1, j), c(i + 1, j + 1), c(i, j + 1)]
+}
+
 /// Cube texel (`face`, column `i`, row `j`) of an `n`x`n` face resampled from `e`: the mean of
 /// `ss`x`ss` bilinear taps at evenly spread points of the texel (what equirect_to_cube.comp does).
 pub fn cube_texel_from_equirect(
@@ -614,6 +696,44 @@ mod tests {
         assert!(
             (side - DVec3::splat(want)).abs().max_element() < 1e-3,
             "{side}"
+        );
+    }
+
+    #[test]
+    fn polygon_form_factor_matches_brute_force_and_sums_to_one() {
+        // Patches of all six faces tile the sphere: their form factors sum to exactly 1 (the
+        // cosine-weighted hemisphere is pi).
+        for n in [
+            DVec3::Y,
+            DVec3::new(0.3, -0.5, 0.81).normalize(),
+            DVec3::new(1.0, 1.0, 1.0).normalize(),
+        ] {
+            let mut total = 0.0;
+            for face in 0..6 {
+                for j in 0..3 {
+                    for i in 0..3 {
+                        total += polygon_form_factor(n, &cube_patch_corners(face, 3, i, j));
+                    }
+                }
+            }
+            assert!((total - 1.0).abs() < 1e-12, "sum {total} for n {n}");
+        }
+        // One face patch crossing the horizon, against a fine direct sum over its texels.
+        let n = DVec3::new(0.6, 0.2, -0.77).normalize();
+        let (face, k, i, j) = (4, 2, 1, 0);
+        let exact = polygon_form_factor(n, &cube_patch_corners(face, k, i, j));
+        let fine = 1024;
+        let mut sum = 0.0;
+        for tj in j * fine / k..(j + 1) * fine / k {
+            for ti in i * fine / k..(i + 1) * fine / k {
+                let d = cube_texel_dir(face, fine, ti, tj);
+                sum += n.dot(d).max(0.0) * cube_texel_solid_angle(fine, ti, tj);
+            }
+        }
+        let brute = sum / PI;
+        assert!(
+            (exact - brute).abs() < 1e-5 * brute.max(1e-3),
+            "exact {exact} vs brute force {brute}"
         );
     }
 

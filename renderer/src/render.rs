@@ -28,6 +28,17 @@ impl Lighting {
     }
 }
 
+/// Where the environment comes from.
+#[derive(Clone, Copy)]
+pub enum EnvSource<'a> {
+    Equirect(&'a Equirect),
+    /// Level-0 texels of a cube of `size`² faces (RGBA, face-major), e.g. the six-colour cube.
+    Cube {
+        size: u32,
+        texels: &'a [[f32; 4]],
+    },
+}
+
 /// Runs the environment and convolve stages for `eq`: equirect → cube (face `face_size`, or
 /// `environment::face_size_for`), MIP chain, irradiance, GGX prefilter.
 pub fn prepare_lighting(
@@ -36,10 +47,21 @@ pub fn prepare_lighting(
     face_size: Option<u32>,
     desc: IblDesc,
 ) -> Result<(Lighting, PassTimes)> {
-    let env = Environment::new(
-        ctx,
-        face_size.unwrap_or_else(|| environment::face_size_for(eq)),
-    )?;
+    prepare_lighting_from(ctx, EnvSource::Equirect(eq), face_size, desc)
+}
+
+/// `prepare_lighting` for any `EnvSource`.
+pub fn prepare_lighting_from(
+    ctx: &Context,
+    source: EnvSource,
+    face_size: Option<u32>,
+    desc: IblDesc,
+) -> Result<(Lighting, PassTimes)> {
+    let size = match source {
+        EnvSource::Equirect(eq) => face_size.unwrap_or_else(|| environment::face_size_for(eq)),
+        EnvSource::Cube { size, .. } => size,
+    };
+    let env = Environment::new(ctx, size)?;
     let ibl = match Ibl::new(ctx, &env, desc) {
         Ok(ibl) => ibl,
         Err(e) => {
@@ -49,14 +71,31 @@ pub fn prepare_lighting(
     };
     let lighting = Lighting { env, ibl };
     let result = (|| {
-        let src = environment::upload_equirect(ctx, &lighting.env, eq)?;
+        let src = match source {
+            EnvSource::Equirect(eq) => Some(environment::upload_equirect(ctx, &lighting.env, eq)?),
+            EnvSource::Cube { .. } => None,
+        };
         let mut ts = Timestamps::new(ctx, 8)?;
+        let mut staging = None;
         let run = ctx.run_commands(|cmd| {
             ts.reset(ctx, cmd);
             let (env, ibl) = (&lighting.env, &lighting.ibl);
-            ts.pass(ctx, cmd, "equirect→cube", || {
-                environment::record_equirect_to_cube(ctx, cmd, &src, env)
-            });
+            match (&src, source) {
+                (Some(src), _) => ts.pass(ctx, cmd, "equirect→cube", || {
+                    environment::record_equirect_to_cube(ctx, cmd, src, env)
+                }),
+                (None, EnvSource::Cube { texels, .. }) => {
+                    staging = Some(environment::record_cube_from_texels(
+                        ctx,
+                        cmd,
+                        env,
+                        texels,
+                        environment::Faces::ALL,
+                        true,
+                    )?)
+                }
+                (None, EnvSource::Equirect(_)) => unreachable!("equirect sources are uploaded"),
+            }
             ts.pass(ctx, cmd, "cube MIP chain", || {
                 environment::record_mip_chain(ctx, cmd, env)
             });
@@ -70,7 +109,12 @@ pub fn prepare_lighting(
         });
         let times = run.and_then(|_| ts.read(ctx));
         ts.destroy(ctx);
-        environment::destroy_equirect(ctx, src);
+        if let Some(src) = src {
+            environment::destroy_equirect(ctx, src);
+        }
+        if let Some(s) = staging {
+            gpu::destroy_buffer(ctx, s);
+        }
         times
     })();
     match result {
@@ -90,6 +134,9 @@ pub struct FrameSettings {
     pub exposure: f32,
     /// `None`: `Camera::framing` of the model's bounds.
     pub camera: Option<Camera>,
+    /// Shade the diffuse term the way McGuire et al. 2013 do (the environment's lowest MIP level),
+    /// for comparisons such as the seed's Fig. 4.
+    pub mcguire_diffuse: bool,
 }
 
 impl Default for FrameSettings {
@@ -100,6 +147,7 @@ impl Default for FrameSettings {
             format: OutputFormat::Srgb8,
             exposure: 1.0,
             camera: None,
+            mcguire_diffuse: false,
         }
     }
 }
@@ -200,13 +248,16 @@ pub fn render_frame(
         let camera = settings.camera.unwrap_or_else(|| {
             Camera::framing(Vec3::from(model.bounds_min), Vec3::from(model.bounds_max))
         });
-        let uniforms = FrameUniforms::new(
+        let mut uniforms = FrameUniforms::new(
             &camera,
             target.aspect(),
             settings.exposure,
             lighting.ibl.specular_max_lod(),
             settings.format,
         );
+        if settings.mcguire_diffuse {
+            uniforms.diffuse = [1.0, (lighting.env.levels() - 1) as f32, 0.0, 0.0];
+        }
         let mut ts = Timestamps::new(ctx, 4)?;
         let run = ctx.run_commands(|cmd| {
             ts.reset(ctx, cmd);
@@ -253,4 +304,33 @@ pub fn render_frame(
     scene.destroy(ctx);
     cleanup_pass(pass);
     result
+}
+
+/// Records what a frame must redo after level 0 of `changed` faces was rewritten (by capture, or
+/// any per-face source): their MIP chains, then the convolutions. Nothing at all when no face
+/// changed. Every irradiance texel and every prefiltered texel depends on all six faces (the
+/// all-faces and brute-force sums run over the whole sphere; wide GGX lobes too), so one changed
+/// face costs the full convolution: measured as the "irradiance" and "GGX prefilter" passes.
+/// Returns how many passes were recorded (0 or 3).
+pub fn record_lighting_update(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    lighting: &Lighting,
+    changed: environment::Faces,
+    ts: &mut Timestamps,
+) -> usize {
+    if changed.is_empty() {
+        return 0;
+    }
+    let (env, ibl) = (&lighting.env, &lighting.ibl);
+    ts.pass(ctx, cmd, "cube MIP update", || {
+        environment::record_mip_update(ctx, cmd, env, changed)
+    });
+    ts.pass(ctx, cmd, "irradiance", || {
+        convolve::record_irradiance(ctx, cmd, ibl)
+    });
+    ts.pass(ctx, cmd, "GGX prefilter", || {
+        convolve::record_prefilter(ctx, cmd, ibl)
+    });
+    3
 }

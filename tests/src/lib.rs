@@ -3,7 +3,8 @@
 
 use glam::{DVec3, Vec3};
 use renderer::context::{Context, ContextDesc};
-use renderer::model::{Material, Model, Primitive, Vertex};
+pub use renderer::model::uv_sphere;
+use renderer::model::Material;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -41,60 +42,6 @@ pub fn with_gpu<R>(f: impl FnOnce(&Context) -> anyhow::Result<R>) -> R {
         messages.join("\n")
     );
     result.unwrap_or_else(|e| panic!("{e:#}"))
-}
-
-/// A UV sphere of `radius` centred at `centre` with one material.
-pub fn uv_sphere(
-    centre: Vec3,
-    radius: f32,
-    rings: u32,
-    segments: u32,
-    material: Material,
-) -> Model {
-    let mut vertices = Vec::new();
-    for r in 0..=rings {
-        let theta = std::f32::consts::PI * r as f32 / rings as f32;
-        for s in 0..=segments {
-            let phi = 2.0 * std::f32::consts::PI * s as f32 / segments as f32;
-            let n = Vec3::new(
-                theta.sin() * phi.cos(),
-                theta.cos(),
-                -theta.sin() * phi.sin(),
-            );
-            vertices.push(Vertex {
-                position: (centre + radius * n).to_array(),
-                normal: n.to_array(),
-                uv: [s as f32 / segments as f32, r as f32 / rings as f32],
-                tangent: [0.0; 4],
-            });
-        }
-    }
-    let mut indices = Vec::new();
-    let row = segments + 1;
-    for r in 0..rings {
-        for s in 0..segments {
-            let (a, b) = (r * row + s, (r + 1) * row + s);
-            // Counter-clockwise seen from outside.
-            indices.extend_from_slice(&[a, b, a + 1, a + 1, b, b + 1]);
-        }
-    }
-    let triangle_count = indices.len() / 3;
-    Model {
-        name: "uv sphere".into(),
-        vertices,
-        primitives: vec![Primitive {
-            first_index: 0,
-            index_count: indices.len() as u32,
-            material: 0,
-        }],
-        indices,
-        materials: vec![material],
-        textures: Vec::new(),
-        bounds_min: (centre - Vec3::splat(radius)).to_array(),
-        bounds_max: (centre + Vec3::splat(radius)).to_array(),
-        triangle_count,
-        skipped_primitives: 0,
-    }
 }
 
 pub fn material(base: [f32; 3], metallic: f32, roughness: f32) -> Material {
@@ -139,31 +86,6 @@ pub fn rel_err(a: DVec3, b: DVec3) -> f64 {
     (a - b).length() / b.length().max(1e-12)
 }
 
-/// Float64 GGX-prefiltered radiance in direction r (n = v = r, Karis 2013), over every texel of
-/// the full map: sum L D(h) (r.l) dw / sum D(h) (r.l) dw, the integral that prefilter_ggx.comp
-/// estimates by importance sampling.
-pub fn prefiltered_ggx(e: &renderer::envmap::Equirect, r: DVec3, roughness: f64) -> DVec3 {
-    let alpha = (roughness * roughness).max(1e-4);
-    let mut num = DVec3::ZERO;
-    let mut den = 0.0;
-    for row in 0..e.height {
-        let omega = renderer::reference::equirect_texel_solid_angle(e.width, e.height, row);
-        for col in 0..e.width {
-            let l = e.texel_dir(row, col);
-            let r_dot_l = r.dot(l);
-            if r_dot_l <= 0.0 {
-                continue;
-            }
-            let h = (r + l).normalize();
-            let w = renderer::reference::ggx_d(r.dot(h), alpha) * r_dot_l * omega;
-            let t = e.texel(row, col);
-            num += DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64) * w;
-            den += w;
-        }
-    }
-    num / den
-}
-
 /// Float64 twin of ibl.glsl's ibl_shade (occlusion 1), with the float64 irradiance, prefiltered
 /// radiance and split-sum terms.
 pub fn shade_reference(
@@ -180,7 +102,7 @@ pub fn shade_reference(
     let diffuse_color = base * (1.0 - metallic);
     let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 4096);
     let refl = (2.0 * n.dot(v) * n - v).normalize();
-    let prefiltered = prefiltered_ggx(e, refl, roughness);
+    let prefiltered = r::prefiltered_ggx(e, refl, roughness);
     let irr = r::irradiance(e, n);
     let fr = DVec3::splat(1.0 - roughness).max(f0) - f0;
     let k_s = f0 + fr * (1.0 - n_dot_v).powi(5);

@@ -119,7 +119,7 @@ fn six_colour_cube_renders_finite_and_its_irradiance_matches_float64() {
                 ..Default::default()
             })
             .collect();
-        let r = convolve::probe(ctx, &lighting.ibl, &probes);
+        let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
         lighting.destroy(ctx);
         r
     });

@@ -21,7 +21,7 @@ fn irradiance_error(eq: &Equirect, count: usize) -> (f64, f64) {
                 ..Default::default()
             })
             .collect();
-        let r = convolve::probe(ctx, &lighting.ibl, &probes);
+        let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
         lighting.destroy(ctx);
         r
     });

@@ -2,7 +2,7 @@
 //! (probe_ibl.comp → ibl.glsl), against the float64 GGX lobe integral over the full map; and the
 //! split-sum DFG table against its float64 definition.
 
-use arlight_tests::{prefiltered_ggx, rel_err, with_gpu};
+use arlight_tests::{rel_err, with_gpu};
 use glam::DVec3;
 use renderer::convolve::{self, IblDesc, Probe};
 use renderer::envmap::load_equirect;
@@ -32,7 +32,7 @@ fn prefiltered_levels_match_float64() {
     }
     let got = with_gpu(|ctx| {
         let (lighting, _) = render::prepare_lighting(ctx, &eq, None, IblDesc::default())?;
-        let r = convolve::probe(ctx, &lighting.ibl, &probes);
+        let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
         lighting.destroy(ctx);
         r
     });
@@ -41,7 +41,7 @@ fn prefiltered_levels_match_float64() {
     let mut k = 0;
     for d in &dirs {
         for &r in &roughs {
-            let want = prefiltered_ggx(&eq, *d, r);
+            let want = reference::prefiltered_ggx(&eq, *d, r);
             let g = got[k].prefiltered;
             let e = rel_err(DVec3::new(g[0] as f64, g[1] as f64, g[2] as f64), want);
             if on_levels.contains(&r) {
@@ -113,7 +113,7 @@ fn dfg_table_matches_float64() {
                 ..desc
             },
         )?;
-        let r = convolve::probe(ctx, &lighting.ibl, &probes);
+        let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
         lighting.destroy(ctx);
         r
     });

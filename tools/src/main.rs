@@ -6,12 +6,16 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use renderer::context::{Context, ContextDesc};
-use renderer::convolve::IblDesc;
+use renderer::convolve::{IblDesc, Quality};
 use renderer::forward::OutputFormat;
 use renderer::render::{self, FrameSettings, PassTimes};
 use renderer::{envmap, model};
 use std::path::PathBuf;
 use std::time::Instant;
+
+mod eval_ibl;
+mod plot;
+mod spheres_cmd;
 
 #[derive(Parser)]
 #[command(
@@ -30,6 +34,17 @@ enum Command {
     Render(RenderArgs),
     /// List the Vulkan devices arlight can use.
     Devices,
+    /// Decompose a model into spheres for the ground shadows (seed section 1.1).
+    Spheres(spheres_cmd::SpheresArgs),
+    /// Measure speed against error.
+    #[command(subcommand)]
+    Eval(EvalCommand),
+}
+
+#[derive(Subcommand)]
+enum EvalCommand {
+    /// Every diffuse and glossy IBL method against float64 truth, on real maps.
+    Ibl(eval_ibl::EvalIblArgs),
 }
 
 #[derive(clap::Args)]
@@ -56,6 +71,16 @@ struct RenderArgs {
     /// Enable the Khronos validation layer (also: ARLIGHT_VALIDATION=1).
     #[arg(long)]
     validation: bool,
+    /// IBL quality preset (see the README's convolution section).
+    #[arg(long, value_enum, default_value_t = QualityArg::High)]
+    quality: QualityArg,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum QualityArg {
+    Low,
+    Medium,
+    High,
 }
 
 fn print_times(times: &PassTimes) {
@@ -86,13 +111,22 @@ fn render(args: RenderArgs) -> Result<()> {
         model_path.display(),
         model.triangle_count
     );
-    let (lighting, mut times) = render::prepare_lighting(&ctx, &eq, None, IblDesc::default())?;
+    let (lighting, mut times) = render::prepare_lighting(
+        &ctx,
+        &eq,
+        None,
+        IblDesc::for_quality(match args.quality {
+            QualityArg::Low => Quality::Low,
+            QualityArg::Medium => Quality::Medium,
+            QualityArg::High => Quality::High,
+        }),
+    )?;
     let settings = FrameSettings {
         width: args.width,
         height: args.height,
         format: OutputFormat::Srgb8,
         exposure: args.exposure,
-        camera: None,
+        ..Default::default()
     };
     let result = render::render_frame(&ctx, &lighting, &model, &settings);
     lighting.destroy(&ctx);
@@ -129,6 +163,8 @@ fn main() {
     let result = match cli.command {
         Command::Render(a) => render(a),
         Command::Devices => devices(),
+        Command::Eval(EvalCommand::Ibl(a)) => eval_ibl::run(a),
+        Command::Spheres(a) => spheres_cmd::run(a),
     };
     if let Err(e) = result {
         // One clear line (the context chain joined), exit code 1: no panic, no backtrace.

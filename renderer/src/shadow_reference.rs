@@ -1,0 +1,865 @@
+//! Float64 ground truth of the seed's shadow factor (supplemental §1.2), for the sphere set and for
+//! the real mesh, plus the seed's one-sphere closed forms as float64 twins of the GPU's GLSL.
+//!
+//! The seed's eq. (1): for a point p on the ground plane with normal n = +Y,
+//!
+//! F(p) = 1 − ∫_{occluded} L(ω)(ω·n) dω / ∫_{H²(n)} L(ω)(ω·n) dω.
+//!
+//! Here both integrals are sums over the texels of an equirect map whose centre direction ω has
+//! ω·n > 0, each texel weighted by its exact solid angle Ω (see `reference::
+//! equirect_texel_solid_angle`): the occluded sum keeps the texels whose ray p + tω (t > 0) is
+//! blocked. Radiance is RGB and F is one number, so L is weighted by its luminance
+//! Y = 0.2126 R + 0.7152 G + 0.0722 B (Rec. 709 / sRGB primaries, the maps' working space).
+//! With a black upper hemisphere both sums are 0: there is no light to block and F is 1 (the
+//! ground keeps its camera colour), never NaN.
+//!
+//! Cost: one ray per (point, hemisphere texel); [`downsample_equirect`] makes a smaller map whose
+//! texels carry exactly the same radiance × solid angle, and [`shadow_grid`] spreads points over
+//! all cores.
+
+use std::f64::consts::PI;
+
+use glam::DVec3;
+
+use crate::envmap::Equirect;
+use crate::model::Model;
+use crate::reference::equirect_texel_solid_angle;
+use crate::spheres::Sphere;
+
+/// Rec. 709 luminance weights (the sRGB primaries' Y row).
+pub const LUMINANCE: [f64; 3] = [0.2126, 0.7152, 0.0722];
+
+/// Rec. 709 relative luminance of linear RGB.
+pub fn luminance(rgb: DVec3) -> f64 {
+    rgb.dot(DVec3::from(LUMINANCE))
+}
+
+/// The ground plane's normal: every point's hemisphere is the one around +Y.
+const N: DVec3 = DVec3::Y;
+
+// ---------------------------------------------------------------------------------------------
+// Eq. (1) by summation over the map
+
+/// One upper-hemisphere texel: centre direction and weight Ω·(ω·n)·Y(L).
+struct HemiTexel {
+    dir: DVec3,
+    weight: f64,
+}
+
+/// The texels of `e` with ω·n > 0 and a non-zero weight (black texels change neither sum).
+fn hemisphere_texels(e: &Equirect) -> Vec<HemiTexel> {
+    let mut out = Vec::new();
+    for row in 0..e.height {
+        let omega = equirect_texel_solid_angle(e.width, e.height, row);
+        for col in 0..e.width {
+            let dir = e.texel_dir(row, col);
+            let cos = dir.dot(N);
+            if cos <= 0.0 {
+                continue;
+            }
+            let weight = omega * cos * luminance(DVec3::from(e.texel(row, col).map(f64::from)));
+            if weight > 0.0 {
+                out.push(HemiTexel { dir, weight });
+            }
+        }
+    }
+    out
+}
+
+/// Eq. (1) as visible/total (= 1 − occluded/total), 1.0 when total is 0 (black environment).
+fn shadow_factor_with(texels: &[HemiTexel], blocked: impl Fn(DVec3) -> bool) -> f64 {
+    let mut total = 0.0;
+    let mut visible = 0.0;
+    for t in texels {
+        total += t.weight;
+        if !blocked(t.dir) {
+            visible += t.weight;
+        }
+    }
+    if total > 0.0 {
+        visible / total
+    } else {
+        1.0
+    }
+}
+
+/// Eq. (1) at `p` against a set of spheres, exact visibility per texel. Returns 1.0 for a black
+/// environment (nothing to shadow); 0.0 when p is inside a sphere (every ray is blocked).
+pub fn shadow_factor_spheres(e: &Equirect, p: DVec3, spheres: &[Sphere]) -> f64 {
+    shadow_factor_spheres_texels(&hemisphere_texels(e), p, spheres)
+}
+
+/// A sphere as seen from p: its cap of directions {ω : ω·axis ≥ cos α}.
+struct Cap {
+    axis: DVec3,
+    cos_alpha: f64,
+}
+
+fn shadow_factor_spheres_texels(texels: &[HemiTexel], p: DVec3, spheres: &[Sphere]) -> f64 {
+    let mut caps = Vec::with_capacity(spheres.len());
+    let mut inside = false;
+    for s in spheres {
+        let c = DVec3::from(s.centre.map(f64::from));
+        let r = f64::from(s.radius);
+        let v = c - p;
+        let d2 = v.length_squared();
+        if d2 <= r * r {
+            inside = true;
+            continue;
+        }
+        // A sphere entirely below the plane of p blocks no upward ray.
+        if v.dot(N) + r <= 0.0 {
+            continue;
+        }
+        // The ray p + tω (t > 0) hits the sphere iff the angle between ω and the centre
+        // direction is at most α, sin α = r/d: cos α = √(d² − r²)/d (> 0 outside the sphere).
+        let d = d2.sqrt();
+        caps.push(Cap {
+            axis: v / d,
+            cos_alpha: (d2 - r * r).sqrt() / d,
+        });
+    }
+    shadow_factor_with(texels, |w| {
+        inside || caps.iter().any(|c| w.dot(c.axis) >= c.cos_alpha)
+    })
+}
+
+/// Eq. (1) at `p` against the real mesh (any-hit rays through `bvh`). Returns 1.0 for a black
+/// environment.
+pub fn shadow_factor_mesh(e: &Equirect, p: DVec3, bvh: &Bvh) -> f64 {
+    shadow_factor_with(&hemisphere_texels(e), |w| bvh.occluded(p, w))
+}
+
+/// What blocks the light in [`shadow_grid`].
+#[derive(Clone, Copy)]
+pub enum Occluder<'a> {
+    Spheres(&'a [Sphere]),
+    Mesh(&'a Bvh),
+}
+
+/// [`shadow_factor_spheres`] or [`shadow_factor_mesh`] at every point, on all cores (contiguous
+/// runs of points per thread; each value is computed exactly as the one-point function does).
+pub fn shadow_grid(e: &Equirect, points: &[DVec3], occluder: Occluder) -> Vec<f64> {
+    let texels = hemisphere_texels(e);
+    let texels = &texels;
+    let one = move |p: DVec3| match occluder {
+        Occluder::Spheres(s) => shadow_factor_spheres_texels(texels, p, s),
+        Occluder::Mesh(bvh) => shadow_factor_with(texels, |w| bvh.occluded(p, w)),
+    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let per_thread = points.len().div_ceil(threads).max(1);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = points
+            .chunks(per_thread)
+            .map(|chunk| scope.spawn(move || chunk.iter().map(|&p| one(p)).collect::<Vec<_>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("shadow worker thread panicked"))
+            .collect()
+    })
+}
+
+/// `n`×`n` points of the ground plane y = 0: the cell centres of the square
+/// [−half_size, half_size]² (x and z), row by row (z outer, x inner). The placed models stand
+/// centred on x = z = 0.
+pub fn ground_grid(half_size: f64, n: usize) -> Vec<DVec3> {
+    let step = 2.0 * half_size / n as f64;
+    let at = |i: usize| -half_size + (i as f64 + 0.5) * step;
+    (0..n)
+        .flat_map(|iz| (0..n).map(move |ix| DVec3::new(at(ix), 0.0, at(iz))))
+        .collect()
+}
+
+/// A `factor`× smaller copy of `e` (both dimensions) for faster shadow sums.
+///
+/// Each output texel is the solid-angle-weighted mean of its `factor`×`factor` source block,
+/// L = Σ L_i Ω_i / Σ Ω_i. The block covers exactly the output texel (the output's rows are unions
+/// of source rows), so Σ Ω_i is its exact solid angle and radiance × solid angle is preserved per
+/// texel, hence per row band and in total, up to the f32 rounding of the stored radiance. (A
+/// plain mean would shift energy towards the poles, where a row's texels are smaller.)
+///
+/// # Panics
+/// If `factor` is 0 or does not divide both dimensions.
+pub fn downsample_equirect(e: &Equirect, factor: usize) -> Equirect {
+    assert!(
+        factor > 0
+            && e.width / factor * factor == e.width
+            && e.height / factor * factor == e.height,
+        "{}: downsample factor {factor} must divide {}x{}",
+        e.name,
+        e.width,
+        e.height
+    );
+    let (w, h) = (e.width / factor, e.height / factor);
+    let mut texels = Vec::with_capacity(w * h);
+    for row in 0..h {
+        for col in 0..w {
+            let mut sum = DVec3::ZERO;
+            let mut omega_sum = 0.0;
+            for r in row * factor..(row + 1) * factor {
+                let omega = equirect_texel_solid_angle(e.width, e.height, r);
+                for c in col * factor..(col + 1) * factor {
+                    sum += DVec3::from(e.texel(r, c).map(f64::from)) * omega;
+                    omega_sum += omega;
+                }
+            }
+            texels.push((sum / omega_sum).as_vec3().into());
+        }
+    }
+    Equirect {
+        width: w,
+        height: h,
+        texels,
+        name: format!("{} (downsampled {factor}x)", e.name),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ray casting against the mesh
+
+/// Rays start this far along the ray at the earliest (metres, for unit directions): a triangle
+/// passing through the origin itself (the ground contact of an object standing on y = 0) is not
+/// a blocker, anything from 1 nm on is.
+pub const RAY_T_MIN: f64 = 1e-9;
+
+/// |det| below this fraction of |e₁|·|e₂|·|d| means the ray is parallel to the triangle's plane
+/// (or the triangle is degenerate): a miss. Such rays graze the triangle in a set of measure zero.
+const PARALLEL_EPS: f64 = 1e-12;
+
+/// Möller–Trumbore ray–triangle intersection in f64: the distance t along `dir` (unit) of the
+/// hit, if any with t > [`RAY_T_MIN`]. Edges and vertices count as inside (u, v ≥ 0, u + v ≤ 1),
+/// so a ray through an edge shared by two triangles hits at least one of them (up to rounding:
+/// Möller–Trumbore is not watertight, which can only matter for rays within ~1e-16 of an edge).
+pub fn ray_triangle(origin: DVec3, dir: DVec3, tri: &[DVec3; 3]) -> Option<f64> {
+    let e1 = tri[1] - tri[0];
+    let e2 = tri[2] - tri[0];
+    let pv = dir.cross(e2);
+    let det = e1.dot(pv);
+    if det.abs() <= PARALLEL_EPS * e1.length() * e2.length() * dir.length() {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let tv = origin - tri[0];
+    let u = tv.dot(pv) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let qv = tv.cross(e1);
+    let v = dir.dot(qv) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let t = e2.dot(qv) * inv;
+    (t > RAY_T_MIN).then_some(t)
+}
+
+/// A bounding volume hierarchy over a model's triangles (f64 copies of its positions), for
+/// any-hit shadow rays.
+///
+/// Build: median split on the longest axis of the triangle centroids' bounds, leaves of at most
+/// [`Bvh::LEAF_SIZE`] triangles; the tree is balanced, so its depth is ⌈log₂(n)⌉ at most.
+/// Node boxes are padded by a tiny margin so that rounding in the slab test never culls a hit
+/// that [`ray_triangle`] would report.
+pub struct Bvh {
+    nodes: Vec<Node>,
+    triangles: Vec<[DVec3; 3]>,
+}
+
+/// Depth-first layout: an inner node's left child follows it, `right` indexes the other.
+struct Node {
+    lo: DVec3,
+    hi: DVec3,
+    /// Leaf: first triangle and count (> 0). Inner: count = 0.
+    first: u32,
+    count: u32,
+    right: u32,
+}
+
+impl Bvh {
+    pub const LEAF_SIZE: usize = 4;
+
+    /// Builds the tree over every triangle of `model` with finite, in-range vertices (others can
+    /// block nothing and are left out).
+    pub fn build(model: &Model) -> Bvh {
+        let mut triangles = Vec::with_capacity(model.indices.len() / 3);
+        for tri in model.indices.chunks_exact(3) {
+            let v: Option<Vec<DVec3>> = tri
+                .iter()
+                .map(|&i| {
+                    model
+                        .vertices
+                        .get(i as usize)
+                        .map(|v| DVec3::from(v.position.map(f64::from)))
+                        .filter(|p| p.is_finite())
+                })
+                .collect();
+            if let Some(v) = v {
+                triangles.push([v[0], v[1], v[2]]);
+            }
+        }
+        let mut order: Vec<u32> = (0..triangles.len() as u32).collect();
+        let centroids: Vec<DVec3> = triangles
+            .iter()
+            .map(|t| (t[0] + t[1] + t[2]) / 3.0)
+            .collect();
+        let mut nodes = Vec::new();
+        if !triangles.is_empty() {
+            build_node(&triangles, &centroids, &mut order, 0, &mut nodes);
+        }
+        let triangles = order.iter().map(|&i| triangles[i as usize]).collect();
+        Bvh { nodes, triangles }
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// Whether the ray `origin + t·dir` hits any triangle for some t > [`RAY_T_MIN`] (`dir` is
+    /// normalised first, so t is in metres). Stops at the first hit found.
+    pub fn occluded(&self, origin: DVec3, dir: DVec3) -> bool {
+        if self.nodes.is_empty() {
+            return false;
+        }
+        let dir = dir.normalize();
+        // 1/0 = ±inf makes the slab of a zero component (−inf, inf) or empty; 0·inf = NaN (the
+        // origin on a slab plane, the ray inside it) is ignored by f64::min/max below.
+        let inv = dir.recip();
+        let mut stack = [0u32; 64];
+        let mut top = 1; // stack[0] = root
+        while top > 0 {
+            top -= 1;
+            let index = stack[top];
+            let node = &self.nodes[index as usize];
+            if !slab_hit(node, origin, inv) {
+                continue;
+            }
+            if node.count > 0 {
+                let first = node.first as usize;
+                let leaf = &self.triangles[first..first + node.count as usize];
+                if leaf.iter().any(|t| ray_triangle(origin, dir, t).is_some()) {
+                    return true;
+                }
+            } else {
+                stack[top] = node.right;
+                stack[top + 1] = index + 1;
+                top += 2;
+            }
+        }
+        false
+    }
+}
+
+fn slab_hit(node: &Node, origin: DVec3, inv: DVec3) -> bool {
+    let t0 = (node.lo - origin) * inv;
+    let t1 = (node.hi - origin) * inv;
+    let mut t_enter = 0.0f64;
+    let mut t_exit = f64::INFINITY;
+    for axis in 0..3 {
+        let (a, b) = (t0[axis], t1[axis]);
+        // f64::min/max return the other operand when one is NaN.
+        t_enter = t_enter.max(a.min(b));
+        t_exit = t_exit.min(a.max(b));
+    }
+    t_enter <= t_exit
+}
+
+fn build_node(
+    triangles: &[[DVec3; 3]],
+    centroids: &[DVec3],
+    order: &mut [u32],
+    first: usize,
+    nodes: &mut Vec<Node>,
+) -> u32 {
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    let mut clo = lo;
+    let mut chi = hi;
+    for &i in order.iter() {
+        for v in &triangles[i as usize] {
+            lo = lo.min(*v);
+            hi = hi.max(*v);
+        }
+        clo = clo.min(centroids[i as usize]);
+        chi = chi.max(centroids[i as usize]);
+    }
+    // Pad by a relative 1e-9 of the box size plus an absolute 1e-12 m (flat boxes).
+    let pad = DVec3::splat((hi - lo).max_element() * 1e-9 + 1e-12);
+    let index = nodes.len() as u32;
+    nodes.push(Node {
+        lo: lo - pad,
+        hi: hi + pad,
+        first: first as u32,
+        count: order.len() as u32,
+        right: 0,
+    });
+    if order.len() <= Bvh::LEAF_SIZE {
+        return index;
+    }
+    let extent = chi - clo;
+    let axis = if extent.x >= extent.y && extent.x >= extent.z {
+        0
+    } else if extent.y >= extent.z {
+        1
+    } else {
+        2
+    };
+    let mid = order.len() / 2;
+    order.select_nth_unstable_by(mid, |&a, &b| {
+        centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis])
+    });
+    let (left, right) = order.split_at_mut(mid);
+    build_node(triangles, centroids, left, first, nodes);
+    let right_index = build_node(triangles, centroids, right, first + mid, nodes);
+    let node = &mut nodes[index as usize];
+    node.count = 0;
+    node.right = right_index;
+    index
+}
+
+// ---------------------------------------------------------------------------------------------
+// The seed's closed forms for one sphere (float64 twins of the GLSL)
+
+/// The solid angle of the cone of directions from `p` that hit the sphere: 2π(1 − cos α) with
+/// sin α = r/d (computed as 2π·sin²α/(1 + cos α), accurate for small spheres). 4π when p is
+/// inside or on the sphere (d ≤ r): every direction hits it.
+pub fn sphere_cap_solid_angle(p: DVec3, centre: DVec3, radius: f64) -> f64 {
+    let d2 = (centre - p).length_squared();
+    if d2 <= radius * radius {
+        return 4.0 * PI;
+    }
+    let sin2 = radius * radius / d2;
+    let cos = (1.0 - sin2).sqrt();
+    2.0 * PI * sin2 / (1.0 + cos)
+}
+
+/// The seed's eq. (3): (1/π)∫_{cap} (ω·n) dω = cos(ω) sin²(α), ω the angle between n = +Y and the
+/// direction to the centre, sin α = r/d. Exact only while the cap is entirely above the horizon
+/// (ω + α ≤ 90°); this is the formula as printed, NOT clipped: it goes negative for a centre
+/// below the horizon (callers clamp). For p inside or on the sphere (d ≤ r) it returns 1 (the
+/// whole hemisphere blocked), as [`cap_cosine_integral_clipped`] does.
+pub fn seed_eq3_unclipped(p: DVec3, centre: DVec3, radius: f64) -> f64 {
+    let v = centre - p;
+    let d2 = v.length_squared();
+    if d2 <= radius * radius {
+        return 1.0;
+    }
+    let cos_omega = v.dot(N) / d2.sqrt();
+    cos_omega * radius * radius / d2
+}
+
+/// (1/π)∫_{cap ∩ H²} (ω·n) dω exactly, for the cap of directions from `p` that hit the sphere,
+/// n = +Y: the fraction of a constant environment's irradiance the sphere blocks.
+///
+/// Derivation. ∫ (ω·n) dω over a region of the upper hemisphere is the area of its orthographic
+/// projection onto the plane ⟂ n (the unit disk). Put the centre direction at angle β from n
+/// (the seed's ω) in the x–n plane; the cap's boundary circle (centre cos α·axis, radius sin α)
+/// projects to an ellipse with centre x_c = sin β cos α and semi-axes a_x = sin α cos β (along x)
+/// and a_y = sin α.
+/// - β + α ≤ 90°: the cap is above the horizon and projects onto the whole ellipse,
+///   area π sin²α cos β: eq. (3).
+/// - β − α ≥ 90°: the cap is below the horizon: 0.
+/// - Otherwise the cap crosses the horizon. On the horizon (|ω| = 1 in the disk) the cap is
+///   x ≥ x₀ = cos α / sin β, and the ellipse touches the unit circle at x = x₀. The projected
+///   region is bounded by the part of the ellipse on the zenith side of x = x₀ and by the unit
+///   circle for x ≥ x₀, so its area is
+///   a_x a_y [π − acos u + u√(1 − u²)] + [acos x₀ − x₀√(1 − x₀²)], u = (x₀ − x_c)/a_x = cot α cot β
+///   (the first term an ellipse segment with signed a_x: for β > 90° it subtracts the part of
+///   the disk segment that lies outside the cap; the second the unit disk's segment x ≥ x₀).
+///   Both terms are continuous at the case boundaries (u = x₀ = 1 at β + α = 90°).
+///
+/// Inside or on the sphere (d ≤ r) every ray is blocked: 1.
+pub fn cap_cosine_integral_clipped(p: DVec3, centre: DVec3, radius: f64) -> f64 {
+    let v = centre - p;
+    let d2 = v.length_squared();
+    if d2 <= radius * radius {
+        return 1.0;
+    }
+    let d = d2.sqrt();
+    let sin_a = radius / d;
+    let sin2_a = radius * radius / d2;
+    let cos_a = (1.0 - sin2_a).sqrt();
+    let cos_b = v.dot(N) / d;
+    if cos_b >= sin_a {
+        return cos_b * sin2_a;
+    }
+    if cos_b <= -sin_a {
+        return 0.0;
+    }
+    // Crossing the horizon: sin β > cos α ≥ 0, so sin β > 0.
+    let sin_b = (v - N * v.dot(N)).length() / d;
+    let x0 = (cos_a / sin_b).clamp(-1.0, 1.0);
+    let u = (cos_a * cos_b / (sin_a * sin_b)).clamp(-1.0, 1.0);
+    let ellipse = sin2_a * cos_b * (PI - u.acos() + u * (1.0 - u * u).sqrt());
+    let disk = x0.acos() - x0 * (1.0 - x0 * x0).sqrt();
+    ((ellipse + disk) / PI).clamp(0.0, 1.0)
+}
+
+/// The seed's eq. (4) for one sphere: F = 1 − cos(ω) sin²(α) · Y(L_cap) / Y(L_H²), luminance Y
+/// per [`luminance`] (Rec. 709).
+///
+/// From eqs. (1)–(2), for the formula to be exact `l_cap` must be the cosine-weighted mean
+/// radiance over the visible cap and `l_hemisphere` the cosine-weighted mean over the hemisphere
+/// (E/π, the "irradiance" of `reference`); `cos_omega_sin2_alpha` is eq. (3) (or, past the
+/// horizon, [`cap_cosine_integral_clipped`]). The result is clamped to [0, 1] (a cap brighter than
+/// its share, or a negative unclipped eq. (3), would leave it); a black hemisphere gives 1.
+pub fn seed_eq4(l_cap: DVec3, l_hemisphere: DVec3, cos_omega_sin2_alpha: f64) -> f64 {
+    let y_hemisphere = luminance(l_hemisphere);
+    if y_hemisphere.is_nan() || y_hemisphere <= 0.0 {
+        return 1.0;
+    }
+    (1.0 - cos_omega_sin2_alpha * luminance(l_cap) / y_hemisphere).clamp(0.0, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reference::fibonacci_sphere;
+    use crate::spheres::{self, Rng, SphereRule};
+    use std::path::Path;
+    use std::time::Instant;
+
+    fn sphere(c: DVec3, r: f64) -> Sphere {
+        Sphere {
+            centre: c.as_vec3().into(),
+            radius: r as f32,
+        }
+    }
+
+    #[test]
+    fn sphere_straight_above_matches_the_closed_form() {
+        let e = Equirect::constant(1024, 512, [1.0; 3]);
+        for (h, r) in [(1.0, 0.5), (0.3, 0.05), (0.2, 0.15)] {
+            let c = DVec3::new(0.0, h, 0.0);
+            let f = shadow_factor_spheres(&e, DVec3::ZERO, &[sphere(c, r)]);
+            // Use the f32 radius and centre the sum sees.
+            let (rf, hf) = (r as f32 as f64, h as f32 as f64);
+            let want = 1.0 - (rf / hf).powi(2);
+            // The cap's edge is a circle of latitude: the sum can miss or add at most the row
+            // it cuts through, whose share is ≈ (1/π)·2π·sinα·cosα·Δθ, Δθ = π/H.
+            let alpha = (rf / hf).asin();
+            let row_share = 2.0 * alpha.sin() * alpha.cos() * PI / e.height as f64;
+            println!(
+                "sphere at height {h}, radius {r}: summed F {f:.6}, 1 − sin²α {want:.6} \
+                 (one row's share {row_share:.6})"
+            );
+            assert!((f - want).abs() < row_share, "{f} vs {want}");
+            assert!(
+                (cap_cosine_integral_clipped(DVec3::ZERO, c, r) - (r / h).powi(2)).abs() < 1e-15
+            );
+        }
+        // Off axis too, against the clipped closed form (a cap crossing the horizon).
+        let c = DVec3::new(0.3, 0.05, -0.1);
+        let f = shadow_factor_spheres(&e, DVec3::ZERO, &[sphere(c, 0.1)]);
+        let want =
+            1.0 - cap_cosine_integral_clipped(DVec3::ZERO, c.as_vec3().as_dvec3(), 0.1f32 as f64);
+        assert!((f - want).abs() < 2e-3, "{f} vs {want}");
+    }
+
+    /// (1/π)∫_{cap ∩ H²}(ω·n)dω by brute force over `dirs` (equal solid angles 4π/N).
+    fn brute_force(dirs: &[DVec3], p: DVec3, c: DVec3, r: f64) -> f64 {
+        let v = c - p;
+        let d = v.length();
+        let axis = v / d;
+        let cos_alpha = (1.0 - r * r / (d * d)).sqrt();
+        let sum: f64 = dirs
+            .iter()
+            .filter(|w| w.y > 0.0 && w.dot(axis) >= cos_alpha)
+            .map(|w| w.y)
+            .sum();
+        sum * 4.0 / dirs.len() as f64
+    }
+
+    #[test]
+    fn clipped_cap_integral_against_eq3_and_brute_force() {
+        let p = DVec3::new(0.1, 0.0, -0.2);
+        // Fully above the horizon: identical to eq. (3).
+        let mut rng = Rng::new(5);
+        for _ in 0..1000 {
+            let dir =
+                DVec3::new(rng.next_f64() - 0.5, rng.next_f64(), rng.next_f64() - 0.5).normalize();
+            let d = 0.05 + rng.next_f64();
+            let r = rng.next_f64() * d * 0.99;
+            let c = p + dir * d;
+            let (clipped, eq3) = (
+                cap_cosine_integral_clipped(p, c, r),
+                seed_eq3_unclipped(p, c, r),
+            );
+            if dir.y >= r / d {
+                assert!((clipped - eq3).abs() < 1e-13, "{clipped} vs {eq3}");
+            } else {
+                assert!(clipped > eq3 - 1e-15 || eq3 < 0.0, "{clipped} vs {eq3}");
+            }
+        }
+        // Crossing the horizon: 2·10⁶ Fibonacci directions, 10⁶ of them in the hemisphere.
+        let dirs = fibonacci_sphere(2_000_000);
+        println!("cap crossing the horizon, centre at elevation e, half angle α (n = +Y):");
+        println!("    e      α    clipped    brute-force  eq.3 unclipped  eq.3 − clipped");
+        let mut worst: f64 = 0.0;
+        for alpha_deg in [5.0f64, 20.0, 45.0, 70.0] {
+            for elev_deg in [-60.0f64, -30.0, -10.0, -2.0, 0.0, 2.0, 10.0, 30.0, 60.0] {
+                let (alpha, elev) = (alpha_deg.to_radians(), elev_deg.to_radians());
+                let d = 0.5;
+                let r = d * alpha.sin();
+                let c = p + DVec3::new(elev.cos() * 0.6, elev.sin(), elev.cos() * 0.8) * d;
+                let clipped = cap_cosine_integral_clipped(p, c, r);
+                let brute = brute_force(&dirs, p, c, r);
+                let eq3 = seed_eq3_unclipped(p, c, r);
+                worst = worst.max((clipped - brute).abs());
+                if elev.abs() < alpha + 1e-9 {
+                    println!(
+                        "  {elev_deg:5.0}  {alpha_deg:5.0}  {clipped:.6}  {brute:.6}     {eq3:+.6}       {:+.6}",
+                        eq3 - clipped
+                    );
+                }
+                assert!(
+                    (clipped - brute).abs() < 1e-3,
+                    "elevation {elev_deg}°, α {alpha_deg}°: {clipped} vs brute force {brute}"
+                );
+            }
+        }
+        println!("largest |clipped − brute force| {worst:.2e}");
+        // p inside or on the sphere, and a cap entirely below.
+        assert_eq!(cap_cosine_integral_clipped(p, p + DVec3::X * 0.1, 0.2), 1.0);
+        assert_eq!(seed_eq3_unclipped(p, p, 0.2), 1.0);
+        assert_eq!(cap_cosine_integral_clipped(p, p - DVec3::Y, 0.5), 0.0);
+        assert_eq!(sphere_cap_solid_angle(p, p, 0.1), 4.0 * PI);
+        // Solid angle: 2π(1 − cos α).
+        let omega = sphere_cap_solid_angle(p, p + DVec3::new(0.0, 2.0, 0.0), 1.0);
+        assert!((omega - 2.0 * PI * (1.0 - 30f64.to_radians().cos())).abs() < 1e-14);
+        let tiny = sphere_cap_solid_angle(p, p + DVec3::X, 1e-9);
+        assert!((tiny - PI * 1e-18).abs() < 1e-30);
+    }
+
+    #[test]
+    fn eq4_matches_the_summed_shadow_of_one_sphere() {
+        // A sky brighter towards the zenith and to +X.
+        let e = Equirect::from_fn(512, 256, "gradient sky", |d| {
+            let v = (0.2 + d.y.max(0.0) + 0.5 * d.x.max(0.0)) as f32;
+            [v, 0.8 * v, 0.6 * v]
+        });
+        let p = DVec3::ZERO;
+        for c in [
+            DVec3::new(0.0, 0.3, 0.0),
+            DVec3::new(0.2, 0.25, 0.1),
+            DVec3::new(-0.3, 0.08, 0.0),
+        ] {
+            let r = 0.07;
+            let s = sphere(c, r);
+            let (c, r) = (DVec3::from(s.centre.map(f64::from)), f64::from(s.radius));
+            // Cosine-weighted mean radiances over the cap and over the hemisphere, from texels.
+            let axis = (c - p).normalize();
+            let cos_alpha = (1.0 - r * r / (c - p).length_squared()).sqrt();
+            let (mut cap, mut cap_w, mut hemi, mut hemi_w) = (DVec3::ZERO, 0.0, DVec3::ZERO, 0.0);
+            for row in 0..e.height {
+                let omega = equirect_texel_solid_angle(e.width, e.height, row);
+                for col in 0..e.width {
+                    let w = e.texel_dir(row, col);
+                    if w.y <= 0.0 {
+                        continue;
+                    }
+                    let l = DVec3::from(e.texel(row, col).map(f64::from));
+                    hemi += l * omega * w.y;
+                    hemi_w += omega * w.y;
+                    if w.dot(axis) >= cos_alpha {
+                        cap += l * omega * w.y;
+                        cap_w += omega * w.y;
+                    }
+                }
+            }
+            let eq4 = seed_eq4(
+                cap / cap_w,
+                hemi / hemi_w,
+                cap_cosine_integral_clipped(p, c, r),
+            );
+            let summed = shadow_factor_spheres(&e, p, &[s]);
+            // eq. (4) takes the cap's area from the closed form, the sum from whole texels: they
+            // differ by at most about one texel row along the cap's edge (as above).
+            let sin_alpha = r / (c - p).length();
+            let row_share = 2.0 * sin_alpha * PI / e.height as f64;
+            println!("one sphere at {c}: eq. (4) {eq4:.5}, summed eq. (1) {summed:.5}");
+            assert!((eq4 - summed).abs() < row_share, "{eq4} vs {summed}");
+        }
+        assert_eq!(seed_eq4(DVec3::ONE, DVec3::ZERO, 0.5), 1.0);
+        assert_eq!(seed_eq4(DVec3::ONE, DVec3::ONE, 0.25), 0.75);
+        assert_eq!(seed_eq4(DVec3::ONE * 10.0, DVec3::ONE, 0.25), 0.0);
+    }
+
+    #[test]
+    fn black_environment_gives_one() {
+        let e = Equirect::constant(64, 32, [0.0; 3]);
+        let s = [sphere(DVec3::new(0.0, 0.1, 0.0), 0.05)];
+        assert_eq!(shadow_factor_spheres(&e, DVec3::ZERO, &s), 1.0);
+        let bunny = spheres::tests::bunny();
+        let bvh = Bvh::build(&bunny);
+        assert_eq!(shadow_factor_mesh(&e, DVec3::ZERO, &bvh), 1.0);
+        let grid = shadow_grid(&e, &ground_grid(0.3, 4), Occluder::Spheres(&s));
+        assert!(grid.iter().all(|&f| f == 1.0));
+        // Black above, bright below the horizon: still nothing to shadow.
+        let lower = Equirect::from_fn(64, 32, "lower half", |d| {
+            [if d.y < 0.0 { 5.0 } else { 0.0 }; 3]
+        });
+        assert_eq!(shadow_factor_spheres(&lower, DVec3::ZERO, &s), 1.0);
+        // Inside a sphere: fully shadowed.
+        let white = Equirect::constant(64, 32, [1.0; 3]);
+        assert_eq!(
+            shadow_factor_spheres(&white, DVec3::new(0.0, 0.1, 0.0), &s),
+            0.0
+        );
+    }
+
+    #[test]
+    fn downsampling_preserves_radiance_times_solid_angle() {
+        let e = Equirect::from_fn(256, 128, "test", |d| {
+            let v = (1.0 + 3.0 * d.y * d.y + d.x.max(0.0).powi(8) * 50.0) as f32;
+            [v, 0.5 * v, 0.1]
+        });
+        let small = downsample_equirect(&e, 4);
+        assert_eq!((small.width, small.height), (64, 32));
+        let band = |m: &Equirect, rows: std::ops::Range<usize>| -> DVec3 {
+            let mut s = DVec3::ZERO;
+            for r in rows {
+                let omega = equirect_texel_solid_angle(m.width, m.height, r);
+                for c in 0..m.width {
+                    s += DVec3::from(m.texel(r, c).map(f64::from)) * omega;
+                }
+            }
+            s
+        };
+        let mut worst: f64 = 0.0;
+        for row in 0..small.height {
+            let a = band(&small, row..row + 1);
+            let b = band(&e, 4 * row..4 * row + 4);
+            worst = worst.max(((a - b) / b).abs().max_element());
+        }
+        println!("downsample 4x: worst relative ΣLΩ change per row band {worst:.2e}");
+        assert!(worst < 1e-6, "{worst}");
+        let same = downsample_equirect(&e, 1);
+        assert_eq!(same.texels, e.texels);
+    }
+
+    #[test]
+    fn bvh_agrees_with_brute_force() {
+        let bunny = spheres::tests::bunny();
+        let bvh = Bvh::build(&bunny);
+        assert_eq!(bvh.triangle_count(), bunny.indices.len() / 3);
+        let triangles: Vec<[DVec3; 3]> = bunny
+            .indices
+            .chunks_exact(3)
+            .map(|t| {
+                [0, 1, 2]
+                    .map(|k| DVec3::from(bunny.vertices[t[k] as usize].position.map(f64::from)))
+            })
+            .collect();
+        let mut rng = Rng::new(77);
+        let mut hits = 0;
+        for i in 0..1000 {
+            // Origins in and around the bunny's box, on the ground for a third of them; some
+            // rays along the axes.
+            let mut o = DVec3::new(
+                0.4 * (rng.next_f64() - 0.5),
+                0.35 * rng.next_f64(),
+                0.4 * (rng.next_f64() - 0.5),
+            );
+            if i % 3 == 0 {
+                o.y = 0.0;
+            }
+            let d = match i % 10 {
+                0 => DVec3::Y,
+                1 => DVec3::NEG_X,
+                _ => DVec3::new(
+                    rng.next_f64() - 0.5,
+                    rng.next_f64() - 0.5,
+                    rng.next_f64() - 0.5,
+                )
+                .normalize(),
+            };
+            let brute = triangles.iter().any(|t| ray_triangle(o, d, t).is_some());
+            assert_eq!(bvh.occluded(o, d), brute, "ray {i}: {o} + t·{d}");
+            hits += brute as usize;
+        }
+        println!("BVH vs brute force: 1000 rays agree, {hits} hit");
+        assert!(hits > 100 && hits < 900);
+        // An empty model blocks nothing.
+        let empty = spheres::tests::mesh("empty", &[], &[]);
+        assert!(!Bvh::build(&empty).occluded(DVec3::ZERO, DVec3::Y));
+    }
+
+    #[test]
+    fn grid_equals_one_point_functions() {
+        let e = Equirect::constant(64, 32, [1.0; 3]);
+        let bunny = spheres::tests::bunny();
+        let bvh = Bvh::build(&bunny);
+        let d = spheres::decompose(&bunny, 8, 5000, 1, SphereRule::MeanDistance, None).unwrap();
+        let points = ground_grid(0.3, 5);
+        let s = shadow_grid(&e, &points, Occluder::Spheres(&d.spheres));
+        let m = shadow_grid(&e, &points, Occluder::Mesh(&bvh));
+        for (i, &p) in points.iter().enumerate() {
+            assert_eq!(s[i], shadow_factor_spheres(&e, p, &d.spheres));
+            assert_eq!(m[i], shadow_factor_mesh(&e, p, &bvh));
+        }
+    }
+
+    /// Mean and largest |F_spheres − F_mesh| over the grid.
+    fn grid_error(a: &[f64], b: &[f64]) -> (f64, f64) {
+        let diffs: Vec<f64> = a.iter().zip(b).map(|(x, y)| (x - y).abs()).collect();
+        let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
+        (mean, diffs.iter().cloned().fold(0.0, f64::max))
+    }
+
+    #[test]
+    fn bunny_mesh_versus_spheres() {
+        let bunny = spheres::tests::bunny();
+        let bvh = Bvh::build(&bunny);
+        let courtyard = crate::envmap::load_equirect(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/env/courtyard.hdr"),
+        )
+        .unwrap();
+        let envs = [
+            Equirect::constant(64, 32, [1.0; 3]),
+            downsample_equirect(&courtyard, 8),
+        ];
+        let points = ground_grid(0.3, 16);
+        let t0 = Instant::now();
+        let mesh: Vec<Vec<f64>> = envs
+            .iter()
+            .map(|e| shadow_grid(e, &points, Occluder::Mesh(&bvh)))
+            .collect();
+        println!(
+            "mesh shadow, 16x16 grid over ±0.3 m, {} maps: {:.2} s",
+            envs.len(),
+            t0.elapsed().as_secs_f64()
+        );
+        let rules = [
+            SphereRule::MeanDistance,
+            SphereRule::MaxDistance,
+            SphereRule::RmsDistance,
+            SphereRule::InsetMean { inset: 0.5 },
+        ];
+        println!("|F_spheres − F_mesh| (mean / max), 100k samples, seed 1:");
+        println!("count rule       uniform white       courtyard (128x64)");
+        let mut best_100 = f64::INFINITY;
+        for count in [16, 64, 100] {
+            let set = spheres::sample_surface(&bunny, 100_000, 1).unwrap();
+            let km = spheres::kmeans(&set.points, count, 1, 300, 1e-4, None).unwrap();
+            for rule in rules {
+                let s = spheres::fit_spheres(&set.points, &set.normals, &km, rule);
+                let mut line = format!("{count:5} {:10}", rule.name());
+                for (e, m) in envs.iter().zip(&mesh) {
+                    let f = shadow_grid(e, &points, Occluder::Spheres(&s));
+                    let (mean, max) = grid_error(&f, m);
+                    line += &format!("  {mean:.4} / {max:.4}  ");
+                    if count == 100 {
+                        best_100 = best_100.min(mean);
+                    }
+                }
+                println!("{line}");
+            }
+        }
+        // A loose sanity bound only: the rule is chosen from these numbers, not asserted here.
+        assert!(
+            best_100 < 0.1,
+            "best mean error with 100 spheres {best_100}"
+        );
+    }
+}
