@@ -10,9 +10,9 @@ layout(set = 0, binding = 1) uniform samplerCube specular_cube;
 layout(set = 0, binding = 2) uniform sampler2D dfg_table;
 struct Probe { vec4 n_roughness; vec4 v_metallic; vec4 base_color; };
 struct Result { vec4 irradiance; vec4 prefiltered; vec4 dfg; vec4 shaded; vec4 mcguire_diffuse; vec4 mcguire_glossy; };
-layout(std430, set = 0, binding = 3) readonly buffer Probes { Probe probes[]; };
-layout(std430, set = 0, binding = 4) writeonly buffer Results { Result results[]; };
-layout(set = 0, binding = 5) uniform samplerCube environment;
+layout(std430, set = 0, binding = 4) readonly buffer Probes { Probe probes[]; };
+layout(std430, set = 0, binding = 5) writeonly buffer Results { Result results[]; };
+layout(set = 0, binding = 3) uniform samplerCube environment;
 layout(push_constant) uniform Push { uint count; float max_lod; float env_size; float env_max_lod; } pc;
 
 void main() {

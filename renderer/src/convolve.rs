@@ -105,12 +105,13 @@ impl Default for IblDesc {
 /// Speed/accuracy presets, chosen from `arlight eval ibl`'s measurements (docs/IBL_EVAL.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Quality {
-    /// SH9: a 9-coefficient reduction, ~1 ms on lavapipe, but 3–40% RMS irradiance error (worst
-    /// on maps with a sun) and no glossy change: for environments that change every frame.
+    /// SH9: a 9-coefficient reduction, 2.4 ms on lavapipe, but 12% mean RMS irradiance error over
+    /// the nine real maps (39% on sunrise): for environments that change every frame.
     Low,
-    /// Brute force over a 16² source level: 0.3% RMS on the courtyard map at 1/14 of `High`'s cost.
+    /// Brute force over a 32² source level: 0.69% mean RMS (2.4% worst map) at a quarter of
+    /// `High`'s cost (326 ms against 1329 ms on lavapipe).
     Medium,
-    /// Brute force over a 64² source level: ~0.1–0.2% RMS on the real maps (the default).
+    /// Brute force over a 64² source level: 0.31% mean RMS, 1.0% on the worst map (the default).
     High,
 }
 
@@ -123,7 +124,7 @@ impl IblDesc {
                 ..d
             },
             Quality::Medium => IblDesc {
-                irradiance_source_size: 16,
+                irradiance_source_size: 32,
                 ..d
             },
             Quality::High => d,
@@ -714,66 +715,26 @@ pub fn probe(
     ibl: &Ibl,
     probes: &[Probe],
 ) -> Result<Vec<ProbeResult>> {
-    use vk::DescriptorType as D;
-    let kernel = gpu::create_kernel(
-        ctx,
-        shaders::PROBE_IBL_COMP,
-        "probe_ibl",
-        &[
-            D::COMBINED_IMAGE_SAMPLER,
-            D::COMBINED_IMAGE_SAMPLER,
-            D::COMBINED_IMAGE_SAMPLER,
-            D::STORAGE_BUFFER,
-            D::STORAGE_BUFFER,
-            D::COMBINED_IMAGE_SAMPLER,
-        ],
-        16,
-    )?;
-    let input =
-        gpu::create_buffer_with_data(ctx, probes, vk::BufferUsageFlags::STORAGE_BUFFER, "probes")?;
-    let output = gpu::create_buffer(
-        ctx,
-        (probes.len() * std::mem::size_of::<ProbeResult>()) as u64,
-        vk::BufferUsageFlags::STORAGE_BUFFER,
-        gpu_allocator::MemoryLocation::GpuToCpu,
-        "probe results",
-    )?;
-    let set = gpu::allocate_set(
-        ctx,
-        kernel.set_layout,
-        &[
-            Bind::Sampled(ibl.irradiance.view, ibl.sampler),
-            Bind::Sampled(ibl.specular.view, ibl.sampler),
-            Bind::Sampled(ibl.dfg.view, ibl.sampler),
-            Bind::StorageBuffer(input.handle),
-            Bind::StorageBuffer(output.handle),
-            Bind::Sampled(env.cube.view, env.sampler),
-        ],
-    )?;
     let push: [u32; 4] = [
         probes.len() as u32,
         ibl.specular_max_lod().to_bits(),
         (env.size as f32).to_bits(),
         ((env.levels() - 1) as f32).to_bits(),
     ];
-    let run = ctx.run_commands(|cmd| {
-        gpu::dispatch(
-            ctx,
-            cmd,
-            &kernel,
-            set,
-            &push,
-            [gpu::groups(probes.len() as u32, 64), 1, 1],
-        );
-        gpu::compute_to_host_barrier(ctx, cmd);
-        Ok(())
-    });
-    let results = run.and_then(|_| gpu::read_buffer::<ProbeResult>(&output, probes.len()));
-    gpu::free_set(ctx, set);
-    gpu::destroy_buffer(ctx, input);
-    gpu::destroy_buffer(ctx, output);
-    gpu::destroy_kernel(ctx, kernel);
-    results
+    let samplers = [
+        (ibl.irradiance.view, ibl.sampler),
+        (ibl.specular.view, ibl.sampler),
+        (ibl.dfg.view, ibl.sampler),
+        (env.cube.view, env.sampler),
+    ];
+    gpu::run_queries(
+        ctx,
+        shaders::PROBE_IBL_COMP,
+        "probe_ibl",
+        &samplers,
+        probes,
+        &push,
+    )
 }
 
 fn create_allfaces_kernel(ctx: &Context) -> Result<Kernel> {

@@ -816,3 +816,64 @@ impl Timestamps {
         unsafe { ctx.device.destroy_query_pool(self.pool, None) };
     }
 }
+
+/// Runs a query kernel (a test harness or an evaluation): `spirv` reads `samplers` at bindings
+/// 0..n, its queries at binding n and writes one `R` per query at binding n+1, 64 invocations per
+/// workgroup, with push constants `push`. Everything it creates is freed, on errors too.
+pub fn run_queries<Q: Copy, R: Copy + Default, P: Copy>(
+    ctx: &Context,
+    spirv: &[u8],
+    name: &str,
+    samplers: &[(vk::ImageView, vk::Sampler)],
+    queries: &[Q],
+    push: &P,
+) -> Result<Vec<R>> {
+    if queries.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut types = vec![vk::DescriptorType::COMBINED_IMAGE_SAMPLER; samplers.len()];
+    types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
+    let kernel = create_kernel(ctx, spirv, name, &types, std::mem::size_of::<P>() as u32)?;
+    let mut input = None;
+    let mut output = None;
+    let mut set = None;
+    let result = (|| {
+        let i = input.insert(create_buffer_with_data(
+            ctx,
+            queries,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            name,
+        )?);
+        let o = output.insert(create_buffer(
+            ctx,
+            std::mem::size_of_val(&R::default()) as u64 * queries.len() as u64,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuToCpu,
+            name,
+        )?);
+        let mut binds: Vec<Bind> = samplers.iter().map(|&(v, s)| Bind::Sampled(v, s)).collect();
+        binds.extend([Bind::StorageBuffer(i.handle), Bind::StorageBuffer(o.handle)]);
+        let s = *set.insert(allocate_set(ctx, kernel.set_layout, &binds)?);
+        ctx.run_commands(|cmd| {
+            dispatch(
+                ctx,
+                cmd,
+                &kernel,
+                s,
+                push,
+                [groups(queries.len() as u32, 64), 1, 1],
+            );
+            compute_to_host_barrier(ctx, cmd);
+            Ok(())
+        })?;
+        read_buffer::<R>(o, queries.len())
+    })();
+    if let Some(s) = set {
+        free_set(ctx, s);
+    }
+    for b in [input, output].into_iter().flatten() {
+        destroy_buffer(ctx, b);
+    }
+    destroy_kernel(ctx, kernel);
+    result
+}

@@ -23,6 +23,7 @@ pub mod reference;
 pub mod render;
 pub mod sh;
 pub mod shadow_reference;
+pub mod shadows;
 pub mod spheres;
 
 /// SPIR-V of every stage in `shaders-glsl/`, compiled by build.rs.

@@ -201,6 +201,7 @@ fn cmgen_peer(path: &Path, eq: &Equirect) -> Option<String> {
         let t = std::time::Instant::now();
         let status = std::process::Command::new("cmgen")
             .arg("--sh=3")
+            .arg("--sh-window=no")
             .arg(format!("--sh-output={}", out.display()))
             .arg(path)
             .stdout(std::process::Stdio::null())
@@ -220,7 +221,11 @@ fn cmgen_peer(path: &Path, eq: &Equirect) -> Option<String> {
         .flat_map(|i| (0..3).map(move |c| (i, c)))
         .map(|(i, c)| (ours[i][c] - theirs[i][c]).abs())
         .fold(0.0, f64::max);
-    Some(format!("cmgen --sh=3: {:.0} ms wall (whole process, CPU); its SH9 vs our float64 projection: max |Δ| = {:.2e} of |L00|", median(times), worst / l00))
+    Some(format!(
+        "cmgen --sh=3 --sh-window=no: {:.0} ms wall (whole process, CPU); its SH9 vs our float64 projection: max |Δ| = {:.2e} of |L00|",
+        median(times),
+        worst / l00
+    ))
 }
 
 fn evaluate_map(
