@@ -226,6 +226,35 @@ pub fn prefiltered_ggx(e: &Equirect, r: DVec3, roughness: f64) -> DVec3 {
     }
 }
 
+/// Float64 single-scattering GGX specular reflection at (n, v): the full lobe integral
+/// sum_texels L(l) D(h) V(n.v, n.l) F(v.h) (n.l) dw over every texel of the map, with Smith
+/// height-correlated V and Schlick's Fresnel from `f0` (alpha = roughness^2). What the split sum
+/// (prefiltered radiance times F0 A + B) approximates.
+pub fn ggx_lobe_integral(e: &Equirect, n: DVec3, v: DVec3, roughness: f64, f0: DVec3) -> DVec3 {
+    let alpha = (roughness * roughness).max(1e-4);
+    let n_dot_v = n.dot(v).max(1e-4);
+    let mut sum = DVec3::ZERO;
+    for row in 0..e.height {
+        let omega = equirect_texel_solid_angle(e.width, e.height, row);
+        for col in 0..e.width {
+            let l = e.texel_dir(row, col);
+            let n_dot_l = n.dot(l);
+            if n_dot_l <= 0.0 {
+                continue;
+            }
+            let h = (v + l).normalize();
+            let f = f0 + (DVec3::ONE - f0) * (1.0 - v.dot(h).clamp(0.0, 1.0)).powi(5);
+            let w = ggx_d(n.dot(h).max(0.0), alpha)
+                * smith_ggx_correlated_v(n_dot_v, n_dot_l, alpha)
+                * n_dot_l
+                * omega;
+            let t = e.texel(row, col);
+            sum += DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64) * f * w;
+        }
+    }
+    sum
+}
+
 /// `prefiltered_ggx` for many (direction, roughness) pairs, on every core.
 pub fn prefiltered_ggx_many(e: &Equirect, queries: &[(DVec3, f64)]) -> Vec<DVec3> {
     let threads = std::thread::available_parallelism()

@@ -101,7 +101,12 @@ pub fn shade_reference(
     let f0 = DVec3::splat(0.04).lerp(base, metallic);
     let diffuse_color = base * (1.0 - metallic);
     let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 4096);
-    let refl = (2.0 * n.dot(v) * n - v).normalize();
+    // ibl.glsl's ibl_specular_dir: the mirror direction pulled towards n by alpha².
+    let alpha = roughness * roughness;
+    let refl = (2.0 * n.dot(v) * n - v)
+        .normalize()
+        .lerp(n, alpha * alpha)
+        .normalize();
     let prefiltered = r::prefiltered_ggx(e, refl, roughness);
     let irr = r::irradiance(e, n);
     let fr = DVec3::splat(1.0 - roughness).max(f0) - f0;

@@ -131,3 +131,95 @@ fn dfg_table_matches_float64() {
         );
     }
 }
+
+/// The split sum as the pass evaluates it (GPU prefiltered radiance times F0·A + B from the GPU DFG
+/// table, here for a white metal, F0 = 1) against the float64 GGX lobe integral at (n, v,
+/// roughness): the error of the whole single-scattering specular approximation, grazing views
+/// included.
+#[test]
+fn split_sum_against_the_full_ggx_lobe() {
+    let eq = load_equirect(&renderer::default_environment_path()).unwrap();
+    let normals = reference::fibonacci_sphere(12);
+    let mut cases = Vec::new();
+    for n in &normals {
+        // A view 30° and 70° off the normal, in a plane through n.
+        let t = n
+            .cross(if n.y.abs() < 0.9 { DVec3::Y } else { DVec3::X })
+            .normalize();
+        for angle in [30f64, 70.0] {
+            let v = (*n * angle.to_radians().cos() + t * angle.to_radians().sin()).normalize();
+            for r in [0.4, 0.6, 0.8] {
+                cases.push((*n, v, r));
+            }
+        }
+    }
+    let probes: Vec<Probe> = cases
+        .iter()
+        .map(|(n, v, r)| {
+            // ibl.glsl's ibl_specular_dir: the mirror direction pulled towards n by alpha².
+            let r: f64 = *r;
+            let f = (r * r) * (r * r);
+            let refl = (2.0 * n.dot(*v) * *n - *v)
+                .normalize()
+                .lerp(*n, f)
+                .normalize();
+            // n_roughness carries the lookup direction: the prefiltered lookup happens there.
+            Probe {
+                n_roughness: [refl.x as f32, refl.y as f32, refl.z as f32, r as f32],
+                v_metallic: [v.x as f32, v.y as f32, v.z as f32, 1.0],
+                base_color: [1.0; 4],
+            }
+        })
+        .collect();
+    // The DFG lookup needs n.v: a second probe set with the true normal.
+    let dfg_probes: Vec<Probe> = cases
+        .iter()
+        .map(|(n, v, r)| Probe {
+            n_roughness: [n.x as f32, n.y as f32, n.z as f32, *r as f32],
+            v_metallic: [v.x as f32, v.y as f32, v.z as f32, 1.0],
+            base_color: [1.0; 4],
+        })
+        .collect();
+    let (got, dfg) = with_gpu(|ctx| {
+        let (lighting, _) = render::prepare_lighting(ctx, &eq, None, IblDesc::default())?;
+        let a = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
+        let b = convolve::probe(ctx, &lighting.env, &lighting.ibl, &dfg_probes);
+        lighting.destroy(ctx);
+        Ok((a?, b?))
+    });
+    let (mut sum2, mut worst) = (0.0, 0.0f64);
+    let mut by_angle = [(0.0, 0.0, 0.0f64); 2]; // 30°, 70°: (sum of squares, count, max)
+    for (i, (n, v, r)) in cases.iter().enumerate() {
+        let truth = reference::ggx_lobe_integral(&eq, *n, *v, *r, DVec3::ONE);
+        let p = got[i].prefiltered;
+        let ab = dfg[i].dfg;
+        let split = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64) * (ab[0] + ab[1]) as f64;
+        let e = rel_err(split, truth);
+        let k = usize::from(n.dot(*v) < 0.5);
+        by_angle[k].0 += e * e;
+        by_angle[k].1 += 1.0;
+        by_angle[k].2 = by_angle[k].2.max(e);
+        sum2 += e * e;
+        worst = worst.max(e);
+    }
+    let rms = (sum2 / cases.len() as f64).sqrt();
+    for (k, angle) in ["30°", "70°"].iter().enumerate() {
+        let (s2, n, m) = by_angle[k];
+        println!(
+            "split sum vs full GGX lobe, view {angle} off the normal: rel_rms {:.1}% max {:.1}%",
+            (s2 / n).sqrt() * 100.0,
+            m * 100.0
+        );
+    }
+    println!(
+        "split sum vs full GGX lobe (white metal, roughness 0.4-0.8): rel_rms {:.1}% max {:.1}%",
+        rms * 100.0,
+        worst * 100.0
+    );
+    // Measured on the courtyard map: 47% RMS, worst 209% at 70° views; the split sum's known
+    // weakness (the lobe stretches at grazing views and n = v = r is assumed when prefiltering).
+    assert!(
+        rms < 0.6 && worst < 2.5,
+        "split sum: rms {rms}, max {worst}"
+    );
+}
