@@ -197,6 +197,21 @@ fn irradiance_tile(texels: &[WeightedTexel], normals: &[DVec3]) -> Vec<DVec3> {
     (0..normals.len()).map(|k| sum[k] / weight[k]).collect()
 }
 
+/// Calls `f(direction, exact solid angle, radiance)` for every texel of `e`, row by row.
+pub fn for_each_texel(e: &Equirect, mut f: impl FnMut(DVec3, f64, DVec3)) {
+    for row in 0..e.height {
+        let omega = equirect_texel_solid_angle(e.width, e.height, row);
+        for col in 0..e.width {
+            let t = e.texel(row, col);
+            f(
+                e.texel_dir(row, col),
+                omega,
+                DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64),
+            );
+        }
+    }
+}
+
 /// Float64 GGX-prefiltered radiance in direction `r` (n = v = r, Karis 2013), over every texel of
 /// the map: sum L D(h) (r.l) dw / sum D(h) (r.l) dw with h = normalize(r + l): the integral that the
 /// prefiltered specular cube stores at perceptual roughness `roughness` (alpha = roughness^2).
@@ -204,21 +219,14 @@ pub fn prefiltered_ggx(e: &Equirect, r: DVec3, roughness: f64) -> DVec3 {
     let alpha = (roughness * roughness).max(1e-4);
     let mut num = DVec3::ZERO;
     let mut den = 0.0;
-    for row in 0..e.height {
-        let omega = equirect_texel_solid_angle(e.width, e.height, row);
-        for col in 0..e.width {
-            let l = e.texel_dir(row, col);
-            let r_dot_l = r.dot(l);
-            if r_dot_l <= 0.0 {
-                continue;
-            }
-            let h = (r + l).normalize();
-            let w = ggx_d(r.dot(h), alpha) * r_dot_l * omega;
-            let t = e.texel(row, col);
-            num += DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64) * w;
+    for_each_texel(e, |l, omega, radiance| {
+        let r_dot_l = r.dot(l);
+        if r_dot_l > 0.0 {
+            let w = ggx_d(r.dot((r + l).normalize()), alpha) * r_dot_l * omega;
+            num += radiance * w;
             den += w;
         }
-    }
+    });
     if den > 0.0 {
         num / den
     } else {
@@ -234,25 +242,48 @@ pub fn ggx_lobe_integral(e: &Equirect, n: DVec3, v: DVec3, roughness: f64, f0: D
     let alpha = (roughness * roughness).max(1e-4);
     let n_dot_v = n.dot(v).max(1e-4);
     let mut sum = DVec3::ZERO;
-    for row in 0..e.height {
-        let omega = equirect_texel_solid_angle(e.width, e.height, row);
-        for col in 0..e.width {
-            let l = e.texel_dir(row, col);
-            let n_dot_l = n.dot(l);
-            if n_dot_l <= 0.0 {
-                continue;
-            }
+    for_each_texel(e, |l, omega, radiance| {
+        let n_dot_l = n.dot(l);
+        if n_dot_l > 0.0 {
             let h = (v + l).normalize();
             let f = f0 + (DVec3::ONE - f0) * (1.0 - v.dot(h).clamp(0.0, 1.0)).powi(5);
             let w = ggx_d(n.dot(h).max(0.0), alpha)
                 * smith_ggx_correlated_v(n_dot_v, n_dot_l, alpha)
                 * n_dot_l
                 * omega;
-            let t = e.texel(row, col);
-            sum += DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64) * f * w;
+            sum += radiance * f * w;
+        }
+    });
+    sum
+}
+
+/// Direction pairs `2 eps` radians apart straddling every cube-face edge (16 per edge), flattened
+/// (pair k is entries 2k and 2k+1): the probes of the seam metric.
+pub fn cube_edge_pairs(eps: f64) -> Vec<DVec3> {
+    let mut dirs = Vec::new();
+    for face in 0..6 {
+        for k in 0..16 {
+            let t = (k as f64 + 0.5) / 16.0;
+            for (s0, t0) in [(0.0, t), (1.0, t), (t, 0.0), (t, 1.0)] {
+                let d = cube_dir(face, s0, t0);
+                let out = (d - cube_dir(face, 0.5, 0.5)).normalize();
+                let tangent = (out - d * d.dot(out)).normalize();
+                dirs.push((d - tangent * eps).normalize());
+                dirs.push((d + tangent * eps).normalize());
+            }
         }
     }
-    sum
+    dirs
+}
+
+/// The seam metric: the largest relative jump |a - b| / |(a + b)/2| between the values at the two
+/// directions of each `cube_edge_pairs` pair.
+pub fn largest_jump(values: &[DVec3]) -> f64 {
+    values
+        .chunks(2)
+        .filter(|p| p.len() == 2)
+        .map(|p| (p[0] - p[1]).length() / (0.5 * (p[0] + p[1])).length().max(1e-12))
+        .fold(0.0, f64::max)
 }
 
 /// `prefiltered_ggx` for many (direction, roughness) pairs, on every core.

@@ -49,20 +49,13 @@ struct HemiTexel {
 /// The texels of `e` with ω·n > 0 and a non-zero weight (black texels change neither sum).
 fn hemisphere_texels(e: &Equirect) -> Vec<HemiTexel> {
     let mut out = Vec::new();
-    for row in 0..e.height {
-        let omega = equirect_texel_solid_angle(e.width, e.height, row);
-        for col in 0..e.width {
-            let dir = e.texel_dir(row, col);
-            let cos = dir.dot(N);
-            if cos <= 0.0 {
-                continue;
-            }
-            let weight = omega * cos * luminance(DVec3::from(e.texel(row, col).map(f64::from)));
-            if weight > 0.0 {
-                out.push(HemiTexel { dir, weight });
-            }
+    crate::reference::for_each_texel(e, |dir, omega, radiance| {
+        let cos = dir.dot(N);
+        let weight = omega * cos * luminance(radiance);
+        if cos > 0.0 && weight > 0.0 {
+            out.push(HemiTexel { dir, weight });
         }
-    }
+    });
     out
 }
 

@@ -62,26 +62,6 @@ fn probes(dirs: &[DVec3]) -> Vec<Probe> {
         .collect()
 }
 
-/// Directions on both sides of every cube edge, `eps` radians apart.
-fn edge_pairs(eps: f64) -> Vec<(DVec3, DVec3)> {
-    let mut pairs = Vec::new();
-    for face in 0..6 {
-        for k in 0..16 {
-            let t = (k as f64 + 0.5) / 16.0;
-            for (s0, t0) in [(0.0, t), (1.0, t), (t, 0.0), (t, 1.0)] {
-                let d = reference::cube_dir(face, s0, t0);
-                let out = (d - reference::cube_dir(face, 0.5, 0.5)).normalize();
-                let tangent = (out - d * d.dot(out)).normalize();
-                pairs.push((
-                    (d - tangent * eps).normalize(),
-                    (d + tangent * eps).normalize(),
-                ));
-            }
-        }
-    }
-    pairs
-}
-
 #[test]
 fn allfaces_is_exact_on_the_six_colour_cube() {
     let mut dirs = reference::fibonacci_sphere(2000);
@@ -133,17 +113,14 @@ fn allfaces_is_exact_on_the_six_colour_cube() {
 
 #[test]
 fn allfaces_is_seamless_where_mcguire_is_not() {
-    let pairs = edge_pairs(1e-3);
-    let dirs: Vec<DVec3> = pairs.iter().flat_map(|p| [p.0, p.1]).collect();
+    let dirs = reference::cube_edge_pairs(1e-3);
     let jumps = |values: &[[f32; 4]]| -> f64 {
-        values
-            .chunks(2)
-            .map(|p| {
-                let a = DVec3::new(p[0][0] as f64, p[0][1] as f64, p[0][2] as f64);
-                let b = DVec3::new(p[1][0] as f64, p[1][1] as f64, p[1][2] as f64);
-                (a - b).length() / (0.5 * (a + b)).length().max(1e-9)
-            })
-            .fold(0.0, f64::max)
+        reference::largest_jump(
+            &values
+                .iter()
+                .map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64))
+                .collect::<Vec<_>>(),
+        )
     };
     let dir4: Vec<[f32; 4]> = dirs
         .iter()

@@ -78,32 +78,12 @@ fn errors(got: impl Iterator<Item = DVec3>, truth: &[DVec3]) -> (f64, f64) {
     ((sum2 / n.max(1) as f64).sqrt(), max)
 }
 
-/// Pairs of directions 2e-3 rad apart across every cube-face edge (16 per edge).
+/// The seam metric's probe pairs (2e-3 rad apart across every cube-face edge).
 pub fn edge_pairs() -> Vec<DVec3> {
-    let eps = 1e-3;
-    let mut dirs = Vec::new();
-    for face in 0..6 {
-        for k in 0..16 {
-            let t = (k as f64 + 0.5) / 16.0;
-            for (s0, t0) in [(0.0, t), (1.0, t), (t, 0.0), (t, 1.0)] {
-                let d = reference::cube_dir(face, s0, t0);
-                let out = (d - reference::cube_dir(face, 0.5, 0.5)).normalize();
-                let tangent = (out - d * d.dot(out)).normalize();
-                dirs.push((d - tangent * eps).normalize());
-                dirs.push((d + tangent * eps).normalize());
-            }
-        }
-    }
-    dirs
+    reference::cube_edge_pairs(1e-3)
 }
 
-/// Largest relative jump between consecutive pairs of values.
-pub fn largest_jump(values: &[DVec3]) -> f64 {
-    values
-        .chunks(2)
-        .map(|p| (p[0] - p[1]).length() / (0.5 * (p[0] + p[1])).length().max(1e-12))
-        .fold(0.0, f64::max)
-}
+use reference::largest_jump;
 
 fn probes_of(dirs: &[DVec3], roughness: f64) -> Vec<Probe> {
     dirs.iter()
