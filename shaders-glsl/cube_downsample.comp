@@ -18,13 +18,15 @@ void main() {
     uvec3 id = gl_GlobalInvocationID + uvec3(0u, 0u, pc.face_base);
     if (id.x >= pc.dst_size || id.y >= pc.dst_size) return;
     uint child_size = 2u * pc.dst_size;
-    vec3 sum = vec3(0.0);
+    vec4 sum = vec4(0.0);
     float wsum = 0.0;
     for (uint k = 0u; k < 4u; ++k) {
         uvec2 c = 2u * id.xy + uvec2(k & 1u, k >> 1u);
         float w = table.solid_angle[pc.table_offset + c.y * child_size + c.x];
-        sum += w * imageLoad(src, ivec3(c, id.z)).rgb;
+        sum += w * imageLoad(src, ivec3(c, id.z));
         wsum += w;
     }
-    imageStore(dst, ivec3(id), nearest_half(vec4(sum / wsum, 1.0)));
+    // Alpha is averaged like colour: 1 stays 1 for an environment, and the capture's coverage cube
+    // (alpha = fraction seen, colour premultiplied) becomes its pull pyramid.
+    imageStore(dst, ivec3(id), nearest_half(sum / wsum));
 }

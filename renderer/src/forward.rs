@@ -13,6 +13,7 @@ use crate::environment::Environment;
 use crate::gpu::{self, state, Bind, Buffer, Image, ImageDesc};
 use crate::model::{AlphaMode, Model, Texture, Vertex};
 use crate::shaders;
+use crate::shadows::ShadowGpu;
 use anyhow::{Context as _, Result};
 use ash::vk;
 use glam::{Mat4, Vec3};
@@ -129,8 +130,10 @@ pub struct Target {
     pub format: OutputFormat,
     pub extent: vk::Extent2D,
     pub samples: vk::SampleCountFlags,
-    /// The single-sample image the pass resolves into (and the only one stored).
-    pub output: Image,
+    /// The single-sample image the pass resolves into (and the only one stored): owned by the
+    /// target (headless runs, read back), or a swapchain image (`Target::for_image`).
+    pub output: Option<Image>,
+    pub output_handle: vk::Image,
     msaa: Option<Image>,
     depth: Image,
     framebuffer: vk::Framebuffer,
@@ -143,10 +146,13 @@ pub struct ForwardPass {
     depth_format: vk::Format,
     frame_layout: vk::DescriptorSetLayout,
     material_layout: vk::DescriptorSetLayout,
+    /// Set 2: the shadow catcher's spheres and cells (`shadows::ShadowGpu`).
+    pub shadow_layout: vk::DescriptorSetLayout,
     pipeline_layout: vk::PipelineLayout,
     /// Indexed by (double_sided as usize) + 2 * (blend as usize).
     object_pipelines: [vk::Pipeline; 4],
     background_pipeline: vk::Pipeline,
+    ground_pipeline: vk::Pipeline,
     frame_buffer: Buffer,
     frame_set: vk::DescriptorSet,
 }
@@ -228,7 +234,12 @@ impl ForwardPass {
             vk::ShaderStageFlags::VERTEX | fs,
         )?;
         let material_layout = gpu::create_set_layout(ctx, &[D::COMBINED_IMAGE_SAMPLER; 5], fs)?;
-        let set_layouts = [frame_layout, material_layout];
+        let shadow_layout = gpu::create_set_layout(
+            ctx,
+            &[D::STORAGE_BUFFER; 2],
+            vk::ShaderStageFlags::VERTEX | fs,
+        )?;
+        let set_layouts = [frame_layout, material_layout, shadow_layout];
         let ranges = [vk::PushConstantRange {
             stage_flags: fs,
             offset: 0,
@@ -247,6 +258,8 @@ impl ForwardPass {
             gpu::shader_module(ctx, shaders::FORWARD_FRAG, "forward.frag")?,
             gpu::shader_module(ctx, shaders::BACKGROUND_VERT, "background.vert")?,
             gpu::shader_module(ctx, shaders::BACKGROUND_FRAG, "background.frag")?,
+            gpu::shader_module(ctx, shaders::GROUND_VERT, "ground.vert")?,
+            gpu::shader_module(ctx, shaders::GROUND_FRAG, "ground.frag")?,
         ];
         let mut object_pipelines = [vk::Pipeline::null(); 4];
         for (i, p) in object_pipelines.iter_mut().enumerate() {
@@ -283,6 +296,23 @@ impl ForwardPass {
                 depth_compare: vk::CompareOp::LESS_OR_EQUAL,
             },
         )?;
+        // The shadow catcher: real depth (the object occludes it, it occludes the background),
+        // back faces culled (a camera under the ground sees no catcher).
+        let ground_pipeline = create_pipeline(
+            ctx,
+            render_pass,
+            pipeline_layout,
+            samples,
+            &PipelineSpec {
+                vert: modules[4],
+                frag: modules[5],
+                vertex_input: false,
+                cull: vk::CullModeFlags::BACK,
+                blend: false,
+                depth_write: true,
+                depth_compare: vk::CompareOp::LESS,
+            },
+        )?;
         for m in modules {
             unsafe { d.destroy_shader_module(m, None) };
         }
@@ -312,9 +342,11 @@ impl ForwardPass {
             depth_format,
             frame_layout,
             material_layout,
+            shadow_layout,
             pipeline_layout,
             object_pipelines,
             background_pipeline,
+            ground_pipeline,
             frame_buffer,
             frame_set,
         })
@@ -329,6 +361,8 @@ impl ForwardPass {
                 d.destroy_pipeline(p, None);
             }
             d.destroy_pipeline(self.background_pipeline, None);
+            d.destroy_pipeline(self.ground_pipeline, None);
+            d.destroy_descriptor_set_layout(self.shadow_layout, None);
             d.destroy_pipeline_layout(self.pipeline_layout, None);
             d.destroy_descriptor_set_layout(self.frame_layout, None);
             d.destroy_descriptor_set_layout(self.material_layout, None);
@@ -544,7 +578,6 @@ fn create_pipeline(
 impl Target {
     /// Attachments for `pass` at `width` x `height`; the output can be copied out (TRANSFER_SRC).
     pub fn new(ctx: &Context, pass: &ForwardPass, width: u32, height: u32) -> Result<Target> {
-        let extent = vk::Extent2D { width, height };
         let output = gpu::create_image(
             ctx,
             &ImageDesc::new_2d(
@@ -555,6 +588,41 @@ impl Target {
                 vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
             ),
         )?;
+        let (handle, view) = (output.handle, output.view);
+        match Self::with_output(ctx, pass, handle, view, width, height) {
+            Ok(mut t) => {
+                t.output = Some(output);
+                Ok(t)
+            }
+            Err(e) => {
+                gpu::destroy_image(ctx, output);
+                Err(e)
+            }
+        }
+    }
+
+    /// Attachments for `pass` resolving into an image the caller owns (a swapchain image, of the
+    /// pass's format, `width` x `height`); the target does not free it.
+    pub fn for_image(
+        ctx: &Context,
+        pass: &ForwardPass,
+        image: vk::Image,
+        view: vk::ImageView,
+        width: u32,
+        height: u32,
+    ) -> Result<Target> {
+        Self::with_output(ctx, pass, image, view, width, height)
+    }
+
+    fn with_output(
+        ctx: &Context,
+        pass: &ForwardPass,
+        output_handle: vk::Image,
+        output_view: vk::ImageView,
+        width: u32,
+        height: u32,
+    ) -> Result<Target> {
+        let extent = vk::Extent2D { width, height };
         let transient = vk::ImageUsageFlags::TRANSIENT_ATTACHMENT;
         let msaa = if pass.samples != vk::SampleCountFlags::TYPE_1 {
             let mut desc = ImageDesc::new_2d(
@@ -577,10 +645,18 @@ impl Target {
             vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | transient,
         );
         depth_desc.samples = pass.samples;
-        let depth = gpu::create_image(ctx, &depth_desc)?;
+        let depth = match gpu::create_image(ctx, &depth_desc) {
+            Ok(d) => d,
+            Err(e) => {
+                if let Some(m) = msaa {
+                    gpu::destroy_image(ctx, m);
+                }
+                return Err(e);
+            }
+        };
         let views: Vec<vk::ImageView> = match &msaa {
-            Some(m) => vec![m.view, depth.view, output.view],
-            None => vec![output.view, depth.view],
+            Some(m) => vec![m.view, depth.view, output_view],
+            None => vec![output_view, depth.view],
         };
         let framebuffer = unsafe {
             ctx.device.create_framebuffer(
@@ -591,13 +667,24 @@ impl Target {
                     .height(height)
                     .layers(1),
                 None,
-            )?
+            )
+        };
+        let framebuffer = match framebuffer {
+            Ok(f) => f,
+            Err(e) => {
+                if let Some(m) = msaa {
+                    gpu::destroy_image(ctx, m);
+                }
+                gpu::destroy_image(ctx, depth);
+                return Err(e.into());
+            }
         };
         Ok(Target {
             format: pass.format,
             extent,
             samples: pass.samples,
-            output,
+            output: None,
+            output_handle,
             msaa,
             depth,
             framebuffer,
@@ -606,7 +693,9 @@ impl Target {
 
     pub fn destroy(self, ctx: &Context) {
         unsafe { ctx.device.destroy_framebuffer(self.framebuffer, None) };
-        gpu::destroy_image(ctx, self.output);
+        if let Some(o) = self.output {
+            gpu::destroy_image(ctx, o);
+        }
         if let Some(m) = self.msaa {
             gpu::destroy_image(ctx, m);
         }
@@ -838,9 +927,15 @@ pub fn record_forward(
     pass: &mut ForwardPass,
     target: &Target,
     scene: &SceneGpu,
+    shadows: Option<&mut ShadowGpu>,
     frame: &FrameUniforms,
 ) -> Result<()> {
     gpu::write_buffer(&mut pass.frame_buffer, std::slice::from_ref(frame))?;
+    // The shadow catcher is drawn only when some cell lists a sphere.
+    let shadow = match shadows {
+        Some(s) if s.active => Some((s.set(ctx, pass.shadow_layout)?, s.cell_count)),
+        _ => None,
+    };
     let d = &ctx.device;
     let clear = [
         vk::ClearValue {
@@ -916,6 +1011,20 @@ pub fn record_forward(
         for dr in scene.draws.iter().filter(|dr| !dr.blend) {
             draw(dr);
         }
+        // The ground after the opaque object (early depth rejects what the object hides) and
+        // before the background: one quad per cell, empty cells degenerate.
+        if let Some((set, cells)) = shadow {
+            d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pass.ground_pipeline);
+            d.cmd_bind_descriptor_sets(
+                cmd,
+                vk::PipelineBindPoint::GRAPHICS,
+                pass.pipeline_layout,
+                2,
+                &[set],
+                &[],
+            );
+            d.cmd_draw(cmd, 6, cells, 0, 0);
+        }
         d.cmd_bind_pipeline(
             cmd,
             vk::PipelineBindPoint::GRAPHICS,
@@ -947,7 +1056,7 @@ pub fn record_readback(ctx: &Context, cmd: vk::CommandBuffer, target: &Target, b
     unsafe {
         ctx.device.cmd_copy_image_to_buffer(
             cmd,
-            target.output.handle,
+            target.output_handle,
             vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
             buffer.handle,
             &[region],

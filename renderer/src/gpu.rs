@@ -596,6 +596,7 @@ pub fn destroy_kernel(ctx: &Context, k: Kernel) {
 }
 
 /// One descriptor of a set, in binding order.
+#[derive(Clone, Copy)]
 pub enum Bind {
     StorageBuffer(vk::Buffer),
     UniformBuffer(vk::Buffer),
@@ -828,10 +829,66 @@ pub fn run_queries<Q: Copy, R: Copy + Default, P: Copy>(
     queries: &[Q],
     push: &P,
 ) -> Result<Vec<R>> {
+    run_queries_with(ctx, spirv, name, samplers, &[], queries, push)
+}
+
+/// `run_queries` for a kernel that reads a uniform buffer at binding 0 (queries at 1, results
+/// at 2).
+pub fn run_queries_with_uniform<Q: Copy, R: Copy + Default, P: Copy>(
+    ctx: &Context,
+    spirv: &[u8],
+    name: &str,
+    uniform: vk::Buffer,
+    queries: &[Q],
+    push: &P,
+) -> Result<Vec<R>> {
+    run_queries_bound(
+        ctx,
+        spirv,
+        name,
+        &[Bind::UniformBuffer(uniform)],
+        queries,
+        push,
+    )
+}
+
+/// `run_queries` with storage `buffers` the kernel reads, bound after the samplers (bindings
+/// n..n+m), the queries and results after them.
+pub fn run_queries_with<Q: Copy, R: Copy + Default, P: Copy>(
+    ctx: &Context,
+    spirv: &[u8],
+    name: &str,
+    samplers: &[(vk::ImageView, vk::Sampler)],
+    buffers: &[vk::Buffer],
+    queries: &[Q],
+    push: &P,
+) -> Result<Vec<R>> {
+    let mut binds: Vec<Bind> = samplers.iter().map(|&(v, s)| Bind::Sampled(v, s)).collect();
+    binds.extend(buffers.iter().map(|&b| Bind::StorageBuffer(b)));
+    run_queries_bound(ctx, spirv, name, &binds, queries, push)
+}
+
+/// The common runner: `bound` at bindings 0..n, then the queries and the results.
+fn run_queries_bound<Q: Copy, R: Copy + Default, P: Copy>(
+    ctx: &Context,
+    spirv: &[u8],
+    name: &str,
+    bound: &[Bind],
+    queries: &[Q],
+    push: &P,
+) -> Result<Vec<R>> {
     if queries.is_empty() {
         return Ok(Vec::new());
     }
-    let mut types = vec![vk::DescriptorType::COMBINED_IMAGE_SAMPLER; samplers.len()];
+    let mut types: Vec<vk::DescriptorType> = bound
+        .iter()
+        .map(|b| match b {
+            Bind::StorageBuffer(_) => vk::DescriptorType::STORAGE_BUFFER,
+            Bind::UniformBuffer(_) => vk::DescriptorType::UNIFORM_BUFFER,
+            Bind::StorageImage(_) => vk::DescriptorType::STORAGE_IMAGE,
+            Bind::Sampled(..) => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+        })
+        .collect();
     types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
     let kernel = create_kernel(ctx, spirv, name, &types, std::mem::size_of::<P>() as u32)?;
     let mut input = None;
@@ -851,7 +908,7 @@ pub fn run_queries<Q: Copy, R: Copy + Default, P: Copy>(
             MemoryLocation::GpuToCpu,
             name,
         )?);
-        let mut binds: Vec<Bind> = samplers.iter().map(|&(v, s)| Bind::Sampled(v, s)).collect();
+        let mut binds: Vec<Bind> = bound.to_vec();
         binds.extend([Bind::StorageBuffer(i.handle), Bind::StorageBuffer(o.handle)]);
         let s = *set.insert(allocate_set(ctx, kernel.set_layout, &binds)?);
         ctx.run_commands(|cmd| {

@@ -12,6 +12,7 @@
 /// The ash version the renderer's handles come from, for callers that record commands.
 pub use ash;
 
+pub mod capture;
 pub mod context;
 pub mod convolve;
 pub mod environment;
@@ -25,6 +26,7 @@ pub mod sh;
 pub mod shadow_reference;
 pub mod shadows;
 pub mod spheres;
+pub mod virtual_phone;
 
 /// SPIR-V of every stage in `shaders-glsl/`, compiled by build.rs.
 pub mod shaders {

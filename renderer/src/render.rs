@@ -8,6 +8,7 @@ use crate::envmap::Equirect;
 use crate::forward::{self, Camera, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
 use crate::gpu::{self, Timestamps};
 use crate::model::Model;
+use crate::shadows::{ShadowGpu, ShadowLayout, ShadowSettings};
 use anyhow::{bail, Result};
 use ash::vk;
 use glam::Vec3;
@@ -193,11 +194,30 @@ impl Frame {
     }
 }
 
+/// The sphere shadows of a frame: where they fall ([`crate::shadows::layout_shadows`]) and how
+/// they are evaluated.
+#[derive(Clone, Debug)]
+pub struct Shadows {
+    pub layout: ShadowLayout,
+    pub settings: ShadowSettings,
+}
+
 /// Renders one frame of `model` under `lighting` and reads it back.
 pub fn render_frame(
     ctx: &Context,
     lighting: &Lighting,
     model: &Model,
+    settings: &FrameSettings,
+) -> Result<(Frame, PassTimes)> {
+    render_frame_with(ctx, lighting, model, None, settings)
+}
+
+/// `render_frame` with the sphere shadows on the ground plane drawn by the same pass.
+pub fn render_frame_with(
+    ctx: &Context,
+    lighting: &Lighting,
+    model: &Model,
+    shadows: Option<&Shadows>,
     settings: &FrameSettings,
 ) -> Result<(Frame, PassTimes)> {
     if settings.width == 0
@@ -234,6 +254,26 @@ pub fn render_frame(
             return Err(e);
         }
     };
+    let mut shadow_gpu = match shadows
+        .map(|s| {
+            ShadowGpu::new(
+                ctx,
+                &s.layout,
+                lighting.env.size,
+                lighting.env.levels(),
+                &s.settings,
+            )
+        })
+        .transpose()
+    {
+        Ok(s) => s,
+        Err(e) => {
+            target.destroy(ctx);
+            scene.destroy(ctx);
+            cleanup_pass(pass);
+            return Err(e);
+        }
+    };
     let result = (|| {
         let bytes = settings.width as u64
             * settings.height as u64
@@ -262,7 +302,15 @@ pub fn render_frame(
         let run = ctx.run_commands(|cmd| {
             ts.reset(ctx, cmd);
             ts.pass(ctx, cmd, "forward", || {
-                forward::record_forward(ctx, cmd, &mut pass, &target, &scene, &uniforms)
+                forward::record_forward(
+                    ctx,
+                    cmd,
+                    &mut pass,
+                    &target,
+                    &scene,
+                    shadow_gpu.as_mut(),
+                    &uniforms,
+                )
             })?;
             ts.pass(ctx, cmd, "readback", || {
                 forward::record_readback(ctx, cmd, &target, &readback)
@@ -300,6 +348,9 @@ pub fn render_frame(
         gpu::destroy_buffer(ctx, readback);
         frame
     })();
+    if let Some(s) = shadow_gpu {
+        s.destroy(ctx);
+    }
     target.destroy(ctx);
     scene.destroy(ctx);
     cleanup_pass(pass);

@@ -1,11 +1,30 @@
-//! The seed's one-sphere shadow factor (supplemental §1.2, eqs. 3–4) as the GPU evaluates it:
-//! `shaders-glsl/shadow.glsl`, shared by the forward pass and the `shadow_probe.comp` harness that
-//! [`probe_shadow`] runs (float64 twins in `shadow_reference`).
+//! Shadows: the seed's sphere-occlusion soft shadow on the real ground plane (supplemental §1.2,
+//! eqs. 3–4), drawn by the forward pass's shadow catcher (`ground.vert`/`ground.frag`).
+//!
+//! The CPU decides where the ground can be shadowed at all and which spheres reach each part of
+//! it ([`layout_shadows`]); the GPU evaluates eq. (4) per pixel over those spheres only
+//! (`shaders-glsl/shadow_scene.glsl`). [`probe_ground`] runs the same GLSL at arbitrary points
+//! (the harness behind the tests and `arlight eval shadows`); [`probe_shadow`] runs the
+//! one-sphere math of `shadow.glsl`.
+//!
+//! # Where a sphere can shadow
+//! For a sphere of radius r whose centre is h above the ground, seen from a ground point at
+//! distance d (sin α = r/d, β from the normal), the clipped cap's cosine integral is at most
+//! sin²α · cos(max(β − α, 0)) ≤ (r²/d²) · min(1, (h + r)/d), since cos(β − α) ≤ cos β + sin α.
+//! Eq. (4) then gives 1 − F ≤ that bound × L(S)/L(H²). L(S) is bounded by the brightest
+//! environment radiance near the sphere's direction ([`LuminanceBound`]), so a cell of the ground
+//! grid lists a sphere only where the bound reaches `epsilon` (default 1/512, a quarter of an
+//! 8-bit step at mid-grey). The grid covers the union of the spheres' reach; empty cells are not
+//! drawn.
 
 use crate::context::Context;
-use crate::gpu;
+use crate::envmap::Equirect;
+use crate::gpu::{self, Bind, Buffer};
 use crate::shaders;
-use anyhow::Result;
+use crate::spheres::Sphere;
+use anyhow::{bail, Result};
+use ash::vk;
+use glam::DVec3;
 
 /// One query of the `shadow_probe.comp` harness.
 #[repr(C)]
@@ -43,4 +62,494 @@ pub fn probe_shadow(ctx: &Context, queries: &[ShadowQuery]) -> Result<Vec<Shadow
         queries,
         &push,
     )
+}
+
+// ---------------------------------------------------------------------------------------------
+// Where the ground can be shadowed
+
+/// How several spheres' factors combine at a point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Combine {
+    /// The product of the per-sphere F (caps treated as independent).
+    Product,
+    /// Inclusion–exclusion to second order over the caps' pairwise overlaps.
+    Pairwise,
+}
+
+impl Combine {
+    pub fn name(self) -> &'static str {
+        match self {
+            Combine::Product => "product",
+            Combine::Pairwise => "pairwise",
+        }
+    }
+}
+
+/// Settings of the shadow catcher.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowSettings {
+    /// Ground points whose F provably stays above 1 − epsilon are not shaded.
+    pub epsilon: f64,
+    /// Cells per side of the ground grid.
+    pub grid: u32,
+    /// Largest distance (m) of the ground region from any sphere's foot point: a guard against a
+    /// sun of unbounded contrast, far beyond any phone's view of the ground.
+    pub max_reach: f64,
+    /// Pairwise by default: against the ray-traced sphere set it halves the product's mean error
+    /// (bunny, 16 spheres, courtyard: 0.028 against 0.065, tests/tests/shadow_scene.rs).
+    pub combine: Combine,
+    /// Added to the cone-matched MIP level of the L(S) lookup. -1 (a texel a quarter of the cap's
+    /// solid angle: trilinear filtering already spreads a lookup over about two texels) was the
+    /// best of -2..+1 against the ray-traced truth (tests/tests/shadow_scene.rs).
+    pub lod_bias: f32,
+}
+
+impl Default for ShadowSettings {
+    fn default() -> Self {
+        ShadowSettings {
+            epsilon: 1.0 / 512.0,
+            grid: 16,
+            max_reach: 100.0,
+            combine: Combine::Pairwise,
+            lod_bias: -1.0,
+        }
+    }
+}
+
+/// An upper bound of the environment's luminance by direction, relative to L(H²) (the luminance
+/// of the cosine-weighted mean radiance over the ground's upper hemisphere).
+#[derive(Clone, Debug)]
+pub enum LuminanceBound {
+    /// No knowledge of the environment (a cube still being captured): L(S)/L(H²) ≤ this.
+    Constant(f64),
+    /// From a CPU copy of the map: the maximum over `width`×`height` equirect blocks, dilated by
+    /// one block (so a cap up to a block wide never sees a brighter texel than its bound), divided
+    /// by L(H²).
+    Map {
+        width: usize,
+        height: usize,
+        ratio: Vec<f64>,
+    },
+}
+
+impl LuminanceBound {
+    /// The default for an unknown environment: the brightest cap 16× the hemisphere's mean.
+    pub const UNKNOWN: LuminanceBound = LuminanceBound::Constant(16.0);
+
+    /// The bound of `e` on a 32×16 grid of blocks.
+    pub fn from_equirect(e: &Equirect) -> LuminanceBound {
+        let (w, h) = (32usize, 16usize);
+        let mut max = vec![0.0f64; w * h];
+        let mut hemi = 0.0;
+        crate::reference::for_each_texel(e, |dir, omega, radiance| {
+            let y = crate::shadow_reference::luminance(radiance);
+            if dir.y > 0.0 {
+                hemi += y * dir.y * omega;
+            }
+            let (u, v) = crate::reference::equirect_uv(dir);
+            let i = ((v * h as f64) as usize).min(h - 1) * w + ((u * w as f64) as usize).min(w - 1);
+            max[i] = max[i].max(y);
+        });
+        let l_hemi = hemi / std::f64::consts::PI;
+        if l_hemi.is_nan() || l_hemi <= 0.0 {
+            // A black upper hemisphere: F = 1 everywhere (shadow.glsl), nothing to draw.
+            return LuminanceBound::Constant(0.0);
+        }
+        let mut ratio = vec![0.0f64; w * h];
+        for row in 0..h {
+            for col in 0..w {
+                let mut m = 0.0f64;
+                for dr in -1i64..=1 {
+                    let r = row as i64 + dr;
+                    if r < 0 || r >= h as i64 {
+                        continue;
+                    }
+                    for dc in -1i64..=1 {
+                        let c = (col as i64 + dc).rem_euclid(w as i64) as usize;
+                        m = m.max(max[r as usize * w + c]);
+                    }
+                }
+                // The pole rows touch every block of their row.
+                if row == 0 || row == h - 1 {
+                    m = m.max(
+                        max[row * w..row * w + w]
+                            .iter()
+                            .cloned()
+                            .fold(0.0, f64::max),
+                    );
+                }
+                ratio[row * w + col] = m / l_hemi;
+            }
+        }
+        LuminanceBound::Map {
+            width: w,
+            height: h,
+            ratio,
+        }
+    }
+
+    /// The bound of L/L(H²) around world direction `dir`.
+    pub fn at(&self, dir: DVec3) -> f64 {
+        match self {
+            LuminanceBound::Constant(c) => *c,
+            LuminanceBound::Map {
+                width,
+                height,
+                ratio,
+            } => {
+                let (u, v) = crate::reference::equirect_uv(dir);
+                let row = ((v * *height as f64) as usize).min(height - 1);
+                let col = ((u * *width as f64) as usize).min(width - 1);
+                ratio[row * width + col]
+            }
+        }
+    }
+
+    /// The largest bound over all directions.
+    pub fn max(&self) -> f64 {
+        match self {
+            LuminanceBound::Constant(c) => *c,
+            LuminanceBound::Map { ratio, .. } => ratio.iter().cloned().fold(0.0, f64::max),
+        }
+    }
+}
+
+/// The geometric part of the bound on 1 − F for a sphere (radius r, centre h above the ground) seen
+/// from distance d: (r²/d²)·min(1, (h + r)/d); 1 inside the sphere.
+pub fn reach_bound(r: f64, h: f64, d: f64) -> f64 {
+    if d <= r {
+        return 1.0;
+    }
+    (r * r / (d * d)) * ((h + r) / d).min(1.0)
+}
+
+/// The horizontal distance from a sphere's foot point beyond which `reach_bound` × `contrast` is
+/// below `epsilon` (0 for a sphere entirely below the ground).
+pub fn reach_radius(r: f64, h: f64, contrast: f64, epsilon: f64) -> f64 {
+    if h + r <= 0.0 || contrast <= 0.0 {
+        return 0.0;
+    }
+    let k = contrast / epsilon;
+    // The smaller of the two distances where each branch of the min falls below epsilon.
+    let d = (r * k.sqrt()).min((r * r * (h + r) * k).cbrt());
+    (d * d - h * h).max(0.0).sqrt().max(r)
+}
+
+/// The ground grid and, per cell, the spheres that can reach it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShadowLayout {
+    /// Ground region: min x, min z, max x, max z.
+    pub region: [f32; 4],
+    pub ground_y: f32,
+    pub cells_x: u32,
+    pub cells_z: u32,
+    /// Per cell (z outer), the sphere indices it lists, most influential first.
+    pub cells: Vec<Vec<u32>>,
+    pub spheres: Vec<Sphere>,
+}
+
+impl ShadowLayout {
+    /// Cells that list at least one sphere (those drawn).
+    pub fn active_cells(&self) -> usize {
+        self.cells.iter().filter(|c| !c.is_empty()).count()
+    }
+
+    /// Mean number of spheres per active cell.
+    pub fn mean_spheres_per_cell(&self) -> f64 {
+        let active = self.active_cells();
+        if active == 0 {
+            return 0.0;
+        }
+        self.cells.iter().map(Vec::len).sum::<usize>() as f64 / active as f64
+    }
+
+    /// The cell holding ground point (x, z), as the GLSL `shadow_cell`.
+    pub fn cell_of(&self, x: f32, z: f32) -> Option<usize> {
+        let [x0, z0, x1, z1] = self.region;
+        if x < x0 || z < z0 || x >= x1 || z >= z1 {
+            return None;
+        }
+        let cx = (((x - x0) / (x1 - x0) * self.cells_x as f32) as u32).min(self.cells_x - 1);
+        let cz = (((z - z0) / (z1 - z0) * self.cells_z as f32) as u32).min(self.cells_z - 1);
+        Some((cz * self.cells_x + cx) as usize)
+    }
+}
+
+/// Bins `spheres` over the ground plane y = `ground_y` (see the module's bound). Spheres with a
+/// non-finite centre or a radius that is not positive and finite are an error naming the sphere.
+pub fn layout_shadows(
+    spheres: &[Sphere],
+    ground_y: f32,
+    bound: &LuminanceBound,
+    settings: &ShadowSettings,
+) -> Result<ShadowLayout> {
+    for (i, s) in spheres.iter().enumerate() {
+        if !(s.centre.iter().all(|c| c.is_finite()) && s.radius > 0.0 && s.radius.is_finite()) {
+            bail!(
+                "sphere {i} ({:?}, r = {}) is not a finite sphere",
+                s.centre,
+                s.radius
+            );
+        }
+    }
+    if !(settings.epsilon > 0.0 && settings.epsilon < 1.0) || settings.grid == 0 {
+        bail!("shadow settings {settings:?}: epsilon must be in (0, 1) and grid at least 1");
+    }
+    let g = f64::from(ground_y);
+    let centre = |s: &Sphere| DVec3::from(s.centre.map(f64::from));
+    let contrast = bound.max();
+    // The region: the union of every sphere's reach at the largest contrast, clamped.
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    for s in spheres {
+        let c = centre(s);
+        let reach = reach_radius(f64::from(s.radius), c.y - g, contrast, settings.epsilon)
+            .min(settings.max_reach);
+        if reach <= 0.0 {
+            continue;
+        }
+        lo = lo.min(c - DVec3::splat(reach));
+        hi = hi.max(c + DVec3::splat(reach));
+    }
+    let n = settings.grid;
+    let mut layout = ShadowLayout {
+        region: [0.0; 4],
+        ground_y,
+        cells_x: n,
+        cells_z: n,
+        cells: vec![Vec::new(); (n * n) as usize],
+        spheres: spheres.to_vec(),
+    };
+    if lo.x.is_nan() || lo.x >= hi.x {
+        return Ok(layout); // nothing can cast a shadow
+    }
+    layout.region = [lo.x as f32, lo.z as f32, hi.x as f32, hi.z as f32];
+    let (step_x, step_z) = ((hi.x - lo.x) / n as f64, (hi.z - lo.z) / n as f64);
+    let mut influence: Vec<Vec<(f64, u32)>> = vec![Vec::new(); (n * n) as usize];
+    for (i, s) in spheres.iter().enumerate() {
+        let c = centre(s);
+        let (r, h) = (f64::from(s.radius), c.y - g);
+        if h + r <= 0.0 {
+            continue;
+        }
+        for cz in 0..n {
+            for cx in 0..n {
+                let (x0, z0) = (lo.x + cx as f64 * step_x, lo.z + cz as f64 * step_z);
+                let (x1, z1) = (x0 + step_x, z0 + step_z);
+                // The cell's point nearest the foot point bounds the geometry from above.
+                let nx = c.x.clamp(x0, x1);
+                let nz = c.z.clamp(z0, z1);
+                let d = ((nx - c.x).powi(2) + (nz - c.z).powi(2) + h * h).sqrt();
+                let geometric = reach_bound(r, h, d);
+                // The luminance bound over the directions from the cell towards the sphere.
+                let mut contrast = 0.0f64;
+                for (px, pz) in [
+                    (x0, z0),
+                    (x1, z0),
+                    (x0, z1),
+                    (x1, z1),
+                    (nx, nz),
+                    (0.5 * (x0 + x1), 0.5 * (z0 + z1)),
+                ] {
+                    let dir = c - DVec3::new(px, g, pz);
+                    contrast = contrast.max(bound.at(dir.normalize_or(DVec3::Y)));
+                }
+                // Straight above the point, and where the cap may hold the normal.
+                if d <= r * 2.0 {
+                    contrast = contrast.max(bound.at(DVec3::Y));
+                }
+                let b = geometric * contrast;
+                if b >= settings.epsilon || geometric >= 1.0 {
+                    influence[(cz * n + cx) as usize].push((b, i as u32));
+                }
+            }
+        }
+    }
+    for (cell, mut list) in layout.cells.iter_mut().zip(influence) {
+        list.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        *cell = list.into_iter().map(|(_, i)| i).collect();
+    }
+    Ok(layout)
+}
+
+// ---------------------------------------------------------------------------------------------
+// On the GPU
+
+/// std430 twin of the header of `ShadowSpheres` in shadow_scene.glsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+struct ShadowHeader {
+    region: [f32; 4],
+    counts: [u32; 4],
+    params: [f32; 4],
+}
+
+/// The layout's buffers and their descriptor set (the forward pass's set 2, or the harness's).
+pub struct ShadowGpu {
+    spheres: Buffer,
+    cells: Buffer,
+    /// Cells of the grid (instances of the ground draw).
+    pub cell_count: u32,
+    /// Whether any cell lists a sphere; nothing is drawn otherwise.
+    pub active: bool,
+    set: Option<vk::DescriptorSet>,
+}
+
+impl ShadowGpu {
+    /// Uploads `layout` for an environment cube of `env_size`² faces and `env_levels` MIP levels.
+    pub fn new(
+        ctx: &Context,
+        layout: &ShadowLayout,
+        env_size: u32,
+        env_levels: u32,
+        settings: &ShadowSettings,
+    ) -> Result<ShadowGpu> {
+        let cell_count = layout.cells_x * layout.cells_z;
+        let header = ShadowHeader {
+            region: layout.region,
+            counts: [
+                layout.cells_x,
+                layout.cells_z,
+                layout.spheres.len() as u32,
+                (settings.combine == Combine::Pairwise) as u32,
+            ],
+            params: [
+                layout.ground_y,
+                settings.lod_bias,
+                // Mean level-0 texel solid angle, 4 pi / (6 N^2).
+                (4.0 * std::f64::consts::PI / (6.0 * f64::from(env_size).powi(2))) as f32,
+                env_levels.saturating_sub(1) as f32,
+            ],
+        };
+        let mut words: Vec<[f32; 4]> = vec![
+            header.region,
+            header.counts.map(f32::from_bits),
+            header.params,
+        ];
+        words.extend(
+            layout
+                .spheres
+                .iter()
+                .map(|s| [s.centre[0], s.centre[1], s.centre[2], s.radius]),
+        );
+        let mut cells: Vec<u32> = vec![0; 2 * cell_count as usize];
+        for (i, list) in layout.cells.iter().enumerate() {
+            cells[2 * i] = cells.len() as u32;
+            cells[2 * i + 1] = list.len() as u32;
+            cells.extend_from_slice(list);
+            let _ = i;
+        }
+        let spheres = gpu::create_buffer_with_data(
+            ctx,
+            &words,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            "shadow spheres",
+        )?;
+        let cells = match gpu::create_buffer_with_data(
+            ctx,
+            &cells,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            "shadow cells",
+        ) {
+            Ok(c) => c,
+            Err(e) => {
+                gpu::destroy_buffer(ctx, spheres);
+                return Err(e);
+            }
+        };
+        Ok(ShadowGpu {
+            spheres,
+            cells,
+            cell_count,
+            active: layout.active_cells() > 0,
+            set: None,
+        })
+    }
+
+    /// The descriptor set of `set_layout` (spheres at binding 0, cells at 1), allocated once.
+    pub fn set(
+        &mut self,
+        ctx: &Context,
+        set_layout: vk::DescriptorSetLayout,
+    ) -> Result<vk::DescriptorSet> {
+        if let Some(s) = self.set {
+            return Ok(s);
+        }
+        let s = gpu::allocate_set(
+            ctx,
+            set_layout,
+            &[
+                Bind::StorageBuffer(self.spheres.handle),
+                Bind::StorageBuffer(self.cells.handle),
+            ],
+        )?;
+        self.set = Some(s);
+        Ok(s)
+    }
+
+    pub fn destroy(self, ctx: &Context) {
+        if let Some(s) = self.set {
+            gpu::free_set(ctx, s);
+        }
+        gpu::destroy_buffer(ctx, self.spheres);
+        gpu::destroy_buffer(ctx, self.cells);
+    }
+}
+
+/// What [`probe_ground`] returns per point.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GroundResult {
+    /// F at the point, as ground.frag computes it.
+    pub f: f32,
+    /// Spheres listed by the point's cell (0 outside the region).
+    pub listed: f32,
+    /// L(H²): the luminance of the irradiance at +Y.
+    pub l_hemi: f32,
+    _pad: f32,
+}
+
+/// Evaluates `shadow_scene.glsl`'s `ground_shadow` at `points` (y is replaced by the ground
+/// height), with the live environment and irradiance cubes, through `shadow_ground.comp`.
+pub fn probe_ground(
+    ctx: &Context,
+    lighting: &crate::render::Lighting,
+    shadows: &ShadowGpu,
+    points: &[[f32; 3]],
+) -> Result<Vec<GroundResult>> {
+    let queries: Vec<[f32; 4]> = points.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
+    let push: [u32; 1] = [queries.len() as u32];
+    gpu::run_queries_with(
+        ctx,
+        shaders::SHADOW_GROUND_COMP,
+        "shadow_ground",
+        &[
+            (lighting.env.cube.view, lighting.env.sampler),
+            (lighting.ibl.irradiance.view, lighting.ibl.sampler),
+        ],
+        &[shadows.spheres.handle, shadows.cells.handle],
+        &queries,
+        &push,
+    )
+}
+
+/// F at ground `points` for `layout`, evaluated by the forward pass's GLSL through
+/// [`probe_ground`] (the layout uploaded for the call, then freed).
+pub fn ground_factors(
+    ctx: &Context,
+    lighting: &crate::render::Lighting,
+    layout: &ShadowLayout,
+    settings: &ShadowSettings,
+    points: &[DVec3],
+) -> Result<Vec<f64>> {
+    let g = ShadowGpu::new(
+        ctx,
+        layout,
+        lighting.env.size,
+        lighting.env.levels(),
+        settings,
+    )?;
+    let pts: Vec<[f32; 3]> = points.iter().map(|p| p.as_vec3().into()).collect();
+    let r = probe_ground(ctx, lighting, &g, &pts);
+    g.destroy(ctx);
+    Ok(r?.iter().map(|r| f64::from(r.f)).collect())
 }

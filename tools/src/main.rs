@@ -3,7 +3,7 @@
 //! `arlight render` (no arguments needed) draws the shipped bunny under the shipped courtyard map
 //! to `arlight.png` and prints each pass's GPU time.
 
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
 use renderer::context::{Context, ContextDesc};
 use renderer::convolve::{IblDesc, Quality};
@@ -14,6 +14,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 mod eval_ibl;
+mod eval_shadows;
 mod plot;
 mod spheres_cmd;
 
@@ -45,6 +46,8 @@ enum Command {
 enum EvalCommand {
     /// Every diffuse and glossy IBL method against float64 truth, on real maps.
     Ibl(eval_ibl::EvalIblArgs),
+    /// The sphere shadow per sphere count against ray-traced truth (spheres and mesh).
+    Shadows(eval_shadows::EvalShadowsArgs),
 }
 
 #[derive(clap::Args)]
@@ -74,6 +77,22 @@ struct RenderArgs {
     /// IBL quality preset (see the README's convolution section).
     #[arg(long, value_enum, default_value_t = QualityArg::High)]
     quality: QualityArg,
+    /// Spheres of the ground shadow, decomposed at start (0: no shadow). 16: the lowest mean error
+    /// against the ray-traced mesh in docs/SHADOW_EVAL.md.
+    #[arg(long, default_value_t = 16)]
+    spheres: usize,
+    /// Read the spheres from `arlight spheres --out` JSON instead of decomposing.
+    #[arg(long)]
+    spheres_file: Option<PathBuf>,
+    /// How the spheres' shadow factors combine.
+    #[arg(long, value_enum, default_value_t = CombineArg::Pairwise)]
+    combine: CombineArg,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum CombineArg {
+    Product,
+    Pairwise,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -128,7 +147,8 @@ fn render(args: RenderArgs) -> Result<()> {
         exposure: args.exposure,
         ..Default::default()
     };
-    let result = render::render_frame(&ctx, &lighting, &model, &settings);
+    let shadows = shadow_setup(&args.spheres_file, args.spheres, args.combine, &model, &eq)?;
+    let result = render::render_frame_with(&ctx, &lighting, &model, shadows.as_ref(), &settings);
     lighting.destroy(&ctx);
     let (frame, frame_times) = result?;
     times.extend(frame_times);
@@ -149,6 +169,64 @@ fn render(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
+/// The ground shadow of `render`: spheres from a file or decomposed now, binned for the catcher.
+fn shadow_setup(
+    file: &Option<PathBuf>,
+    count: usize,
+    combine: CombineArg,
+    model: &model::Model,
+    eq: &envmap::Equirect,
+) -> Result<Option<render::Shadows>> {
+    use renderer::shadows::{self, Combine, LuminanceBound, ShadowSettings};
+    use renderer::spheres;
+    let t0 = Instant::now();
+    let spheres = match file {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            spheres::Decomposition::from_json(&text)
+                .with_context(|| format!("{}", path.display()))?
+                .spheres
+        }
+        None if count == 0 => return Ok(None),
+        None => {
+            spheres::decompose(
+                model,
+                count,
+                50_000,
+                1,
+                spheres::SphereRule::InsetMean {
+                    inset: spheres::DEFAULT_INSET,
+                },
+                None,
+            )?
+            .spheres
+        }
+    };
+    let settings = ShadowSettings {
+        combine: match combine {
+            CombineArg::Product => Combine::Product,
+            CombineArg::Pairwise => Combine::Pairwise,
+        },
+        ..Default::default()
+    };
+    let layout = shadows::layout_shadows(
+        &spheres,
+        model.bounds_min[1].min(0.0),
+        &LuminanceBound::from_equirect(eq),
+        &settings,
+    )?;
+    println!(
+        "shadow: {} spheres ({:.2} s), {} of {} ground cells drawn, {:.1} spheres per cell",
+        spheres.len(),
+        t0.elapsed().as_secs_f64(),
+        layout.active_cells(),
+        layout.cells.len(),
+        layout.mean_spheres_per_cell()
+    );
+    Ok(Some(render::Shadows { layout, settings }))
+}
+
 fn devices() -> Result<()> {
     for d in renderer::context::list_devices()? {
         println!("{d}");
@@ -164,6 +242,7 @@ fn main() {
         Command::Render(a) => render(a),
         Command::Devices => devices(),
         Command::Eval(EvalCommand::Ibl(a)) => eval_ibl::run(a),
+        Command::Eval(EvalCommand::Shadows(a)) => eval_shadows::run(a),
         Command::Spheres(a) => spheres_cmd::run(a),
     };
     if let Err(e) = result {

@@ -1,0 +1,34 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Capture stage, step 4: one face of the environment cube's level 0 (push-pull fill). Seen texels
+// take their accumulated radiance; unseen ones take the finest coverage level at their direction
+// where at least 1/8 was seen, as rgb / alpha (the coverage cube's colour is premultiplied, see
+// capture_cover.comp). A texel no level reaches (nothing seen at all) is black. Sampling the
+// coverage cube crosses face edges seamlessly, so a fill never stops at a face boundary.
+#include "cube.glsl"
+#include "half.glsl"
+
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(set = 0, binding = 0, rgba32f) uniform readonly image2DArray accum;
+layout(set = 0, binding = 1) uniform samplerCube coverage;
+layout(set = 0, binding = 2, rgba16f) uniform writeonly image2DArray dst; // this face only
+layout(push_constant) uniform Push { uint face; uint size; uint levels; } pc;
+
+void main() {
+    uvec2 t = gl_GlobalInvocationID.xy;
+    if (t.x >= pc.size || t.y >= pc.size) return;
+    vec4 a = imageLoad(accum, ivec3(t, pc.face));
+    vec3 value = a.rgb;
+    if (a.w == 0.0) {
+        vec3 dir = cube_texel_dir(pc.face, t, pc.size);
+        value = vec3(0.0);
+        for (uint level = 1u; level < pc.levels; ++level) {
+            vec4 c = textureLod(coverage, dir, float(level));
+            if (c.a >= 0.125) {
+                value = c.rgb / c.a;
+                break;
+            }
+        }
+    }
+    imageStore(dst, ivec3(t, 0), nearest_half(vec4(value, 1.0)));
+}

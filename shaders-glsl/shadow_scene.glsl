@@ -1,0 +1,157 @@
+// The ground plane's shadow factor from the whole sphere set (seed supplemental section 1.2),
+// shared by the forward pass (ground.frag) and its test harness (shadow_ground.comp).
+//
+// The CPU (renderer/src/shadows.rs, `layout_shadows`) bins the spheres into a grid of cells over
+// the ground region where any sphere can cast F < 1 - epsilon; a point loops only over the spheres
+// of its cell. Per sphere, eq. (4) with
+// - the cosine integral over the cap clipped to the upper hemisphere (shadow.glsl),
+// - L(S): the environment cube sampled towards the sphere's centre at the MIP level whose texel
+//   solid angle equals the cap's, 2 pi (1 - cos alpha) (a cone-filtered lookup; the MIP chain is
+//   the solid-angle-weighted box filter of environment.rs),
+// - L(H^2): the irradiance cube at the plane normal +Y, which holds E/pi, the cosine-weighted mean
+//   radiance over the hemisphere.
+//
+// The includer defines SHADOW_SET, SHADOW_SPHERES_BINDING and SHADOW_CELLS_BINDING.
+#ifndef SHADOW_SCENE_GLSL
+#define SHADOW_SCENE_GLSL
+#include "shadow.glsl"
+
+// Header, then the spheres (centre xyz, radius w). std430 twin: shadows::ShadowHeader.
+layout(std430, set = SHADOW_SET, binding = SHADOW_SPHERES_BINDING) readonly buffer ShadowSpheres {
+    vec4 region;   // ground region: x, z of its min corner (xy), of its max corner (zw)
+    uvec4 counts;  // cells along x, cells along z, sphere count, combination (0 product, 1 pairwise)
+    vec4 params;   // ground height, MIP level bias, level-0 texel solid angle, highest MIP level
+    vec4 spheres[];
+} shadow_data;
+
+// Per cell (row-major, z outer): first index and count into the index list that follows the cells.
+layout(std430, set = SHADOW_SET, binding = SHADOW_CELLS_BINDING) readonly buffer ShadowCells {
+    uint cell_data[];
+} shadow_cells;
+
+// Most caps the pairwise combination keeps in registers; a cell's list is sorted by decreasing
+// influence (shadows.rs), and spheres past this many are multiplied in.
+#define SHADOW_MAX_PER_CELL 16
+
+// Index of the cell holding ground point p, or -1 outside the region.
+int shadow_cell(vec3 p) {
+    vec2 lo = shadow_data.region.xy, hi = shadow_data.region.zw;
+    if (any(lessThan(p.xz, lo)) || any(greaterThanEqual(p.xz, hi))) return -1;
+    uvec2 n = shadow_data.counts.xy;
+    uvec2 c = min(uvec2((p.xz - lo) / (hi - lo) * vec2(n)), n - 1u);
+    return int(c.y * n.x + c.x);
+}
+
+// The MIP level of the environment whose texel solid angle matches a cap of sin^2 alpha = s2:
+// solid angle 2 pi (1 - cos alpha) = 2 pi s2 / (1 + cos alpha); level k texels have 4^k times the
+// level-0 solid angle.
+float shadow_cap_lod(float s2) {
+    float cos_a = sqrt(max(1.0 - s2, 0.0));
+    float omega = 2.0 * SHADOW_PI * s2 / (1.0 + cos_a);
+    float lod = 0.5 * log2(max(omega / shadow_data.params.z, 1e-30)) + shadow_data.params.y;
+    return clamp(lod, 0.0, shadow_data.params.w);
+}
+
+// Lens (intersection) area of two planar discs of radii a and b, centres c apart: the small-cap
+// approximation of two caps' overlap on the unit sphere.
+float shadow_lens_area(float a, float b, float c) {
+    if (c >= a + b) return 0.0;
+    float m = min(a, b);
+    if (c <= abs(a - b)) return SHADOW_PI * m * m;
+    float a2 = a * a, b2 = b * b, c2 = c * c;
+    float t1 = a2 * acos(clamp((c2 + a2 - b2) / (2.0 * c * a), -1.0, 1.0));
+    float t2 = b2 * acos(clamp((c2 + b2 - a2) / (2.0 * c * b), -1.0, 1.0));
+    float k = (-c + a + b) * (c + a - b) * (c - a + b) * (c + a + b);
+    return t1 + t2 - 0.5 * sqrt(max(k, 0.0));
+}
+
+// One sphere's eq. (4) at p: false when its cap is empty or below the horizon; otherwise F_i and
+// the cap (unit direction to the centre, angular radius).
+bool shadow_one_sphere(vec3 p, vec4 s, samplerCube environment, float l_hemi, out float fi,
+                       out vec4 cap) {
+    fi = 1.0;
+    cap = vec4(0.0);
+    float occ = cap_cosine_clipped(p, s.xyz, s.w);
+    if (occ <= 0.0) return false;
+    vec3 v = s.xyz - p;
+    float d2 = dot(v, v);
+    float s2 = min(s.w * s.w / d2, 1.0);
+    vec3 dir = v * inversesqrt(d2);
+    float l_cap = shadow_luminance(textureLod(environment, dir, shadow_cap_lod(s2)).rgb);
+    fi = shadow_factor_one(occ, l_cap, l_hemi);
+    cap = vec4(dir, asin(sqrt(s2)));
+    return true;
+}
+
+// The product of the per-sphere factors (independent caps): one pass, no storage.
+float ground_shadow_product(vec3 p, uint first, uint count, samplerCube environment, float l_hemi) {
+    float f = 1.0;
+    for (uint k = 0u; k < count; ++k) {
+        float fi;
+        vec4 cap;
+        vec4 s = shadow_data.spheres[shadow_cells.cell_data[first + k]];
+        if (shadow_one_sphere(p, s, environment, l_hemi, fi, cap)) f = combine_product(f, fi);
+    }
+    return f;
+}
+
+// Overlap-aware: inclusion-exclusion to second order. The union of the caps blocks sum(b_i)
+// (b_i = 1 - F_i) minus, per pair, the overlap's area times the mean of the two caps' blocked
+// fraction per unit area; clamped to [max b_i, min(1, sum b_i)], the bounds any union obeys.
+// O(count^2) per point.
+float ground_shadow_pairwise(vec3 p, uint first, uint count, samplerCube environment,
+                             float l_hemi) {
+    float b[SHADOW_MAX_PER_CELL];
+    vec4 caps[SHADOW_MAX_PER_CELL];
+    vec2 sc[SHADOW_MAX_PER_CELL]; // sin, cos of each cap's angular radius
+    uint kept = 0u;
+    float rest = 1.0;
+    for (uint k = 0u; k < count; ++k) {
+        float fi;
+        vec4 cap;
+        vec4 s = shadow_data.spheres[shadow_cells.cell_data[first + k]];
+        if (!shadow_one_sphere(p, s, environment, l_hemi, fi, cap)) continue;
+        if (kept < uint(SHADOW_MAX_PER_CELL)) {
+            b[kept] = 1.0 - fi;
+            caps[kept] = cap;
+            sc[kept] = vec2(sin(cap.w), cos(cap.w));
+            kept++;
+        } else {
+            rest = combine_product(rest, fi);
+        }
+    }
+    float sum = 0.0, largest = 0.0, overlap = 0.0;
+    for (uint i = 0u; i < kept; ++i) {
+        sum += b[i];
+        largest = max(largest, b[i]);
+        float area_i = SHADOW_PI * caps[i].w * caps[i].w;
+        for (uint j = i + 1u; j < kept; ++j) {
+            // Disjoint caps (angle between centres >= alpha_i + alpha_j) cost two dot products:
+            // cos(alpha_i + alpha_j) = cos_i cos_j - sin_i sin_j.
+            float cos_g = dot(caps[i].xyz, caps[j].xyz);
+            float cos_sum = sc[i].y * sc[j].y - sc[i].x * sc[j].x;
+            if (cos_g <= cos_sum) continue;
+            float gamma = acos(clamp(cos_g, -1.0, 1.0));
+            float lens = shadow_lens_area(caps[i].w, caps[j].w, gamma);
+            if (lens <= 0.0) continue;
+            float area_j = SHADOW_PI * caps[j].w * caps[j].w;
+            overlap += lens * 0.5 * (b[i] / area_i + b[j] / area_j);
+        }
+    }
+    float blocked = clamp(sum - overlap, largest, min(sum, 1.0));
+    return clamp(1.0 - blocked, 0.0, 1.0) * rest;
+}
+
+// F at ground point p (y = ground height) from the spheres of its cell. `environment` is the
+// captured cube with its MIP chain, `l_hemi` the luminance of the irradiance at +Y.
+float ground_shadow(vec3 p, samplerCube environment, float l_hemi) {
+    int cell = shadow_cell(p);
+    if (cell < 0 || !(l_hemi > 0.0)) return 1.0;
+    uint first = shadow_cells.cell_data[2 * cell];
+    uint count = shadow_cells.cell_data[2 * cell + 1];
+    return shadow_data.counts.w == 1u
+        ? ground_shadow_pairwise(p, first, count, environment, l_hemi)
+        : ground_shadow_product(p, first, count, environment, l_hemi);
+}
+
+#endif

@@ -1,0 +1,422 @@
+//! Capture on the GPU against float64: the projection (with PanoTools distortion), the YUV decode
+//! of every Android layout with padded rows, a virtual-phone sweep of a real HDR map, and bad
+//! frames that must leave the cube untouched.
+
+use arlight_tests::{shared_data, with_gpu};
+use glam::{DQuat, DVec2, DVec3};
+use renderer::capture::{
+    self, Capture, CaptureSettings, Exposure, FrameCamera, FrameDesc, Intrinsics, PanoToolsRadial,
+    Response,
+};
+use renderer::context::Context;
+use renderer::convolve::IblDesc;
+use renderer::environment::{self, Environment, Faces};
+use renderer::envmap::load_equirect;
+use renderer::reference;
+use renderer::shadow_reference::downsample_equirect;
+use renderer::virtual_phone::{self, PhoneFormat, PhoneSettings};
+
+fn camera(width: u32, height: u32, distortion: PanoToolsRadial, q: DQuat) -> FrameCamera {
+    FrameCamera {
+        width,
+        height,
+        intrinsics: Intrinsics::from_hfov(width, height, 68.0, DVec2::new(7.5, -3.25)),
+        distortion,
+        world_from_camera: q,
+        exposure: Exposure::REFERENCE,
+        response: Response::Srgb,
+        white_balance: [1.0; 3],
+    }
+}
+
+#[test]
+fn projection_matches_float64() {
+    let q = capture::world_from_panotools(-22.0, 5.4, 0.3);
+    let cams = [
+        camera(640, 480, PanoToolsRadial::default(), q),
+        // The durlach solution's barrel term, and a strong three-term polynomial.
+        camera(
+            640,
+            480,
+            PanoToolsRadial {
+                a: 0.0,
+                b: -0.000976,
+                c: 0.0,
+            },
+            q,
+        ),
+        camera(
+            2560,
+            1920,
+            PanoToolsRadial {
+                a: 0.012,
+                b: -0.035,
+                c: 0.018,
+            },
+            q,
+        ),
+    ];
+    let mut dirs = reference::fibonacci_sphere(4000);
+    // Hard cases: the optical axis, grazing 89.9 degrees off it, straight behind.
+    let fwd = q * DVec3::Z;
+    let side = q * DVec3::X;
+    dirs.extend([fwd, (fwd + side * 572.0).normalize(), -fwd]);
+    with_gpu(|ctx| {
+        for cam in &cams {
+            let gpu = capture::probe_projection(ctx, cam, &dirs)?;
+            let mut worst = 0.0f64;
+            let mut inside = 0;
+            for (d, g) in dirs.iter().zip(&gpu) {
+                let cpu = cam.project(*d);
+                let in_frame = cpu.is_some_and(|p| {
+                    p.x >= 0.0 && p.y >= 0.0 && p.x < cam.width as f64 && p.y < cam.height as f64
+                });
+                if !in_frame {
+                    continue;
+                }
+                inside += 1;
+                assert_eq!(
+                    g[2], 1.0,
+                    "{d}: the GPU refused a direction inside the frame: cpu {cpu:?} gpu {g:?}"
+                );
+                let p = cpu.unwrap();
+                worst = worst.max((p - DVec2::new(g[0] as f64, g[1] as f64)).length());
+            }
+            println!(
+                "{:?}: {inside} directions in the frame, worst |Δpixel| {worst:.2e}",
+                cam.distortion
+            );
+            // fp32 at pixel coordinates up to 2560: a few ulps of 2.4e-4.
+            assert!(worst < 2e-3 * (cam.width as f64 / 640.0), "worst {worst}");
+            assert!(inside > 100);
+            // Behind the camera: never projected.
+            assert_eq!(gpu[gpu.len() - 1][2], 0.0);
+        }
+        Ok(())
+    });
+}
+
+/// Submits one frame and runs the capture into a fresh 16² cube; returns the decoded frame.
+fn decode_on_gpu(
+    ctx: &Context,
+    desc: &FrameDesc,
+    planes: &[&[u8]],
+    cam: &FrameCamera,
+) -> anyhow::Result<Vec<[f32; 4]>> {
+    let env = Environment::new(ctx, 16)?;
+    let mut cap = Capture::new(ctx, &env, CaptureSettings::default())?;
+    let result = (|| {
+        cap.submit_frame(ctx, "test frame", desc, planes, cam)?;
+        ctx.run_commands(|cmd| {
+            let changed = capture::record_capture(ctx, cmd, &mut cap, &env);
+            environment::record_mip_update(ctx, cmd, &env, changed);
+            Ok(())
+        })?;
+        cap.read_decoded(ctx)
+    })();
+    cap.destroy(ctx);
+    env.destroy(ctx);
+    result
+}
+
+#[test]
+fn yuv_layouts_decode_like_the_cpu() {
+    // 37x23: odd sizes, so the last chroma column and row cover one pixel; rows padded.
+    let (w, h) = (37u32, 23u32);
+    let rgb: Vec<[u8; 3]> = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            [
+                (x * 7 % 256) as u8,
+                (y * 11 % 256) as u8,
+                ((x * y) % 256) as u8,
+            ]
+        })
+        .collect();
+    let settings = CaptureSettings::default();
+    let mut cam = camera(w, h, PanoToolsRadial::default(), DQuat::IDENTITY);
+    cam.exposure = Exposure {
+        exposure_time_s: 0.004,
+        iso: 250.0,
+        f_number: 3.3,
+    };
+    cam.white_balance = [1.1, 1.0, 0.9];
+    for format in [
+        PhoneFormat::I420 { padding: 13 },
+        PhoneFormat::Nv12 { padding: 6 },
+        PhoneFormat::Nv21 { padding: 64 },
+        PhoneFormat::Rgba8,
+    ] {
+        let (desc, bytes, ranges) = virtual_phone::encode(&rgb, w, h, format);
+        let planes: Vec<&[u8]> = ranges.iter().map(|r| &bytes[r.clone()]).collect();
+        let gpu = with_gpu(|ctx| decode_on_gpu(ctx, &desc, &planes, &cam));
+        let mut worst = 0.0f64;
+        for y in 0..h {
+            for x in 0..w {
+                let (cpu, state) = capture::decode_pixel(&desc, &planes, &cam, &settings, x, y);
+                let g = gpu[(y * w + x) as usize];
+                assert_eq!(g[3] as u32, state, "{format:?} pixel ({x}, {y}) state");
+                for c in 0..3 {
+                    let rel = (f64::from(g[c]) - cpu[c]).abs() / cpu[c].abs().max(1e-3);
+                    worst = worst.max(rel);
+                }
+            }
+        }
+        println!(
+            "{format:?} ({}): worst relative difference {worst:.2e}",
+            desc.yuv_name(&planes)
+        );
+        // fp32 arithmetic and the GPU's pow() (Vulkan allows a few ulp); measured 1.0e-5.
+        assert!(worst < 3e-5, "{format:?}: {worst}");
+    }
+}
+
+#[test]
+fn virtual_phone_sweep_reconstructs_a_real_map() {
+    let courtyard = load_equirect(&shared_data().join("env/courtyard.hdr")).unwrap();
+    let map = downsample_equirect(&courtyard, 2);
+    let size = 32u32;
+    let phone = PhoneSettings {
+        width: 160,
+        height: 120,
+        format: PhoneFormat::Nv21 { padding: 32 },
+        noise: 0.5,
+        ..Default::default()
+    };
+    let path = virtual_phone::scan_path(40);
+    let (levels, coverage, worked, per_frame_faces, cameras) = with_gpu(|ctx| {
+        let env = Environment::new(ctx, size)?;
+        let mut cap = Capture::new(ctx, &env, CaptureSettings::default())?;
+        let result = (|| {
+            let mut worked = 0u64;
+            let mut faces = Vec::new();
+            let mut cameras = Vec::new();
+            for (i, q) in path.iter().enumerate() {
+                let f = virtual_phone::capture_frame(&map, *q, &phone, i as u64);
+                let report =
+                    cap.submit_frame(ctx, &format!("frame {i}"), &f.desc, &f.planes(), &f.camera)?;
+                worked += report.texels;
+                faces.push(report.rects.len());
+                cameras.push(f.camera);
+                ctx.run_commands(|cmd| {
+                    let changed = capture::record_capture(ctx, cmd, &mut cap, &env);
+                    environment::record_mip_update(ctx, cmd, &env, changed);
+                    Ok(())
+                })?;
+            }
+            cap.read_counters()?;
+            Ok((
+                environment::read_cube_level(ctx, &env.cube, 0)?,
+                cap.coverage_fraction(),
+                worked,
+                faces,
+                cameras,
+            ))
+        })();
+        cap.destroy(ctx);
+        env.destroy(ctx);
+        result
+    });
+    let n = size as usize;
+    let lum = |c: DVec3| 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z;
+    // A texel is within the sensor's range when some frame that sees it could record its brightest
+    // channel below clipping; beyond, every frame clipped it and it is only a lower bound.
+    let (mut sum2, mut ref2, mut clipped, mut lower_bound_broken) = (0.0, 0.0, 0, 0);
+    let mut rel = Vec::new();
+    for face in 0..6 {
+        for j in 0..n {
+            for i in 0..n {
+                let truth = reference::cube_texel_from_equirect(&map, face, n, i, j, 8);
+                let g = levels[(face * n + j) * n + i];
+                let got = DVec3::new(g[0] as f64, g[1] as f64, g[2] as f64);
+                let dir = reference::cube_texel_dir(face, n, i, j);
+                let headroom = cameras
+                    .iter()
+                    .filter(|c| c.sees(dir))
+                    .map(|c| 1.0 / c.gain()[0])
+                    .fold(0.0, f64::max);
+                // The brightest point of the texel decides (a sun inside a texel clips even when
+                // the texel's mean would fit).
+                let mut peak = 0.0f64;
+                let mut recordable = DVec3::ZERO;
+                for k in 0..64 {
+                    let s = (i as f64 + ((k % 8) as f64 + 0.5) / 8.0) / n as f64;
+                    let t = (j as f64 + ((k / 8) as f64 + 0.5) / 8.0) / n as f64;
+                    let c =
+                        reference::sample_equirect_bilinear(&map, reference::cube_dir(face, s, t));
+                    peak = peak.max(c.max_element());
+                    recordable += c.min(DVec3::splat(headroom)) / 64.0;
+                }
+                if peak > 0.9 * headroom {
+                    clipped += 1;
+                    // Saturated samples are "at least this bright": a clipped texel keeps at least
+                    // what the best-exposed frame could record of it.
+                    if lum(got) < 0.7 * lum(recordable) {
+                        lower_bound_broken += 1;
+                    }
+                    continue;
+                }
+                let e = lum(got) - lum(truth);
+                sum2 += e * e;
+                ref2 += lum(truth) * lum(truth);
+                rel.push((e / lum(truth).max(1e-3)).abs());
+            }
+        }
+    }
+    rel.sort_by(f64::total_cmp);
+    let rms = (sum2 / ref2).sqrt();
+    let median = rel[rel.len() / 2];
+    println!(
+        "{} frames 160x120 NV21 (read noise 0.5 code) into 32² faces: coverage {:.4} of the sphere \
+         ({:.4} of texels); on the {} texels within the sensor's range: luminance relative RMS \
+         {rms:.4}, median |rel| {median:.4}, p90 {:.4}; {clipped} texels beyond it (clipped in \
+         every frame); projected texels per frame {:.0} of {}; faces per frame {:?}",
+        path.len(),
+        coverage.0,
+        coverage.1,
+        rel.len(),
+        rel[rel.len() * 9 / 10],
+        worked as f64 / path.len() as f64,
+        6 * n * n,
+        per_frame_faces
+    );
+    assert!(coverage.1 > 0.999, "coverage {coverage:?}");
+    assert!(rms < 0.05 && median < 0.02, "rms {rms} median {median}");
+    // Measured: 23 of 1148 (texels the best-exposed frames saw only partly, at their edges).
+    println!(
+        "{lower_bound_broken} clipped texels below 0.7 of what the best-exposed frame could record"
+    );
+    assert!(
+        lower_bound_broken * 20 < clipped,
+        "{lower_bound_broken} of {clipped}"
+    );
+    assert!(
+        per_frame_faces.iter().all(|&f| f <= 5),
+        "no frame reaches all six faces"
+    );
+}
+
+#[test]
+fn bad_frames_leave_the_cube_bit_identical() {
+    let eq = reference_sky();
+    let phone = PhoneSettings {
+        width: 64,
+        height: 48,
+        ..Default::default()
+    };
+    let good = virtual_phone::capture_frame(
+        &eq,
+        capture::world_from_panotools(10.0, 5.0, 0.0),
+        &phone,
+        0,
+    );
+    with_gpu(|ctx| {
+        let env = Environment::new(ctx, 16)?;
+        let mut cap = Capture::new(ctx, &env, CaptureSettings::default())?;
+        let result = (|| {
+            cap.submit_frame(ctx, "good", &good.desc, &good.planes(), &good.camera)?;
+            ctx.run_commands(|cmd| {
+                let changed = capture::record_capture(ctx, cmd, &mut cap, &env);
+                environment::record_mip_update(ctx, cmd, &env, changed);
+                Ok(())
+            })?;
+            let before = environment::read_cube_level(ctx, &env.cube, 0)?;
+            // A frame full of NaN.
+            let nan: Vec<u8> = (0..64 * 48 * 4)
+                .flat_map(|_| f32::NAN.to_le_bytes())
+                .collect();
+            let e = cap
+                .submit_frame(
+                    ctx,
+                    "nan frame",
+                    &FrameDesc::rgba_f32(64, 48),
+                    &[&nan],
+                    &good.camera,
+                )
+                .unwrap_err();
+            assert!(
+                e.to_string().contains("nan frame") && e.to_string().contains("NaN"),
+                "{e}"
+            );
+            // A frame of the wrong size for its camera.
+            let small = FrameDesc::rgba8(32, 24);
+            let e = cap
+                .submit_frame(
+                    ctx,
+                    "small frame",
+                    &small,
+                    &[&vec![0u8; 32 * 24 * 4]],
+                    &good.camera,
+                )
+                .unwrap_err();
+            assert!(e.to_string().contains("32x24"), "{e}");
+            // A short plane.
+            let planes = good.planes();
+            let short = &planes[2][..planes[2].len() - 1];
+            let e = cap
+                .submit_frame(
+                    ctx,
+                    "short frame",
+                    &good.desc,
+                    &[planes[0], planes[1], short],
+                    &good.camera,
+                )
+                .unwrap_err();
+            assert!(e.to_string().contains("plane V"), "{e}");
+            // Nothing pending: recording captures nothing.
+            let changed = std::cell::Cell::new(Faces::ALL);
+            ctx.run_commands(|cmd| {
+                changed.set(capture::record_capture(ctx, cmd, &mut cap, &env));
+                Ok(())
+            })?;
+            assert!(changed.get().is_empty());
+            let after = environment::read_cube_level(ctx, &env.cube, 0)?;
+            let same = before
+                .iter()
+                .zip(&after)
+                .all(|(a, b)| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
+            assert!(same, "the cube changed");
+            Ok(())
+        })();
+        cap.destroy(ctx);
+        env.destroy(ctx);
+        result
+    });
+}
+
+fn reference_sky() -> renderer::envmap::Equirect {
+    renderer::envmap::Equirect::from_fn(128, 64, "sky", |d| {
+        let t = d.y.max(0.0) as f32;
+        [0.2 + 2.0 * t, 0.25 + 1.6 * t, 0.3 + t]
+    })
+}
+
+#[test]
+fn a_frame_touches_only_the_faces_it_sees() {
+    let phone = PhoneSettings::default();
+    // Looking at the horizon towards -Z: +Z (behind) is never touched.
+    let cam = virtual_phone::phone_camera(&phone, capture::world_from_panotools(0.0, 0.0, 0.0));
+    let rects = capture::face_rects(&cam, 64);
+    let faces: Vec<u32> = rects.iter().map(|r| r.face).collect();
+    assert!(!faces.contains(&4), "{faces:?}");
+    assert!(faces.contains(&5));
+    let texels: u64 = rects.iter().map(|r| r.texels()).sum();
+    println!(
+        "65° frame at the horizon: rects {rects:?}, {texels} of {} texels",
+        6 * 64 * 64
+    );
+    assert!(texels < 2 * 64 * 64);
+    // Every texel the frame sees lies in a rectangle.
+    for face in 0..6 {
+        for j in 0..64 {
+            for i in 0..64 {
+                if cam.sees(reference::cube_texel_dir(face, 64, i, j)) {
+                    assert!(rects.iter().any(|r| r.face == face as u32
+                        && (r.x0..r.x1).contains(&(i as u32))
+                        && (r.y0..r.y1).contains(&(j as u32))));
+                }
+            }
+        }
+    }
+    let _ = IblDesc::default();
+}
