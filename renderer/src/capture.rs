@@ -558,6 +558,70 @@ impl FrameCamera {
     }
 }
 
+/// Copies level 0 (`layers` layers) of an RGBA32F image to the host, and leaves it in
+/// `state_now`, the state it is in.
+fn read_image(
+    ctx: &Context,
+    image: &Image,
+    layers: u32,
+    state_now: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags),
+) -> Result<Vec<[f32; 4]>> {
+    let e = image.extent;
+    let count = (e.width * e.height * layers) as usize;
+    let buffer = gpu::create_buffer(
+        ctx,
+        (count * 16) as u64,
+        vk::BufferUsageFlags::TRANSFER_DST,
+        MemoryLocation::GpuToCpu,
+        "capture readback",
+    )?;
+    let range = gpu::full_range(image);
+    let run = ctx.run_commands(|cmd| {
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            image.handle,
+            range,
+            state_now,
+            state::TRANSFER_SRC,
+        );
+        let region = vk::BufferImageCopy::default()
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: layers,
+            })
+            .image_extent(vk::Extent3D {
+                width: e.width,
+                height: e.height,
+                depth: 1,
+            });
+        unsafe {
+            ctx.device.cmd_copy_image_to_buffer(
+                cmd,
+                image.handle,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                buffer.handle,
+                &[region],
+            )
+        };
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            image.handle,
+            range,
+            state::TRANSFER_SRC,
+            state_now,
+        );
+        gpu::compute_to_host_barrier(ctx, cmd);
+        Ok(())
+    });
+    let out = run.and_then(|_| gpu::read_buffer::<[f32; 4]>(&buffer, count));
+    gpu::destroy_buffer(ctx, buffer);
+    out
+}
+
 // ---------------------------------------------------------------------------------------------
 // Which cube texels a frame can touch
 
@@ -926,7 +990,9 @@ impl Capture {
                 vk::Format::R32G32B32A32_SFLOAT,
                 size,
                 1,
-                vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_DST,
+                vk::ImageUsageFlags::STORAGE
+                    | vk::ImageUsageFlags::TRANSFER_DST
+                    | vk::ImageUsageFlags::TRANSFER_SRC,
             ),
         )?;
         let accum_view = gpu::cube_level_view(ctx, &accum, 0)?;
@@ -1081,68 +1147,23 @@ impl Capture {
     }
 
     /// The decoded frame of the last `record_capture`: exposure-normalised radiance (RGBA32F,
-    /// alpha = 1 valid, 2 saturated, 0 unusable), in GENERAL layout after the capture pass.
+    /// alpha = 1 valid, 2 saturated, 0 unusable), SHADER_READ_ONLY_OPTIMAL after the capture pass
+    /// (the forward pass can show it as the AR background). Replaced when the frame size changes.
     pub fn decoded(&self) -> &Image {
         &self.decoded
+    }
+
+    /// Which texels have been seen (face-major, rows top to bottom), read from the accumulation
+    /// cube after the last capture completed. Waits for the GPU.
+    pub fn read_seen(&self, ctx: &Context) -> Result<Vec<bool>> {
+        let texels = read_image(ctx, &self.accum, 6, GENERAL_RW)?;
+        Ok(texels.iter().map(|t| t[3] != 0.0).collect())
     }
 
     /// Reads the decoded frame back (RGBA per pixel, rows top to bottom) after a `record_capture`
     /// run has completed. For tests; waits for the GPU.
     pub fn read_decoded(&self, ctx: &Context) -> Result<Vec<[f32; 4]>> {
-        let e = self.decoded.extent;
-        let count = (e.width * e.height) as usize;
-        let buffer = gpu::create_buffer(
-            ctx,
-            (count * 16) as u64,
-            vk::BufferUsageFlags::TRANSFER_DST,
-            MemoryLocation::GpuToCpu,
-            "decoded readback",
-        )?;
-        let range = gpu::full_range(&self.decoded);
-        let run = ctx.run_commands(|cmd| {
-            gpu::image_barrier(
-                ctx,
-                cmd,
-                self.decoded.handle,
-                range,
-                GENERAL_RW,
-                state::TRANSFER_SRC,
-            );
-            let region = vk::BufferImageCopy::default()
-                .image_subresource(vk::ImageSubresourceLayers {
-                    aspect_mask: vk::ImageAspectFlags::COLOR,
-                    mip_level: 0,
-                    base_array_layer: 0,
-                    layer_count: 1,
-                })
-                .image_extent(vk::Extent3D {
-                    width: e.width,
-                    height: e.height,
-                    depth: 1,
-                });
-            unsafe {
-                ctx.device.cmd_copy_image_to_buffer(
-                    cmd,
-                    self.decoded.handle,
-                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                    buffer.handle,
-                    &[region],
-                )
-            };
-            gpu::image_barrier(
-                ctx,
-                cmd,
-                self.decoded.handle,
-                range,
-                state::TRANSFER_SRC,
-                GENERAL_RW,
-            );
-            gpu::compute_to_host_barrier(ctx, cmd);
-            Ok(())
-        });
-        let out = run.and_then(|_| gpu::read_buffer::<[f32; 4]>(&buffer, count));
-        gpu::destroy_buffer(ctx, buffer);
-        out
+        read_image(ctx, &self.decoded, 1, state::SAMPLED)
     }
 
     /// Fraction of the sphere's solid angle seen so far, and of the texels.
@@ -1392,6 +1413,15 @@ pub fn record_capture(
         touched |= 1 << r.face;
     }
     capture.counters_pending = true;
+    // The decoded frame stays readable for the forward pass (the AR background).
+    gpu::image_barrier(
+        ctx,
+        cmd,
+        capture.decoded.handle,
+        range,
+        GENERAL_RW,
+        state::SAMPLED,
+    );
     let touched = Faces(touched);
     if touched.is_empty() {
         return Faces::NONE;

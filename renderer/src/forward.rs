@@ -84,6 +84,8 @@ pub struct FrameUniforms {
     pub params: [f32; 4],
     /// x: 0 = the irradiance cube, 1 = McGuire et al. 2013's lowest environment level (y: its LOD).
     pub diffuse: [f32; 4],
+    /// x: 0 = the environment cube behind the object, 1 = the camera frame (an AR session).
+    pub background: [f32; 4],
 }
 
 impl FrameUniforms {
@@ -110,6 +112,7 @@ impl FrameUniforms {
                 0.0,
             ],
             diffuse: [0.0; 4],
+            background: [0.0; 4],
         }
     }
 }
@@ -155,6 +158,8 @@ pub struct ForwardPass {
     ground_pipeline: vk::Pipeline,
     frame_buffer: Buffer,
     frame_set: vk::DescriptorSet,
+    no_camera: Option<Image>,
+    camera_sampler: vk::Sampler,
 }
 
 /// The model's geometry, textures and material descriptor sets on the GPU.
@@ -208,12 +213,16 @@ fn choose_depth_format(ctx: &Context) -> vk::Format {
 
 impl ForwardPass {
     /// `final_layout`: TRANSFER_SRC_OPTIMAL for readback, PRESENT_SRC_KHR for a swapchain.
+    /// `camera_frame`: the view of an image (RGBA, SHADER_READ_ONLY_OPTIMAL when the pass runs)
+    /// holding the camera frame for AR sessions (`capture::Capture::decoded`), shown behind the
+    /// object when `FrameUniforms::background` asks for it; it must outlive the pass.
     pub fn new(
         ctx: &Context,
         format: OutputFormat,
         final_layout: vk::ImageLayout,
         env: &Environment,
         ibl: &Ibl,
+        camera_frame: Option<vk::ImageView>,
     ) -> Result<ForwardPass> {
         let d = &ctx.device;
         let samples = choose_samples(ctx);
@@ -226,6 +235,7 @@ impl ForwardPass {
             ctx,
             &[
                 D::UNIFORM_BUFFER,
+                D::COMBINED_IMAGE_SAMPLER,
                 D::COMBINED_IMAGE_SAMPLER,
                 D::COMBINED_IMAGE_SAMPLER,
                 D::COMBINED_IMAGE_SAMPLER,
@@ -323,6 +333,18 @@ impl ForwardPass {
             gpu_allocator::MemoryLocation::CpuToGpu,
             "frame uniforms",
         )?;
+        // Without a camera frame the binding still needs an image: 1x1 black.
+        let no_camera = match camera_frame {
+            Some(_) => None,
+            None => Some(create_black_texture(ctx)?),
+        };
+        let camera_view = camera_frame.unwrap_or_else(|| no_camera.as_ref().unwrap().view);
+        let camera_sampler = gpu::create_sampler(
+            ctx,
+            vk::SamplerAddressMode::CLAMP_TO_EDGE,
+            0.0,
+            "camera frame",
+        )?;
         let frame_set = gpu::allocate_set(
             ctx,
             frame_layout,
@@ -332,6 +354,7 @@ impl ForwardPass {
                 Bind::Sampled(ibl.irradiance.view, ibl.sampler),
                 Bind::Sampled(ibl.specular.view, ibl.sampler),
                 Bind::Sampled(ibl.dfg.view, ibl.sampler),
+                Bind::Sampled(camera_view, camera_sampler),
             ],
         )?;
         ctx.name(render_pass, "forward pass");
@@ -349,6 +372,8 @@ impl ForwardPass {
             ground_pipeline,
             frame_buffer,
             frame_set,
+            no_camera,
+            camera_sampler,
         })
     }
 
@@ -356,6 +381,10 @@ impl ForwardPass {
         let d = &ctx.device;
         gpu::free_set(ctx, self.frame_set);
         gpu::destroy_buffer(ctx, self.frame_buffer);
+        if let Some(i) = self.no_camera {
+            gpu::destroy_image(ctx, i);
+        }
+        unsafe { d.destroy_sampler(self.camera_sampler, None) };
         unsafe {
             for p in self.object_pipelines {
                 d.destroy_pipeline(p, None);
@@ -705,6 +734,27 @@ impl Target {
     pub fn aspect(&self) -> f32 {
         self.extent.width as f32 / self.extent.height.max(1) as f32
     }
+}
+
+/// A 1x1 black RGBA8 texture, sampled (SHADER_READ_ONLY_OPTIMAL).
+fn create_black_texture(ctx: &Context) -> Result<Image> {
+    let t = Texture {
+        width: 1,
+        height: 1,
+        rgba8: vec![0, 0, 0, 255],
+        srgb: false,
+        name: "no camera frame".into(),
+    };
+    let mut staging = None;
+    let image = ctx.run_commands(|cmd| {
+        let (image, s) = record_texture(ctx, cmd, &t)?;
+        staging = Some(s);
+        Ok(image)
+    });
+    if let Some(s) = staging {
+        gpu::destroy_buffer(ctx, s);
+    }
+    image
 }
 
 fn texture_format(t: &Texture) -> vk::Format {

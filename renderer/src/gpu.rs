@@ -6,7 +6,7 @@ use crate::context::Context;
 use anyhow::{bail, Context as _, Result};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
-use gpu_allocator::MemoryLocation;
+pub use gpu_allocator::MemoryLocation;
 
 pub struct Buffer {
     pub handle: vk::Buffer,

@@ -19,6 +19,7 @@ pub mod environment;
 pub mod envmap;
 pub mod forward;
 pub mod gpu;
+pub mod hugin;
 pub mod model;
 pub mod reference;
 pub mod render;

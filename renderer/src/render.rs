@@ -138,6 +138,9 @@ pub struct FrameSettings {
     /// Shade the diffuse term the way McGuire et al. 2013 do (the environment's lowest MIP level),
     /// for comparisons such as the seed's Fig. 4.
     pub mcguire_diffuse: bool,
+    /// An AR session: the camera frame behind the object (`capture::Capture::decoded`'s view,
+    /// sampled), instead of the environment. The camera must then be the phone's.
+    pub camera_frame: Option<vk::ImageView>,
 }
 
 impl Default for FrameSettings {
@@ -149,6 +152,7 @@ impl Default for FrameSettings {
             exposure: 1.0,
             camera: None,
             mcguire_diffuse: false,
+            camera_frame: None,
         }
     }
 }
@@ -237,6 +241,7 @@ pub fn render_frame_with(
         vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
         &lighting.env,
         &lighting.ibl,
+        settings.camera_frame,
     )?;
     let cleanup_pass = |pass: ForwardPass| pass.destroy(ctx);
     let scene = match SceneGpu::upload(ctx, &pass, model) {
@@ -297,6 +302,9 @@ pub fn render_frame_with(
         );
         if settings.mcguire_diffuse {
             uniforms.diffuse = [1.0, (lighting.env.levels() - 1) as f32, 0.0, 0.0];
+        }
+        if settings.camera_frame.is_some() {
+            uniforms.background[0] = 1.0;
         }
         let mut ts = Timestamps::new(ctx, 4)?;
         let run = ctx.run_commands(|cmd| {

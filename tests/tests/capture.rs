@@ -420,3 +420,86 @@ fn a_frame_touches_only_the_faces_it_sees() {
     }
     let _ = IblDesc::default();
 }
+
+#[test]
+fn ar_background_is_the_camera_frame() {
+    use renderer::convolve::Ibl;
+    use renderer::forward::{Camera, OutputFormat};
+    use renderer::render::{FrameSettings, Lighting};
+    let eq = reference_sky();
+    let phone = PhoneSettings {
+        width: 48,
+        height: 36,
+        format: PhoneFormat::I420 { padding: 5 },
+        ..Default::default()
+    };
+    let q = capture::world_from_panotools(30.0, 10.0, 0.0);
+    let f = virtual_phone::capture_frame(&eq, q, &phone, 0);
+    // A speck far behind the camera: every pixel is background.
+    let speck = renderer::model::uv_sphere(
+        glam::Vec3::new(0.0, -50.0, 0.0),
+        1e-3,
+        4,
+        8,
+        arlight_tests::material([1.0; 3], 0.0, 1.0),
+    );
+    let (decoded, rendered) = with_gpu(|ctx| {
+        let env = Environment::new(ctx, 16)?;
+        let ibl = Ibl::new(
+            ctx,
+            &env,
+            IblDesc {
+                specular_size: 16,
+                ..Default::default()
+            },
+        )?;
+        let lighting = Lighting { env, ibl };
+        let mut cap = Capture::new(ctx, &lighting.env, CaptureSettings::default())?;
+        let result = (|| {
+            cap.submit_frame(ctx, "frame", &f.desc, &f.planes(), &f.camera)?;
+            let mut ts = renderer::gpu::Timestamps::new(ctx, 4)?;
+            let run = ctx.run_commands(|cmd| {
+                ts.reset(ctx, cmd);
+                let changed = capture::record_capture(ctx, cmd, &mut cap, &lighting.env);
+                // The first frame changes every face (none is complete): full convolutions.
+                assert_eq!(changed, Faces::ALL);
+                renderer::render::record_lighting_update(ctx, cmd, &lighting, changed, &mut ts);
+                Ok(())
+            });
+            ts.destroy(ctx);
+            run?;
+            let fwd = q * DVec3::Z;
+            let camera = Camera {
+                eye: glam::Vec3::ZERO,
+                target: fwd.as_vec3(),
+                vfov_deg: (2.0 * (18.0 / f.camera.intrinsics.fy).atan()).to_degrees() as f32,
+                near: 0.05,
+                far: 10.0,
+            };
+            let settings = FrameSettings {
+                width: 48,
+                height: 36,
+                format: OutputFormat::LinearHdr,
+                camera: Some(camera),
+                camera_frame: Some(cap.decoded().view),
+                ..Default::default()
+            };
+            let (frame, _) = renderer::render::render_frame(ctx, &lighting, &speck, &settings)?;
+            Ok((cap.read_decoded(ctx)?, frame.linear))
+        })();
+        cap.destroy(ctx);
+        lighting.destroy(ctx);
+        result
+    });
+    let mut worst = 0.0f64;
+    for (d, r) in decoded.iter().zip(&rendered) {
+        for c in 0..3 {
+            worst =
+                worst.max((f64::from(d[c]) - f64::from(r[c])).abs() / f64::from(d[c]).max(1e-3));
+        }
+    }
+    println!("AR background against the decoded frame: worst relative difference {worst:.2e}");
+    // The render target is RGBA16F, which lavapipe writes truncated: one fp16 ulp, 2^-10. Any
+    // pixel fetched from the wrong place would be off by far more (the frame has gradients).
+    assert!(worst < 1e-3, "{worst}");
+}

@@ -13,9 +13,12 @@ use renderer::{envmap, model};
 use std::path::PathBuf;
 use std::time::Instant;
 
+mod bench;
+mod capture_cmd;
 mod eval_ibl;
 mod eval_shadows;
 mod plot;
+mod session;
 mod spheres_cmd;
 
 #[derive(Parser)]
@@ -37,9 +40,20 @@ enum Command {
     Devices,
     /// Decompose a model into spheres for the ground shadows (seed section 1.1).
     Spheres(spheres_cmd::SpheresArgs),
+    /// Fill an HDR cube map from real camera frames and their poses (Hugin .pto or CSV).
+    Capture(capture_cmd::CaptureArgs),
     /// Measure speed against error.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// Benchmarks: each stage as a ratio to a baseline measured in the same run.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// The capture pass against a copy kernel moving the same bytes.
+    Capture(bench::BenchCaptureArgs),
 }
 
 #[derive(Subcommand)]
@@ -51,26 +65,26 @@ enum EvalCommand {
 }
 
 #[derive(clap::Args)]
-struct RenderArgs {
+pub(crate) struct RenderArgs {
     /// Equirectangular environment map (.hdr or .exr) [default: the shipped courtyard.hdr].
     #[arg(long)]
-    env: Option<PathBuf>,
+    pub(crate) env: Option<PathBuf>,
     /// glTF 2.0 model (.glb or .gltf) [default: the shipped bunny].
     #[arg(long)]
     model: Option<PathBuf>,
     /// Output PNG.
     #[arg(long, default_value = "arlight.png")]
-    out: PathBuf,
+    pub(crate) out: PathBuf,
     #[arg(long, default_value_t = 1280)]
-    width: u32,
+    pub(crate) width: u32,
     #[arg(long, default_value_t = 720)]
-    height: u32,
+    pub(crate) height: u32,
     /// Use the first device whose name contains this (see `arlight devices`).
     #[arg(long)]
     device: Option<String>,
     /// Exposure multiplier applied before tone mapping.
     #[arg(long, default_value_t = 1.0)]
-    exposure: f32,
+    pub(crate) exposure: f32,
     /// Enable the Khronos validation layer (also: ARLIGHT_VALIDATION=1).
     #[arg(long)]
     validation: bool,
@@ -80,17 +94,25 @@ struct RenderArgs {
     /// Spheres of the ground shadow, decomposed at start (0: no shadow). 16: the lowest mean error
     /// against the ray-traced mesh in docs/SHADOW_EVAL.md.
     #[arg(long, default_value_t = 16)]
-    spheres: usize,
+    pub(crate) spheres: usize,
     /// Read the spheres from `arlight spheres --out` JSON instead of decomposing.
     #[arg(long)]
-    spheres_file: Option<PathBuf>,
+    pub(crate) spheres_file: Option<PathBuf>,
     /// How the spheres' shadow factors combine.
     #[arg(long, value_enum, default_value_t = CombineArg::Pairwise)]
-    combine: CombineArg,
+    pub(crate) combine: CombineArg,
+    /// Run an AR session of this many virtual-phone frames instead: the phone scans the
+    /// environment map (yaw sweeps in pitch rows), its frames fill a captured cube map from black,
+    /// and the last frame (looking down at the object) is the background of the render.
+    #[arg(long, default_value_t = 0)]
+    pub(crate) session: usize,
+    /// Face size of the session's captured cube map.
+    #[arg(long, default_value_t = 64)]
+    pub(crate) session_cube: u32,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
-enum CombineArg {
+pub(crate) enum CombineArg {
     Product,
     Pairwise,
 }
@@ -102,7 +124,7 @@ enum QualityArg {
     High,
 }
 
-fn print_times(times: &PassTimes) {
+pub(crate) fn print_times(times: &PassTimes) {
     let total: f64 = times.iter().map(|t| t.1).sum();
     for (name, ms) in times {
         println!("  {name:<16} {ms:>9.3} ms");
@@ -111,14 +133,20 @@ fn print_times(times: &PassTimes) {
 }
 
 fn render(args: RenderArgs) -> Result<()> {
-    let env_path = args.env.unwrap_or_else(renderer::default_environment_path);
-    let model_path = args.model.unwrap_or_else(renderer::default_model_path);
+    let env_path = args
+        .env
+        .clone()
+        .unwrap_or_else(renderer::default_environment_path);
+    let model_path = args
+        .model
+        .clone()
+        .unwrap_or_else(renderer::default_model_path);
     let t0 = Instant::now();
     let eq = envmap::load_equirect(&env_path)?;
     let model = model::load_model(&model_path)?;
     let ctx = Context::new(&ContextDesc {
         validation: args.validation,
-        device_name: args.device,
+        device_name: args.device.clone(),
         ..Default::default()
     })?;
     println!("device: {}", ctx.device_description());
@@ -130,16 +158,15 @@ fn render(args: RenderArgs) -> Result<()> {
         model_path.display(),
         model.triangle_count
     );
-    let (lighting, mut times) = render::prepare_lighting(
-        &ctx,
-        &eq,
-        None,
-        IblDesc::for_quality(match args.quality {
-            QualityArg::Low => Quality::Low,
-            QualityArg::Medium => Quality::Medium,
-            QualityArg::High => Quality::High,
-        }),
-    )?;
+    let desc = IblDesc::for_quality(match args.quality {
+        QualityArg::Low => Quality::Low,
+        QualityArg::Medium => Quality::Medium,
+        QualityArg::High => Quality::High,
+    });
+    if args.session > 0 {
+        return session::run(&ctx, &args, &eq, &model, desc, t0);
+    }
+    let (lighting, mut times) = render::prepare_lighting(&ctx, &eq, None, desc)?;
     let settings = FrameSettings {
         width: args.width,
         height: args.height,
@@ -147,7 +174,14 @@ fn render(args: RenderArgs) -> Result<()> {
         exposure: args.exposure,
         ..Default::default()
     };
-    let shadows = shadow_setup(&args.spheres_file, args.spheres, args.combine, &model, &eq)?;
+    let shadows = shadow_setup(
+        &args.spheres_file,
+        args.spheres,
+        args.combine,
+        &model,
+        &eq,
+        None,
+    )?;
     let result = render::render_frame_with(&ctx, &lighting, &model, shadows.as_ref(), &settings);
     lighting.destroy(&ctx);
     let (frame, frame_times) = result?;
@@ -170,12 +204,13 @@ fn render(args: RenderArgs) -> Result<()> {
 }
 
 /// The ground shadow of `render`: spheres from a file or decomposed now, binned for the catcher.
-fn shadow_setup(
+pub(crate) fn shadow_setup(
     file: &Option<PathBuf>,
     count: usize,
     combine: CombineArg,
     model: &model::Model,
     eq: &envmap::Equirect,
+    bound: Option<renderer::shadows::LuminanceBound>,
 ) -> Result<Option<render::Shadows>> {
     use renderer::shadows::{self, Combine, LuminanceBound, ShadowSettings};
     use renderer::spheres;
@@ -213,7 +248,7 @@ fn shadow_setup(
     let layout = shadows::layout_shadows(
         &spheres,
         model.bounds_min[1].min(0.0),
-        &LuminanceBound::from_equirect(eq),
+        &bound.unwrap_or_else(|| LuminanceBound::from_equirect(eq)),
         &settings,
     )?;
     println!(
@@ -244,6 +279,8 @@ fn main() {
         Command::Eval(EvalCommand::Ibl(a)) => eval_ibl::run(a),
         Command::Eval(EvalCommand::Shadows(a)) => eval_shadows::run(a),
         Command::Spheres(a) => spheres_cmd::run(a),
+        Command::Capture(a) => capture_cmd::run(a),
+        Command::Bench(BenchCommand::Capture(a)) => bench::run(a),
     };
     if let Err(e) = result {
         // One clear line (the context chain joined), exit code 1: no panic, no backtrace.

@@ -103,3 +103,119 @@ fn bad_inputs_give_one_clear_line_and_exit_code_1() {
         "no-such-gpu",
     );
 }
+
+/// The number printed after `label` in `text`.
+fn number_after(text: &str, label: &str) -> f64 {
+    let at = text
+        .find(label)
+        .unwrap_or_else(|| panic!("no {label:?} in:\n{text}"));
+    text[at + label.len()..]
+        .trim_start()
+        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+        .next()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no number after {label:?} in:\n{text}"))
+}
+
+#[test]
+fn durlach_photos_reconstruct_the_authors_stitch() {
+    let dir = shared("camera/durlach");
+    let out = std::env::temp_dir().join(format!("arlight-durlach-{}.exr", std::process::id()));
+    let run = arlight()
+        .args(["capture", "--size", "32", "--frames"])
+        .arg(&dir)
+        .arg("--poses")
+        .arg(dir.join("poses_from_hugin.csv"))
+        .arg("--reference")
+        .arg(dir.join("stitched_equirect_2048x1024.jpg"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        run.status.success(),
+        "arlight capture failed:\n{stdout}\n{stderr}"
+    );
+    assert!(
+        !stderr.contains("vulkan:"),
+        "validation messages:\n{stderr}"
+    );
+    let coverage = number_after(&stdout, "coverage");
+    let rms = number_after(&stdout, "luminance relative RMS");
+    let yaw = number_after(&stdout, "yaw origin fitted at");
+    println!("coverage {coverage}%, luminance rel RMS {rms}, yaw {yaw}");
+    // Measured at 32² faces: coverage 86%, RMS 0.13 (0.16 at 128²); the stitch's yaw origin is
+    // 28° from solution B's. Loose bounds: the frames are JPEGs, the response and vignetting
+    // Hugin solved are not modelled.
+    assert!(coverage > 80.0, "{coverage}");
+    assert!(rms < 0.25, "{rms}");
+    assert!((yaw + 28.0).abs() < 2.0, "{yaw}");
+    let cross = image::open(out.with_extension("png")).unwrap();
+    assert_eq!((cross.width(), cross.height()), (128, 96));
+    for p in [
+        out.clone(),
+        out.with_extension("png"),
+        out.with_extension("vs_reference.png"),
+    ] {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
+#[test]
+fn capture_names_a_missing_frame() {
+    let dir = std::env::temp_dir().join(format!("arlight-empty-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let poses = shared("camera/durlach/poses_from_hugin.csv");
+    expect_user_error(
+        &[
+            "capture".as_ref(),
+            "--frames".as_ref(),
+            dir.as_os_str(),
+            "--poses".as_ref(),
+            poses.as_os_str(),
+            "--out".as_ref(),
+            dir.join("x.exr").as_os_str(),
+        ],
+        "P1060369.JPG",
+    );
+}
+
+#[test]
+fn a_virtual_phone_session_renders_the_ar_composite() {
+    let out = std::env::temp_dir().join(format!("arlight-session-{}.png", std::process::id()));
+    let run = arlight()
+        .args([
+            "render",
+            "--session",
+            "5",
+            "--session-cube",
+            "16",
+            "--quality",
+            "low",
+            "--width",
+            "96",
+            "--height",
+            "72",
+            "--spheres",
+            "4",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "session failed:\n{stdout}\n{stderr}");
+    assert!(
+        !stderr.contains("vulkan:"),
+        "validation messages:\n{stderr}"
+    );
+    let coverage = number_after(&stdout, "coverage");
+    assert!(coverage > 20.0 && coverage <= 100.0, "{coverage}\n{stdout}");
+    assert_eq!(stdout.matches("  frame ").count(), 5, "{stdout}");
+    let img = image::open(&out).unwrap().to_rgba8();
+    assert_eq!(img.dimensions(), (96, 72));
+    let _ = std::fs::remove_file(&out);
+}

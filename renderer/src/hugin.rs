@@ -1,0 +1,310 @@
+//! Camera poses from panorama tools: Hugin/PanoTools `.pto` projects (the `i` lines) and the
+//! per-image CSV of `../shared/data/camera/durlach`, as capture cameras.
+//!
+//! PanoTools conventions used: `v` is the horizontal field of view (degrees) of a rectilinear lens
+//! (`f0`); `y`, `p`, `r` are yaw, pitch and roll in degrees (`capture::world_from_panotools`);
+//! `a`, `b`, `c` the radial polynomial; `d`, `e` the principal point's shift in pixels; `Eev` the
+//! exposure value; `Er`, `Eb` the red and blue white-balance multipliers. `v=0` style values link
+//! to image 0's. Photometric terms Hugin also solves — the EMoR response (`Ra`..`Re`) and
+//! vignetting (`Va`..`Vd`) — are not modelled: the sRGB response stands in, and vignetting stays
+//! in the frames.
+
+use crate::capture::{
+    world_from_panotools, Exposure, FrameCamera, Intrinsics, PanoToolsRadial, Response,
+};
+use anyhow::{anyhow, bail, Context as _, Result};
+use glam::DVec2;
+use std::collections::HashMap;
+use std::path::Path;
+
+/// One image of a project: its file name and camera (at the project's image size).
+#[derive(Clone, Debug)]
+pub struct PoseEntry {
+    pub file: String,
+    pub camera: FrameCamera,
+}
+
+/// The parameters of one `i` line (after links are resolved).
+#[derive(Clone, Debug, Default)]
+struct ImageParams {
+    values: HashMap<String, f64>,
+    file: String,
+}
+
+const KEYS: [&str; 36] = [
+    "TrX", "TrY", "TrZ", "Tpy", "Tpp", "Eev", "Er", "Eb", "Ra", "Rb", "Rc", "Rd", "Re", "Va", "Vb",
+    "Vc", "Vd", "Vx", "Vy", "Vm", "w", "h", "f", "v", "y", "p", "r", "a", "b", "c", "d", "e", "g",
+    "t", "j", "n",
+];
+
+/// The exposure of a PanoTools exposure value: EV = log2(N²/t) at ISO 100, as f/1 and t = 2^-EV.
+pub fn exposure_from_ev(ev: f64) -> Exposure {
+    Exposure {
+        exposure_time_s: (-ev).exp2(),
+        iso: 100.0,
+        f_number: 1.0,
+    }
+}
+
+fn camera_from(values: &HashMap<String, f64>, name: &str) -> Result<FrameCamera> {
+    let get = |k: &str| {
+        values
+            .get(k)
+            .copied()
+            .ok_or_else(|| anyhow!("{name}: no `{k}` value"))
+    };
+    let (w, h) = (get("w")?, get("h")?);
+    if !(w >= 1.0 && h >= 1.0 && w <= 65536.0 && h <= 65536.0) {
+        bail!("{name}: image size {w}x{h} is not valid");
+    }
+    let lens = values.get("f").copied().unwrap_or(0.0);
+    if lens != 0.0 {
+        bail!("{name}: lens type f{lens} is not rectilinear (f0); only rectilinear is supported");
+    }
+    let hfov = get("v")?;
+    if !(hfov > 0.0 && hfov < 180.0) {
+        bail!("{name}: field of view {hfov} is not in (0, 180) degrees");
+    }
+    let shift = DVec2::new(
+        values.get("d").copied().unwrap_or(0.0),
+        values.get("e").copied().unwrap_or(0.0),
+    );
+    let (w, h) = (w as u32, h as u32);
+    let er = values.get("Er").copied().unwrap_or(1.0);
+    let eb = values.get("Eb").copied().unwrap_or(1.0);
+    let camera = FrameCamera {
+        width: w,
+        height: h,
+        intrinsics: Intrinsics::from_hfov(w, h, hfov, shift),
+        distortion: PanoToolsRadial {
+            a: values.get("a").copied().unwrap_or(0.0),
+            b: values.get("b").copied().unwrap_or(0.0),
+            c: values.get("c").copied().unwrap_or(0.0),
+        },
+        world_from_camera: world_from_panotools(get("y")?, get("p")?, get("r")?),
+        exposure: exposure_from_ev(values.get("Eev").copied().unwrap_or(0.0)),
+        response: Response::Srgb,
+        // Hugin multiplies the scene by (Er, 1, Eb) before the response: undo it.
+        white_balance: [1.0 / er, 1.0, 1.0 / eb],
+    };
+    camera.validate(name)?;
+    Ok(camera)
+}
+
+/// Parses the `i` lines of a PanoTools project.
+pub fn parse_pto(text: &str, name: &str) -> Result<Vec<PoseEntry>> {
+    let mut images: Vec<ImageParams> = Vec::new();
+    let mut links: Vec<Vec<(String, usize)>> = Vec::new();
+    for (line_no, line) in text.lines().enumerate() {
+        let Some(rest) = line.strip_prefix("i ") else {
+            continue;
+        };
+        let at = format!("{name} line {}", line_no + 1);
+        let mut params = ImageParams::default();
+        let mut line_links = Vec::new();
+        for token in rest.split_whitespace() {
+            let Some(key) = KEYS.iter().find(|k| token.starts_with(**k)) else {
+                continue;
+            };
+            let value = &token[key.len()..];
+            if *key == "n" {
+                params.file = value.trim_matches('"').to_string();
+                continue;
+            }
+            if let Some(link) = value.strip_prefix('=') {
+                let i: usize = link
+                    .parse()
+                    .map_err(|_| anyhow!("{at}: bad link `{token}`"))?;
+                line_links.push((key.to_string(), i));
+                continue;
+            }
+            if value.is_empty() {
+                continue;
+            }
+            let v: f64 = value
+                .parse()
+                .map_err(|_| anyhow!("{at}: `{token}` is not a number"))?;
+            if !v.is_finite() {
+                bail!("{at}: `{token}` is not finite");
+            }
+            params.values.insert(key.to_string(), v);
+        }
+        if params.file.is_empty() {
+            bail!("{at}: an image line without a file name (n\"...\")");
+        }
+        images.push(params);
+        links.push(line_links);
+    }
+    if images.is_empty() {
+        bail!("{name}: no image (`i`) lines: not a PanoTools project");
+    }
+    for (i, line_links) in links.iter().enumerate() {
+        for (key, target) in line_links {
+            let v = images
+                .get(*target)
+                .and_then(|t| t.values.get(key).copied())
+                .ok_or_else(|| {
+                    anyhow!("{name}: image {i}'s `{key}` links to image {target}, which has none")
+                })?;
+            images[i].values.insert(key.clone(), v);
+        }
+    }
+    images
+        .iter()
+        .map(|p| {
+            Ok(PoseEntry {
+                file: p.file.clone(),
+                camera: camera_from(&p.values, &format!("{name}: {}", p.file))?,
+            })
+        })
+        .collect()
+}
+
+/// Parses `poses_from_hugin.csv`: `#` comments, a header, one row per (solution, image); keeps
+/// the rows of `solution` (the `pto_solution` column).
+pub fn parse_pose_csv(text: &str, name: &str, solution: &str) -> Result<Vec<PoseEntry>> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.starts_with('#') && !l.trim().is_empty());
+    let (_, header) = lines.next().ok_or_else(|| anyhow!("{name}: empty CSV"))?;
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let col = |k: &str| {
+        cols.iter()
+            .position(|c| *c == k)
+            .ok_or_else(|| anyhow!("{name}: no `{k}` column"))
+    };
+    let map = [
+        ("w", "width"),
+        ("h", "height"),
+        ("f", "lens_f"),
+        ("v", "hfov_deg"),
+        ("y", "yaw_deg"),
+        ("p", "pitch_deg"),
+        ("r", "roll_deg"),
+        ("a", "a"),
+        ("b", "b"),
+        ("c", "c"),
+        ("d", "d_px"),
+        ("e", "e_px"),
+        ("Eev", "Eev"),
+        ("Er", "Er"),
+        ("Eb", "Eb"),
+    ];
+    let indices: Vec<(&str, usize)> = map
+        .iter()
+        .map(|(k, c)| Ok((*k, col(c)?)))
+        .collect::<Result<_>>()?;
+    let (sol_col, file_col) = (col("pto_solution")?, col("file")?);
+    let mut out = Vec::new();
+    for (line_no, line) in lines {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let at = format!("{name} line {}", line_no + 1);
+        if fields.len() < cols.len() {
+            bail!(
+                "{at}: {} fields, the header has {}",
+                fields.len(),
+                cols.len()
+            );
+        }
+        if fields[sol_col] != solution {
+            continue;
+        }
+        let mut values = HashMap::new();
+        for (k, i) in &indices {
+            let v: f64 = fields[*i]
+                .parse()
+                .map_err(|_| anyhow!("{at}: `{}` is not a number", fields[*i]))?;
+            if !v.is_finite() {
+                bail!("{at}: `{}` is not finite", fields[*i]);
+            }
+            values.insert(k.to_string(), v);
+        }
+        let file = fields[file_col].to_string();
+        out.push(PoseEntry {
+            camera: camera_from(&values, &format!("{at}: {file}"))?,
+            file,
+        });
+    }
+    if out.is_empty() {
+        bail!("{name}: no rows of solution {solution:?}");
+    }
+    Ok(out)
+}
+
+/// Reads poses from a `.pto` or `.csv` file (`solution` selects the CSV's rows).
+pub fn load_poses(path: &Path, solution: &str) -> Result<Vec<PoseEntry>> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {name}"))?;
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+    {
+        Some(e) if e == "pto" => parse_pto(&text, &name),
+        Some(e) if e == "csv" => parse_pose_csv(&text, &name, solution),
+        _ => bail!("{name}: poses must be a PanoTools .pto project or a .csv"),
+    }
+}
+
+/// The camera of `entry` for a frame of `width`×`height` (the photo scaled uniformly, as the
+/// durlach frames are 1/4 of the originals): intrinsics and shifts scale, angles and the
+/// distortion polynomial (in units of the smaller half-side) do not.
+pub fn scaled_camera(entry: &PoseEntry, width: u32, height: u32) -> Result<FrameCamera> {
+    let c = &entry.camera;
+    let sx = width as f64 / c.width as f64;
+    let sy = height as f64 / c.height as f64;
+    if (sx - sy).abs() > 1e-3 * sx {
+        bail!(
+            "{}: the frame is {width}x{height} but the project's image is {}x{} (not a uniform scale)",
+            entry.file,
+            c.width,
+            c.height
+        );
+    }
+    let i = &c.intrinsics;
+    Ok(FrameCamera {
+        width,
+        height,
+        intrinsics: Intrinsics {
+            fx: i.fx * sx,
+            fy: i.fy * sx,
+            cx: i.cx * sx,
+            cy: i.cy * sx,
+        },
+        ..*c
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pto_lines_with_links() {
+        let text = "p f2 w100 h50 v360\n\
+            i w2560 h1920 f0 v69.4 Eev10 Er1 Eb1 r0.3 p5.4 y-22 a0 b-0.001 c0 d28.7 e-3.9 n\"A.JPG\"\n\
+            i w2560 h1920 f0 v=0 Eev10.4 Er0.97 Eb0.99 r1.8 p5.2 y19.9 a=0 b=0 c=0 d=0 e=0 n\"B.JPG\"\n";
+        let poses = parse_pto(text, "t.pto").unwrap();
+        assert_eq!(poses.len(), 2);
+        assert_eq!(poses[1].file, "B.JPG");
+        let (a, b) = (&poses[0].camera, &poses[1].camera);
+        assert_eq!(a.intrinsics.fx, b.intrinsics.fx);
+        assert_eq!(b.distortion.b, -0.001);
+        assert!((b.intrinsics.cx - (1280.0 + 28.7)).abs() < 1e-9);
+        assert!((b.white_balance[0] - 1.0 / 0.97).abs() < 1e-12);
+        let s = scaled_camera(&poses[0], 640, 480).unwrap();
+        assert!((s.intrinsics.cx - (1280.0 + 28.7) / 4.0).abs() < 1e-9);
+        assert!(scaled_camera(&poses[0], 640, 400).is_err());
+    }
+
+    #[test]
+    fn bad_projects_are_named() {
+        let e = parse_pto("p f2 w1 h1\n", "x.pto").unwrap_err();
+        assert!(e.to_string().contains("x.pto"), "{e}");
+        let e = parse_pto("i w10 h10 f0 v=3 y0 p0 r0 n\"a\"\n", "x.pto").unwrap_err();
+        assert!(e.to_string().contains("links to image 3"), "{e}");
+        let e = parse_pto("i w10 h10 f2 v50 y0 p0 r0 n\"a\"\n", "x.pto").unwrap_err();
+        assert!(e.to_string().contains("rectilinear"), "{e}");
+    }
+}

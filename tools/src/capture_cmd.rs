@@ -1,0 +1,386 @@
+//! `arlight capture`: real camera frames (a folder of photos and their poses from a Hugin/PanoTools
+//! project or CSV) through the GPU capture stage into an HDR cube map, written as an EXR cross
+//! and a PNG cross; with `--reference`, compared with a stitched panorama on the covered texels
+//! after one global per-channel exposure/white-balance fit.
+
+use anyhow::{bail, Context as _, Result};
+use glam::DVec3;
+use renderer::capture::{self, Capture, CaptureSettings, FrameDesc};
+use renderer::context::{Context, ContextDesc};
+use renderer::environment::{self, Environment};
+use renderer::gpu::Timestamps;
+use renderer::reference;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct CaptureArgs {
+    /// Folder holding the frames named in the poses file.
+    #[arg(long)]
+    frames: PathBuf,
+    /// Camera poses: a PanoTools/Hugin .pto project, or a CSV like durlach's poses_from_hugin.csv.
+    #[arg(long)]
+    poses: PathBuf,
+    /// Which solution's rows of a CSV to use (its pto_solution column).
+    #[arg(long, default_value = "B")]
+    solution: String,
+    /// The cube map, as an EXR horizontal cross (a PNG cross is written beside it).
+    #[arg(long)]
+    out: PathBuf,
+    /// Face size of the cube (a power of two).
+    #[arg(long, default_value_t = 128)]
+    size: u32,
+    /// A stitched equirect panorama (.hdr, .exr, or an 8-bit sRGB .jpg/.png) to compare with.
+    #[arg(long)]
+    reference: Option<PathBuf>,
+    #[arg(long)]
+    device: Option<String>,
+}
+
+/// Result of a reconstruction compared with a reference panorama.
+pub struct Comparison {
+    /// The reference's yaw origin relative to the capture's (fitted), degrees.
+    pub yaw_deg: f64,
+    pub pixels: usize,
+    pub scale: [f64; 3],
+    pub luminance_rel_rms: f64,
+    pub mean_code_error: f64,
+}
+
+/// Loads an equirect as linear RGB: HDR formats as they are, 8-bit images through the sRGB EOTF.
+pub fn load_linear_equirect(path: &Path) -> Result<renderer::envmap::Equirect> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    if ext == "hdr" || ext == "exr" {
+        return renderer::envmap::load_equirect(path);
+    }
+    let img = image::open(path)
+        .with_context(|| format!("{}: cannot read the image", path.display()))?
+        .to_rgb8();
+    let (w, h) = img.dimensions();
+    if w != 2 * h {
+        bail!("{}: {w}x{h} is not a 2:1 equirect panorama", path.display());
+    }
+    Ok(renderer::envmap::Equirect {
+        width: w as usize,
+        height: h as usize,
+        texels: img
+            .pixels()
+            .map(|p| {
+                p.0.map(|c| reference::srgb_decode(f64::from(c) / 255.0) as f32)
+            })
+            .collect(),
+        name: path.display().to_string(),
+    })
+}
+
+/// Nearest texel of a cube (face-major RGBA texels) in direction `d`.
+fn cube_texel(texels: &[[f32; 4]], n: usize, d: DVec3) -> usize {
+    let (face, s, t) = reference::dir_to_cube(d);
+    let i = ((s * n as f64) as usize).min(n - 1);
+    let j = ((t * n as f64) as usize).min(n - 1);
+    let _ = texels;
+    (face * n + j) * n + i
+}
+
+/// The reference direction of pixel (col, row) turned by `yaw_deg` about +Y into the capture.
+fn turned(reference: &renderer::envmap::Equirect, col: usize, row: usize, yaw_deg: f64) -> DVec3 {
+    let d = reference::equirect_dir(
+        (col as f64 + 0.5) / reference.width as f64,
+        (row as f64 + 0.5) / reference.height as f64,
+    );
+    glam::DQuat::from_rotation_y(yaw_deg.to_radians()) * d
+}
+
+/// Compares the cube with `reference` after fitting the two things a stitch chooses freely: its
+/// yaw origin (searched in 1° steps, then 0.1°) and one per-channel scale (exposure and white
+/// balance, least squares). See [`compare_at`].
+pub fn compare(
+    texels: &[[f32; 4]],
+    seen: &[bool],
+    n: usize,
+    reference: &renderer::envmap::Equirect,
+) -> Comparison {
+    // At the cube's resolution (4n across the equator): finer detail in the reference is not an
+    // error of the capture. Solid-angle-weighted box filter, as everywhere else.
+    let factor = (1..=reference.width / (4 * n).max(1))
+        .rev()
+        .find(|&f| {
+            (reference.width / f) * f == reference.width
+                && (reference.height / f) * f == reference.height
+        })
+        .unwrap_or(1);
+    let small = renderer::shadow_reference::downsample_equirect(reference, factor);
+    let reference = &small;
+    let coarse = |yaw: f64, width: usize| compare_at(texels, seen, n, reference, yaw, width);
+    let mut best = (0.0, f64::INFINITY);
+    for k in -180..180 {
+        let c = coarse(k as f64, 256);
+        if c.luminance_rel_rms < best.1 {
+            best = (k as f64, c.luminance_rel_rms);
+        }
+    }
+    let centre = best.0;
+    for k in -10..=10 {
+        let yaw = centre + 0.1 * k as f64;
+        let c = coarse(yaw, 512);
+        if c.luminance_rel_rms < best.1 || k == -10 {
+            best = (yaw, c.luminance_rel_rms);
+        }
+    }
+    compare_at(texels, seen, n, reference, best.0, reference.width)
+}
+
+/// The comparison at one yaw, at the reference's pixels (at most `width` across) that the capture
+/// saw and the reference covers (not black), after the least-squares per-channel scale.
+pub fn compare_at(
+    texels: &[[f32; 4]],
+    seen: &[bool],
+    n: usize,
+    reference: &renderer::envmap::Equirect,
+    yaw_deg: f64,
+    width: usize,
+) -> Comparison {
+    let step = (reference.width / width).max(1);
+    let mut pairs = Vec::new();
+    for row in (0..reference.height).step_by(step) {
+        for col in (0..reference.width).step_by(step) {
+            let r = reference.texels[row * reference.width + col];
+            if r.iter().all(|v| *v <= 0.0) {
+                continue;
+            }
+            let k = cube_texel(texels, n, turned(reference, col, row, yaw_deg));
+            if !seen[k] {
+                continue;
+            }
+            let o = texels[k];
+            pairs.push((
+                DVec3::new(o[0] as f64, o[1] as f64, o[2] as f64),
+                DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64),
+            ));
+        }
+    }
+    let mut scale = [1.0; 3];
+    for (c, s) in scale.iter_mut().enumerate() {
+        let (num, den) = pairs.iter().fold((0.0, 0.0), |(a, b), (o, r)| {
+            (a + o[c] * r[c], b + o[c] * o[c])
+        });
+        if den > 0.0 {
+            *s = num / den;
+        }
+    }
+    let lum = |v: DVec3| 0.2126 * v.x + 0.7152 * v.y + 0.0722 * v.z;
+    let (mut e2, mut r2, mut codes) = (0.0, 0.0, 0.0);
+    for (o, r) in &pairs {
+        let fitted = *o * DVec3::from(scale);
+        let e = lum(fitted) - lum(*r);
+        e2 += e * e;
+        r2 += lum(*r) * lum(*r);
+        for c in 0..3 {
+            let enc = |v: f64| reference::srgb_encode(v.clamp(0.0, 1.0)) * 255.0;
+            codes += (enc(fitted[c]) - enc(r[c])).abs() / 3.0;
+        }
+    }
+    Comparison {
+        yaw_deg,
+        pixels: pairs.len(),
+        scale,
+        luminance_rel_rms: (e2 / r2.max(1e-30)).sqrt(),
+        mean_code_error: codes / pairs.len().max(1) as f64,
+    }
+}
+
+/// Writes the cube as a horizontal cross (+Y above +Z; −X, +Z, +X, −Z across; −Y below), 4n×3n:
+/// an RGB32F EXR at `path` and, beside it, a PNG tone-mapped by PBR Neutral after scaling the
+/// median luminance of the seen texels to 0.18. Unused cross cells are black.
+pub fn write_cross(path: &Path, texels: &[[f32; 4]], n: usize) -> Result<PathBuf> {
+    let (w, h) = (4 * n, 3 * n);
+    let mut rgb = vec![0f32; w * h * 3];
+    let cells = [(2, 1), (0, 1), (1, 0), (1, 2), (1, 1), (3, 1)]; // faces 0..5 → (column, row)
+    for (face, (cx, cy)) in cells.iter().enumerate() {
+        for j in 0..n {
+            for i in 0..n {
+                let t = texels[(face * n + j) * n + i];
+                let o = ((cy * n + j) * w + cx * n + i) * 3;
+                rgb[o..o + 3].copy_from_slice(&t[..3]);
+            }
+        }
+    }
+    let exr =
+        image::Rgb32FImage::from_raw(w as u32, h as u32, rgb.clone()).expect("cross buffer size");
+    image::DynamicImage::ImageRgb32F(exr)
+        .save(path)
+        .with_context(|| format!("writing {}", path.display()))?;
+    let mut lums: Vec<f64> = texels
+        .iter()
+        .map(|t| 0.2126 * t[0] as f64 + 0.7152 * t[1] as f64 + 0.0722 * t[2] as f64)
+        .filter(|l| *l > 0.0)
+        .collect();
+    lums.sort_by(f64::total_cmp);
+    let k = if lums.is_empty() {
+        1.0
+    } else {
+        0.18 / lums[lums.len() / 2]
+    };
+    let png: Vec<u8> = rgb
+        .chunks_exact(3)
+        .flat_map(|c| {
+            let m = reference::pbr_neutral(DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) * k);
+            [m.x, m.y, m.z]
+                .map(|v| (reference::srgb_encode(v.clamp(0.0, 1.0)) * 255.0).round() as u8)
+        })
+        .collect();
+    let png_path = path.with_extension("png");
+    image::save_buffer(&png_path, &png, w as u32, h as u32, image::ColorType::Rgb8)
+        .with_context(|| format!("writing {}", png_path.display()))?;
+    Ok(png_path)
+}
+
+pub fn run(args: CaptureArgs) -> Result<()> {
+    if !args.size.is_power_of_two() || !(16..=1024).contains(&args.size) {
+        bail!("--size {} must be a power of two in 16..=1024", args.size);
+    }
+    let poses = renderer::hugin::load_poses(&args.poses, &args.solution)?;
+    let reference = args
+        .reference
+        .as_deref()
+        .map(load_linear_equirect)
+        .transpose()?;
+    let ctx = Context::new(&ContextDesc {
+        device_name: args.device.clone(),
+        ..Default::default()
+    })?;
+    println!("device: {}", ctx.device_description());
+    let env = Environment::new(&ctx, args.size)?;
+    let result = (|| {
+        let mut cap = Capture::new(&ctx, &env, CaptureSettings::default())?;
+        let r = capture_all(&ctx, &env, &mut cap, &poses, &args, reference.as_ref());
+        cap.destroy(&ctx);
+        r
+    })();
+    env.destroy(&ctx);
+    result
+}
+
+fn capture_all(
+    ctx: &Context,
+    env: &Environment,
+    cap: &mut Capture,
+    poses: &[renderer::hugin::PoseEntry],
+    args: &CaptureArgs,
+    reference: Option<&renderer::envmap::Equirect>,
+) -> Result<()> {
+    let mut times = Vec::new();
+    for entry in poses {
+        let path = args.frames.join(&entry.file);
+        let img = image::open(&path)
+            .with_context(|| format!("{}: cannot read the frame", path.display()))?
+            .to_rgba8();
+        let (w, h) = img.dimensions();
+        let camera = renderer::hugin::scaled_camera(entry, w, h)?;
+        let desc = FrameDesc::rgba8(w, h);
+        let bytes = img.into_raw();
+        let report =
+            cap.submit_frame(ctx, &path.display().to_string(), &desc, &[&bytes], &camera)?;
+        let mut ts = Timestamps::new(ctx, 2)?;
+        let run = ctx.run_commands(|cmd| {
+            ts.reset(ctx, cmd);
+            let mut changed = environment::Faces::NONE;
+            ts.pass(ctx, cmd, "capture", || {
+                changed = capture::record_capture(ctx, cmd, cap, env)
+            });
+            ts.pass(ctx, cmd, "cube MIP update", || {
+                environment::record_mip_update(ctx, cmd, env, changed)
+            });
+            Ok(())
+        });
+        let t = run.and_then(|_| ts.read(ctx));
+        ts.destroy(ctx);
+        let t = t?;
+        times.push(t.first().map(|x| x.1).unwrap_or(0.0));
+        println!(
+            "  {} ({w}x{h}): {} face rectangle(s), {} texels projected, capture {:.2} ms",
+            entry.file,
+            report.rects.len(),
+            report.texels,
+            times[times.len() - 1]
+        );
+    }
+    cap.read_counters()?;
+    let (sr, texel_fraction) = cap.coverage_fraction();
+    let texels = environment::read_cube_level(ctx, &env.cube, 0)?;
+    let seen = cap.read_seen(ctx)?;
+    let png = write_cross(&args.out, &texels, args.size as usize)?;
+    let mut sorted = times.clone();
+    sorted.sort_by(f64::total_cmp);
+    println!(
+        "{} frames into {}² faces: coverage {:.1}% of the sphere ({:.1}% of texels); capture GPU \
+         time per frame median {:.2} ms",
+        poses.len(),
+        args.size,
+        100.0 * sr,
+        100.0 * texel_fraction,
+        sorted.get(sorted.len() / 2).copied().unwrap_or(0.0)
+    );
+    println!("wrote {} and {}", args.out.display(), png.display());
+    if let Some(r) = reference {
+        let c = compare(&texels, &seen, args.size as usize, r);
+        let side = args.out.with_extension("vs_reference.png");
+        write_side_by_side(&side, &texels, &seen, args.size as usize, r, &c)?;
+        println!(
+            "wrote {} (top: the capture, fitted; bottom: the reference)",
+            side.display()
+        );
+        println!(
+            "against {}: yaw origin fitted at {:.1}°, {} pixels compared (seen and covered), \
+             per-channel fit {:.4?}, luminance relative RMS {:.3}, mean |Δ| {:.1} of 255 sRGB codes",
+            r.name, c.yaw_deg, c.pixels, c.scale, c.luminance_rel_rms, c.mean_code_error
+        );
+    }
+    Ok(())
+}
+
+/// The capture resampled to a 1024×512 equirect (unseen texels grey) above the reference at the
+/// same size, both sRGB-encoded after the fit.
+fn write_side_by_side(
+    path: &Path,
+    texels: &[[f32; 4]],
+    seen: &[bool],
+    n: usize,
+    reference: &renderer::envmap::Equirect,
+    fit: &Comparison,
+) -> Result<()> {
+    let scale = fit.scale;
+    let (w, h) = (1024usize, 512usize);
+    let mut out = vec![0u8; w * 2 * h * 3];
+    let enc = |v: f64| (reference::srgb_encode(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
+    for row in 0..h {
+        for col in 0..w {
+            let d = reference::equirect_dir(
+                (col as f64 + 0.5) / w as f64,
+                (row as f64 + 0.5) / h as f64,
+            );
+            let k = cube_texel(
+                texels,
+                n,
+                glam::DQuat::from_rotation_y(fit.yaw_deg.to_radians()) * d,
+            );
+            let top = if seen[k] {
+                [0, 1, 2].map(|c| enc(texels[k][c] as f64 * scale[c]))
+            } else {
+                [128; 3]
+            };
+            let rr = row * reference.height / h;
+            let rc = col * reference.width / w;
+            let r = reference.texels[rr * reference.width + rc];
+            let o = (row * w + col) * 3;
+            out[o..o + 3].copy_from_slice(&top);
+            let o = ((row + h) * w + col) * 3;
+            out[o..o + 3].copy_from_slice(&r.map(|v| enc(v as f64)));
+        }
+    }
+    image::save_buffer(path, &out, w as u32, 2 * h as u32, image::ColorType::Rgb8)
+        .with_context(|| format!("writing {}", path.display()))
+}

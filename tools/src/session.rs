@@ -1,0 +1,181 @@
+//! `arlight render --session N`: an AR session on the desktop. A virtual phone scans the
+//! environment map; every frame goes through the capture stage into a cube map that starts black,
+//! the lighting follows (MIP chains of the changed faces, then the convolutions), and the last
+//! frame — the phone looking down at the object on the ground — is the background of the render,
+//! with the object lit by what was captured and its shadow on the real ground.
+
+use crate::{print_times, shadow_setup, RenderArgs};
+use anyhow::{bail, Result};
+use glam::{DVec3, Vec3};
+use renderer::capture::{self, Capture, CaptureSettings};
+use renderer::context::Context;
+use renderer::convolve::{Ibl, IblDesc};
+use renderer::environment::Environment;
+use renderer::envmap::Equirect;
+use renderer::forward::{Camera, OutputFormat};
+use renderer::gpu::Timestamps;
+use renderer::model::Model;
+use renderer::render::{self, FrameSettings, Lighting};
+use renderer::shadows::LuminanceBound;
+use renderer::virtual_phone::{self, PhoneFormat, PhoneSettings};
+use std::time::Instant;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+pub fn run(
+    ctx: &Context,
+    args: &RenderArgs,
+    eq: &Equirect,
+    model: &Model,
+    desc: IblDesc,
+    t0: Instant,
+) -> Result<()> {
+    if !args.session_cube.is_power_of_two() || !(16..=512).contains(&args.session_cube) {
+        bail!(
+            "--session-cube {} must be a power of two in 16..=512",
+            args.session_cube
+        );
+    }
+    let env = Environment::new(ctx, args.session_cube)?;
+    let ibl = match Ibl::new(ctx, &env, desc) {
+        Ok(i) => i,
+        Err(e) => {
+            env.destroy(ctx);
+            return Err(e);
+        }
+    };
+    let mut lighting = Lighting { env, ibl };
+    let result = (|| {
+        let mut cap = Capture::new(ctx, &lighting.env, CaptureSettings::default())?;
+        let r = session(ctx, args, eq, model, &mut lighting, &mut cap, t0);
+        cap.destroy(ctx);
+        r
+    })();
+    lighting.destroy(ctx);
+    result
+}
+
+fn session(
+    ctx: &Context,
+    args: &RenderArgs,
+    eq: &Equirect,
+    model: &Model,
+    lighting: &mut Lighting,
+    cap: &mut Capture,
+    t0: Instant,
+) -> Result<()> {
+    let phone = PhoneSettings {
+        width: args.width,
+        height: args.height,
+        format: PhoneFormat::Nv21 { padding: 64 },
+        noise: 0.5,
+        ..Default::default()
+    };
+    // The scan, then the view: yaw 0, 30 degrees down, the object 1.2 m ahead on the ground.
+    let view_pose = capture::world_from_panotools(0.0, -30.0, 0.0);
+    // Exactly `session` frames: the scan path (cycled when it is shorter), then the view.
+    let path = virtual_phone::scan_path(args.session.saturating_sub(1).max(1));
+    let mut poses: Vec<_> = path
+        .iter()
+        .cycle()
+        .take(args.session - 1)
+        .copied()
+        .collect();
+    poses.push(view_pose);
+    let (mut capture_ms, mut update_ms) = (Vec::new(), Vec::new());
+    let mut last = None;
+    for (i, q) in poses.iter().enumerate() {
+        let frame = virtual_phone::capture_frame(eq, *q, &phone, i as u64);
+        let report = cap.submit_frame(
+            ctx,
+            &format!("phone frame {i}"),
+            &frame.desc,
+            &frame.planes(),
+            &frame.camera,
+        )?;
+        let mut ts = Timestamps::new(ctx, 4)?;
+        let run = ctx.run_commands(|cmd| {
+            ts.reset(ctx, cmd);
+            let mut changed = renderer::environment::Faces::NONE;
+            ts.pass(ctx, cmd, "capture", || {
+                changed = capture::record_capture(ctx, cmd, cap, &lighting.env)
+            });
+            render::record_lighting_update(ctx, cmd, lighting, changed, &mut ts);
+            Ok(())
+        });
+        let times = run.and_then(|_| ts.read(ctx));
+        ts.destroy(ctx);
+        let times = times?;
+        capture_ms.push(times[0].1);
+        update_ms.push(times[1..].iter().map(|t| t.1).sum::<f64>());
+        println!(
+            "  frame {i:>3}: {} face rectangle(s), {} texels; capture {:.1} ms, lighting update {:.1} ms",
+            report.rects.len(),
+            report.texels,
+            times[0].1,
+            update_ms[update_ms.len() - 1]
+        );
+        last = Some(frame);
+    }
+    cap.read_counters()?;
+    let (sr, _) = cap.coverage_fraction();
+    let last = last.expect("at least the view frame");
+    let cam = &last.camera;
+    let fwd = cam.world_from_camera * DVec3::Z;
+    let eye = -1.2 * fwd;
+    let camera = Camera {
+        eye: eye.as_vec3(),
+        target: Vec3::ZERO,
+        vfov_deg: (2.0 * (0.5 * cam.height as f64 / cam.intrinsics.fy).atan()).to_degrees() as f32,
+        near: 0.05,
+        far: 50.0,
+    };
+    // What the CPU cannot know about a cube still being captured: the default contrast bound.
+    let shadows = shadow_setup(
+        &args.spheres_file,
+        args.spheres,
+        args.combine,
+        model,
+        eq,
+        Some(LuminanceBound::UNKNOWN),
+    )?;
+    let settings = FrameSettings {
+        width: args.width,
+        height: args.height,
+        format: OutputFormat::Srgb8,
+        exposure: args.exposure,
+        camera: Some(camera),
+        camera_frame: Some(cap.decoded().view),
+        ..Default::default()
+    };
+    let (frame, times) =
+        render::render_frame_with(ctx, lighting, model, shadows.as_ref(), &settings)?;
+    frame.save_png(&args.out)?;
+    println!(
+        "session: {} virtual-phone frames ({}x{} NV21) into {}² faces, coverage {:.1}% of the \
+         sphere; capture median {:.1} ms, lighting update median {:.1} ms per frame",
+        poses.len(),
+        args.width,
+        args.height,
+        args.session_cube,
+        100.0 * sr,
+        median(capture_ms),
+        median(update_ms)
+    );
+    println!("final frame GPU time per pass:");
+    print_times(&times);
+    println!(
+        "wrote {} ({}x{}) in {:.2} s",
+        args.out.display(),
+        frame.width,
+        frame.height,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
