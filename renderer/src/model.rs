@@ -772,6 +772,38 @@ pub fn uv_sphere(
     }
 }
 
+/// `model` with `extra` appended (its vertices, indices, primitives, materials and textures
+/// re-indexed after the model's): one scene for one render, e.g. a model with its sphere set
+/// overlaid (the seed's Fig. 1).
+pub fn merged(model: &Model, extra: &Model) -> Model {
+    let mut out = model.clone();
+    let (v0, i0) = (out.vertices.len() as u32, out.indices.len() as u32);
+    let (m0, t0) = (out.materials.len(), out.textures.len());
+    out.vertices.extend_from_slice(&extra.vertices);
+    out.indices.extend(extra.indices.iter().map(|i| i + v0));
+    out.primitives.extend(extra.primitives.iter().map(|p| Primitive {
+        first_index: p.first_index + i0,
+        index_count: p.index_count,
+        material: p.material + m0,
+    }));
+    let shift = |t: Option<usize>| t.map(|t| t + t0);
+    out.materials.extend(extra.materials.iter().map(|m| Material {
+        base_color_texture: shift(m.base_color_texture),
+        metallic_roughness_texture: shift(m.metallic_roughness_texture),
+        normal_texture: shift(m.normal_texture),
+        occlusion_texture: shift(m.occlusion_texture),
+        emissive_texture: shift(m.emissive_texture),
+        ..m.clone()
+    }));
+    out.textures.extend(extra.textures.iter().cloned());
+    for k in 0..3 {
+        out.bounds_min[k] = out.bounds_min[k].min(extra.bounds_min[k]);
+        out.bounds_max[k] = out.bounds_max[k].max(extra.bounds_max[k]);
+    }
+    out.triangle_count += extra.triangle_count;
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -106,9 +106,19 @@ pub(crate) struct RenderArgs {
     /// and the last frame (looking down at the object) is the background of the render.
     #[arg(long, default_value_t = 0)]
     pub(crate) session: usize,
+    /// The session's pose path: `scan` (yaw sweeps in pitch rows 0°, ±35°, ±70°, then up and
+    /// down) or `horizon` (one yaw sweep at eye level).
+    #[arg(long, value_enum, default_value_t = SessionPath::Scan)]
+    pub(crate) session_path: SessionPath,
     /// Face size of the session's captured cube map.
     #[arg(long, default_value_t = 64)]
     pub(crate) session_cube: u32,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum SessionPath {
+    Scan,
+    Horizon,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]

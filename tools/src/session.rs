@@ -4,7 +4,7 @@
 //! frame — the phone looking down at the object on the ground — is the background of the render,
 //! with the object lit by what was captured and its shadow on the real ground.
 
-use crate::{print_times, shadow_setup, RenderArgs};
+use crate::{print_times, shadow_setup, RenderArgs, SessionPath};
 use anyhow::{bail, Result};
 use glam::{DVec3, Vec3};
 use renderer::capture::{self, Capture, CaptureSettings};
@@ -80,7 +80,19 @@ fn session(
     // The scan, then the view: yaw 0, 30 degrees down, the object 1.2 m ahead on the ground.
     let view_pose = capture::world_from_panotools(0.0, -30.0, 0.0);
     // Exactly `session` frames: the scan path (cycled when it is shorter), then the view.
-    let path = virtual_phone::scan_path(args.session.saturating_sub(1).max(1));
+    let n = args.session.saturating_sub(1).max(1);
+    let path = match args.session_path {
+        SessionPath::Scan => virtual_phone::scan_path(n),
+        SessionPath::Horizon => (0..n)
+            .map(|k| {
+                capture::world_from_panotools(
+                    -180.0 + 360.0 * (k as f64 + 0.5) / n as f64,
+                    0.0,
+                    0.0,
+                )
+            })
+            .collect(),
+    };
     let mut poses: Vec<_> = path
         .iter()
         .cycle()

@@ -64,6 +64,9 @@ pub struct SpheresArgs {
     /// Output sphere file.
     #[arg(long, default_value = "spheres.json")]
     pub out: PathBuf,
+    /// Also render the spheres over the model (translucent, as the seed's Fig. 1) to this PNG.
+    #[arg(long)]
+    pub image: Option<PathBuf>,
 }
 
 /// Counts tried by `--count auto` before bisecting: 1, 2, 4, ..., 256.
@@ -110,7 +113,57 @@ pub fn run(args: SpheresArgs) -> Result<()> {
         decomposition.rule,
         decomposition.model_hash
     );
+    if let Some(path) = &args.image {
+        render_overlay(&model, &decomposition.spheres, path)?;
+        println!("wrote {}", path.display());
+    }
     Ok(())
+}
+
+/// The model, translucent, under the shipped courtyard map with its spheres inside it in opaque blue.
+fn render_overlay(
+    model: &Model,
+    spheres: &[spheres::Sphere],
+    path: &std::path::Path,
+) -> Result<()> {
+    use renderer::context::{Context, ContextDesc};
+    use renderer::convolve::IblDesc;
+    use renderer::model::{AlphaMode, Material};
+    use renderer::render::{self, FrameSettings};
+    let material = Material {
+        name: "sphere overlay".into(),
+        base_color_factor: [0.15, 0.35, 1.0, 1.0],
+        metallic_factor: 0.0,
+        roughness_factor: 0.5,
+        ..Material::default()
+    };
+    let mut scene = model.clone();
+    for m in &mut scene.materials {
+        m.alpha_mode = AlphaMode::Blend;
+        m.base_color_factor[3] *= 0.35;
+        m.double_sided = false;
+    }
+    for s in spheres {
+        let ball = model::uv_sphere(
+            glam::Vec3::from(s.centre),
+            s.radius,
+            16,
+            32,
+            material.clone(),
+        );
+        scene = model::merged(&scene, &ball);
+    }
+    let eq = renderer::envmap::load_equirect(&renderer::default_environment_path())?;
+    let ctx = Context::new(&ContextDesc::default())?;
+    let (lighting, _) = render::prepare_lighting(&ctx, &eq, Some(128), IblDesc::default())?;
+    let settings = FrameSettings {
+        width: 800,
+        height: 600,
+        ..Default::default()
+    };
+    let r = render::render_frame(&ctx, &lighting, &scene, &settings);
+    lighting.destroy(&ctx);
+    r?.0.save_png(path)
 }
 
 /// A one-line text progress bar on stderr, redrawn in place with '\r'.
