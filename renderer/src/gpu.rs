@@ -813,6 +813,38 @@ impl Timestamps {
             .collect())
     }
 
+    /// Each pass as (name, start, end) in nanoseconds of the device's timestamp clock (masked to
+    /// its valid bits), waiting for the results. For traces.
+    pub fn read_spans(&self, ctx: &Context) -> Result<Vec<(&'static str, f64, f64)>> {
+        let Some(period) = ctx.timestamp_period_ns else {
+            return Ok(Vec::new());
+        };
+        if self.names.is_empty() {
+            return Ok(Vec::new());
+        }
+        let mut data = vec![0u64; 2 * self.names.len()];
+        unsafe {
+            ctx.device.get_query_pool_results(
+                self.pool,
+                0,
+                &mut data,
+                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+            )?
+        };
+        Ok(self
+            .names
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| {
+                (
+                    n,
+                    data[2 * i] as f64 * period,
+                    data[2 * i + 1] as f64 * period,
+                )
+            })
+            .collect())
+    }
+
     pub fn destroy(self, ctx: &Context) {
         unsafe { ctx.device.destroy_query_pool(self.pool, None) };
     }

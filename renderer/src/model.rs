@@ -781,20 +781,22 @@ pub fn merged(model: &Model, extra: &Model) -> Model {
     let (m0, t0) = (out.materials.len(), out.textures.len());
     out.vertices.extend_from_slice(&extra.vertices);
     out.indices.extend(extra.indices.iter().map(|i| i + v0));
-    out.primitives.extend(extra.primitives.iter().map(|p| Primitive {
-        first_index: p.first_index + i0,
-        index_count: p.index_count,
-        material: p.material + m0,
-    }));
+    out.primitives
+        .extend(extra.primitives.iter().map(|p| Primitive {
+            first_index: p.first_index + i0,
+            index_count: p.index_count,
+            material: p.material + m0,
+        }));
     let shift = |t: Option<usize>| t.map(|t| t + t0);
-    out.materials.extend(extra.materials.iter().map(|m| Material {
-        base_color_texture: shift(m.base_color_texture),
-        metallic_roughness_texture: shift(m.metallic_roughness_texture),
-        normal_texture: shift(m.normal_texture),
-        occlusion_texture: shift(m.occlusion_texture),
-        emissive_texture: shift(m.emissive_texture),
-        ..m.clone()
-    }));
+    out.materials
+        .extend(extra.materials.iter().map(|m| Material {
+            base_color_texture: shift(m.base_color_texture),
+            metallic_roughness_texture: shift(m.metallic_roughness_texture),
+            normal_texture: shift(m.normal_texture),
+            occlusion_texture: shift(m.occlusion_texture),
+            emissive_texture: shift(m.emissive_texture),
+            ..m.clone()
+        }));
     out.textures.extend(extra.textures.iter().cloned());
     for k in 0..3 {
         out.bounds_min[k] = out.bounds_min[k].min(extra.bounds_min[k]);

@@ -950,7 +950,8 @@ fn decode_sphere(item: &json::Value) -> Result<Sphere> {
 
 /// A minimal JSON (RFC 8259) reader: enough for the sphere file, strict about syntax, with a
 /// nesting limit so hostile input cannot exhaust the stack.
-mod json {
+/// A small strict JSON reader (the sphere files; also used to check the profiler's traces).
+pub mod json {
     pub enum Value {
         /// true, false or null: the sphere file has none, so their value is not kept.
         Literal,

@@ -18,6 +18,7 @@ mod capture_cmd;
 mod eval_ibl;
 mod eval_shadows;
 mod plot;
+mod profile;
 mod session;
 mod spheres_cmd;
 
@@ -45,6 +46,8 @@ enum Command {
     /// Measure speed against error.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// Per-pass GPU and CPU frame times of a scripted AR session, with a Perfetto trace and a CSV.
+    Profile(profile::ProfileArgs),
     /// Benchmarks: each stage as a ratio to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -291,6 +294,7 @@ fn main() {
         Command::Spheres(a) => spheres_cmd::run(a),
         Command::Capture(a) => capture_cmd::run(a),
         Command::Bench(BenchCommand::Capture(a)) => bench::run(a),
+        Command::Profile(a) => profile::run(a),
     };
     if let Err(e) = result {
         // One clear line (the context chain joined), exit code 1: no panic, no backtrace.

@@ -219,3 +219,118 @@ fn a_virtual_phone_session_renders_the_ar_composite() {
     assert_eq!(img.dimensions(), (96, 72));
     let _ = std::fs::remove_file(&out);
 }
+
+#[test]
+fn profile_trace_holds_every_pass_of_every_frame() {
+    use renderer::spheres::json;
+    let dir = std::env::temp_dir();
+    let trace = dir.join(format!("arlight-trace-{}.json", std::process::id()));
+    let csv = dir.join(format!("arlight-profile-{}.csv", std::process::id()));
+    let frames = 5;
+    let run = arlight()
+        .args([
+            "profile", "--frames", "5", "--width", "96", "--height", "72", "--cube", "16",
+        ])
+        .args(["--spheres", "4", "--trace"])
+        .arg(&trace)
+        .arg("--csv")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "profile failed:\n{stdout}\n{stderr}");
+    assert!(
+        !stderr.contains("vulkan:"),
+        "validation messages:\n{stderr}"
+    );
+    let text = std::fs::read_to_string(&trace).unwrap();
+    let root = json::parse(&text).unwrap_or_else(|e| panic!("trace is not JSON: {e}"));
+    let events = root
+        .as_object()
+        .unwrap()
+        .iter()
+        .find(|(k, _)| k == "traceEvents")
+        .unwrap()
+        .1
+        .as_array()
+        .unwrap();
+    let field = |e: &json::Value, k: &str| -> Option<String> {
+        e.as_object()?
+            .iter()
+            .find(|(n, _)| n == k)
+            .map(|(_, v)| match v {
+                json::Value::Number(n) => n.clone(),
+                json::Value::String(s) => s.clone(),
+                _ => String::new(),
+            })
+    };
+    let passes = [
+        "capture",
+        "cube MIP update",
+        "irradiance",
+        "GGX prefilter",
+        "forward",
+        "readback",
+    ];
+    let mut gpu: Vec<(String, usize, f64, f64)> = Vec::new();
+    for e in events {
+        if field(e, "cat").as_deref() != Some("gpu") {
+            continue;
+        }
+        let frame: usize = e
+            .as_object()
+            .unwrap()
+            .iter()
+            .find(|(k, _)| k == "args")
+            .and_then(|(_, a)| field(a, "frame"))
+            .unwrap()
+            .parse()
+            .unwrap();
+        let ts: f64 = field(e, "ts").unwrap().parse().unwrap();
+        let dur: f64 = field(e, "dur").unwrap().parse().unwrap();
+        gpu.push((field(e, "name").unwrap(), frame, ts, dur));
+    }
+    for p in passes {
+        for f in 0..frames {
+            let n = gpu.iter().filter(|g| g.0 == p && g.1 == f).count();
+            assert_eq!(n, 1, "{p} of frame {f}: {n} events");
+        }
+    }
+    assert_eq!(gpu.len(), passes.len() * frames);
+    for f in 0..frames {
+        let mut in_frame: Vec<_> = gpu.iter().filter(|g| g.1 == f).collect();
+        in_frame.sort_by(|a, b| a.2.total_cmp(&b.2));
+        let order: Vec<&str> = in_frame.iter().map(|g| g.0.as_str()).collect();
+        assert_eq!(order, passes, "frame {f} out of order");
+        for w in in_frame.windows(2) {
+            assert!(
+                w[0].3 >= 0.0 && w[1].2 + 1e-3 >= w[0].2 + w[0].3,
+                "overlap in frame {f}"
+            );
+        }
+    }
+    // The printed medians are the trace's.
+    for p in passes {
+        let mut d: Vec<f64> = gpu.iter().filter(|g| g.0 == p).map(|g| g.3 / 1e3).collect();
+        d.sort_by(f64::total_cmp);
+        let median = d[d.len().div_ceil(2) - 1];
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(p) && l[p.len()..].starts_with(' '))
+            .unwrap();
+        let printed: f64 = line[p.len()..]
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(
+            (printed - median).abs() <= 1e-3 + 1e-3 * median,
+            "{p}: printed {printed}, trace {median}"
+        );
+    }
+    assert!(std::fs::read_to_string(&csv).unwrap().lines().count() > passes.len() * frames);
+    let _ = std::fs::remove_file(&trace);
+    let _ = std::fs::remove_file(&csv);
+}
