@@ -143,7 +143,7 @@ impl Context {
             bail!("validation was requested but VK_EXT_debug_utils is not available");
         }
 
-        let mut extensions: Vec<*const i8> = desc
+        let mut extensions: Vec<*const std::ffi::c_char> = desc
             .instance_extensions
             .iter()
             .map(|e| e.as_ptr())
@@ -243,7 +243,7 @@ impl Context {
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
             .queue_priorities(&priorities)];
-        let device_ext: Vec<*const i8> =
+        let device_ext: Vec<*const std::ffi::c_char> =
             desc.device_extensions.iter().map(|e| e.as_ptr()).collect();
         let features = vk::PhysicalDeviceFeatures::default();
         let device_info = vk::DeviceCreateInfo::default()

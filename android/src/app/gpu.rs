@@ -1,0 +1,329 @@
+//! Everything the app takes from `renderer`, in one place: the Vulkan context (with the Android
+//! surface and swapchain extensions), the lighting (environment cube + convolutions), the capture
+//! stage, the sphere shadows, the forward pass and the model, and the per-frame recording. Lives
+//! from the first window to the end of `android_main`; windows come and go around it.
+
+use anyhow::{Context as _, Result};
+use renderer::ash::{khr, vk};
+use renderer::capture::{self, Capture, CaptureSettings, FrameCamera, FrameDesc};
+use renderer::context::{Context, ContextDesc};
+use renderer::convolve::{IblDesc, Quality};
+use renderer::environment::Faces;
+use renderer::forward::{self, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
+use renderer::gpu::Timestamps;
+use renderer::render::{self, Lighting, PassTimes};
+use renderer::shadows::{self, LuminanceBound, ShadowGpu, ShadowSettings};
+use renderer::spheres::{self, SphereRule};
+use renderer::{envmap, model};
+
+use super::systrace::section;
+use crate::profile::{Trace, Track};
+use crate::scene::{ModelFrame, ViewMatrices, OBJECT_HEIGHT_M};
+
+/// Face size of the environment cube the camera fills.
+pub const ENV_FACE: u32 = 128;
+/// The convolution preset: SH9 for an environment that changes every frame (convolve::Quality).
+pub const QUALITY: Quality = Quality::Low;
+/// Spheres the object is decomposed into for its shadow, and the surface samples they fit.
+const SPHERES: usize = 16;
+const SPHERE_SAMPLES: usize = 20_000;
+
+/// The environment shown before the first camera frame (and without the camera permission).
+static COURTYARD_HDR: &[u8] = include_bytes!("../../../renderer/assets/courtyard.hdr");
+static BUNNY_GLB: &[u8] = include_bytes!("../../../renderer/assets/pmndrs_bunny.glb");
+
+pub struct Gpu {
+    pub ctx: Context,
+    pub lighting: Lighting,
+    pub pass: ForwardPass,
+    pub scene: SceneGpu,
+    pub model: ModelFrame,
+    /// Created with the first camera frame: it clears the cube to "nothing seen".
+    pub capture: Option<Capture>,
+    pub shadows: Option<ShadowGpu>,
+    pub cmd: vk::CommandBuffer,
+    pub fence: vk::Fence,
+    pub acquired: vk::Semaphore,
+    ts: Timestamps,
+    /// Commands submitted and not yet waited for.
+    in_flight: bool,
+}
+
+impl Gpu {
+    pub fn new() -> Result<Gpu> {
+        let ctx = Context::new(&ContextDesc {
+            validation: false,
+            device_name: None,
+            instance_extensions: vec![khr::surface::NAME, khr::android_surface::NAME],
+            device_extensions: vec![khr::swapchain::NAME],
+        })?;
+        log::info!("arlight: {}", ctx.device_description());
+        let eq = envmap::decode_equirect(COURTYARD_HDR, "courtyard.hdr", "hdr")?;
+        let (lighting, times) =
+            render::prepare_lighting(&ctx, &eq, Some(ENV_FACE), IblDesc::for_quality(QUALITY))?;
+        log::info!("arlight: initial lighting {times:?}");
+        let model = model::load_model_from_slice(BUNNY_GLB, "pmndrs_bunny.glb", None)?;
+        let frame = ModelFrame::new(model.bounds_min, model.bounds_max, OBJECT_HEIGHT_M);
+        let pass = ForwardPass::new(
+            &ctx,
+            OutputFormat::Srgb8,
+            vk::ImageLayout::PRESENT_SRC_KHR,
+            &lighting.env,
+            &lighting.ibl,
+            // The environment cube is the background (FrameUniforms::background = 0): the camera
+            // frame (capture's decoded image) is looked up through view_proj, which here is the
+            // display's pre-rotated view, not the sensor's image (see README).
+            None,
+        )?;
+        let scene = match SceneGpu::upload(&ctx, &pass, &model) {
+            Ok(s) => s,
+            Err(e) => {
+                pass.destroy(&ctx);
+                lighting.destroy(&ctx);
+                return Err(e);
+            }
+        };
+        let shadows = match sphere_shadows(&ctx, &lighting, &model, &frame) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                log::warn!("arlight: no shadows: {e:#}");
+                None
+            }
+        };
+        let d = &ctx.device;
+        // SAFETY: plain object creation on a live device; freed in `destroy`.
+        let (cmd, fence, acquired) = unsafe {
+            let cmd = d.allocate_command_buffers(
+                &vk::CommandBufferAllocateInfo::default()
+                    .command_pool(ctx.command_pool)
+                    .level(vk::CommandBufferLevel::PRIMARY)
+                    .command_buffer_count(1),
+            )?[0];
+            let fence = d.create_fence(&vk::FenceCreateInfo::default(), None)?;
+            let acquired = d.create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?;
+            (cmd, fence, acquired)
+        };
+        let ts = Timestamps::new(&ctx, 8)?;
+        Ok(Gpu {
+            ctx,
+            lighting,
+            pass,
+            scene,
+            model: frame,
+            capture: None,
+            shadows,
+            cmd,
+            fence,
+            acquired,
+            ts,
+            in_flight: false,
+        })
+    }
+
+    /// Waits for the last submitted frame and returns its GPU pass times.
+    pub fn wait(&mut self) -> Result<PassTimes> {
+        if !self.in_flight {
+            return Ok(Vec::new());
+        }
+        let d = &self.ctx.device;
+        // SAFETY: the fence belongs to this device; bounded wait.
+        unsafe {
+            d.wait_for_fences(&[self.fence], true, 5_000_000_000)
+                .context("waiting for the previous frame")?;
+            d.reset_fences(&[self.fence])?;
+        }
+        self.in_flight = false;
+        self.ts.read(&self.ctx)
+    }
+
+    /// Replaces the acquire semaphore, which a frame that failed between acquire and submit may
+    /// have left signalled. The device must be idle.
+    pub fn renew_acquire_semaphore(&mut self) -> Result<()> {
+        let d = &self.ctx.device;
+        // SAFETY: idle device, the old semaphore is no longer waited on.
+        unsafe {
+            d.destroy_semaphore(self.acquired, None);
+            self.acquired = d.create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?;
+        }
+        Ok(())
+    }
+
+    /// Hands a camera frame to the capture stage (creating it on the first frame).
+    pub fn submit_camera_frame(
+        &mut self,
+        name: &str,
+        desc: &FrameDesc,
+        planes: &[&[u8]],
+        camera: &FrameCamera,
+    ) -> Result<capture::FrameReport> {
+        if self.capture.is_none() {
+            self.capture = Some(Capture::new(
+                &self.ctx,
+                &self.lighting.env,
+                CaptureSettings::default(),
+            )?);
+            log::info!("arlight: capture started into a {ENV_FACE}² cube");
+        }
+        let c = self.capture.as_mut().expect("created above");
+        c.submit_frame(&self.ctx, name, desc, planes, camera)
+    }
+
+    /// Records the frame: capture (when a camera frame was submitted), the lighting update of the
+    /// faces it changed, the forward pass into `target`. Each between GPU timestamps, inside an
+    /// ATrace section, and spanned on the trace's CPU track.
+    pub fn record(
+        &mut self,
+        target: &Target,
+        uniforms: &FrameUniforms,
+        trace: &mut Trace,
+        frame: u64,
+    ) -> Result<()> {
+        let Gpu {
+            ctx,
+            lighting,
+            pass,
+            scene,
+            capture,
+            shadows,
+            cmd,
+            ts,
+            ..
+        } = self;
+        let (ctx, lighting, cmd): (&Context, &Lighting, _) = (ctx, lighting, *cmd);
+        // SAFETY: the command buffer is idle (the fence was waited for) and reset here.
+        unsafe {
+            ctx.device
+                .reset_command_buffer(cmd, vk::CommandBufferResetFlags::empty())?;
+            ctx.device.begin_command_buffer(
+                cmd,
+                &vk::CommandBufferBeginInfo::default()
+                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+            )?;
+        }
+        ts.reset(ctx, cmd);
+        let t0 = super::systrace::monotonic_ns();
+        let faces = match capture.as_mut() {
+            Some(c) => section(c"arlight: record capture", || {
+                ts.pass(ctx, cmd, "capture", || {
+                    capture::record_capture(ctx, cmd, c, &lighting.env)
+                })
+            }),
+            None => Faces::NONE,
+        };
+        let t1 = super::systrace::monotonic_ns();
+        section(c"arlight: record lighting update", || {
+            render::record_lighting_update(ctx, cmd, lighting, faces, ts)
+        });
+        let t2 = super::systrace::monotonic_ns();
+        section(c"arlight: record forward", || {
+            ts.pass(ctx, cmd, "forward", || {
+                forward::record_forward(ctx, cmd, pass, target, scene, shadows.as_mut(), uniforms)
+            })
+        })?;
+        let t3 = super::systrace::monotonic_ns();
+        // SAFETY: recording started above.
+        unsafe { ctx.device.end_command_buffer(cmd)? };
+        trace.span("record capture", Track::Cpu, t0, t1, frame);
+        trace.span("record lighting update", Track::Cpu, t1, t2, frame);
+        trace.span("record forward", Track::Cpu, t2, t3, frame);
+        Ok(())
+    }
+
+    /// Submits the recorded frame: waits for `acquired` before writing the swapchain image,
+    /// signals `rendered` for the present and the fence for the next frame.
+    pub fn submit(&mut self, rendered: vk::Semaphore) -> Result<()> {
+        let waits = [self.acquired];
+        let stages = [vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT];
+        let cmds = [self.cmd];
+        let signals = [rendered];
+        let submit = [vk::SubmitInfo::default()
+            .wait_semaphores(&waits)
+            .wait_dst_stage_mask(&stages)
+            .command_buffers(&cmds)
+            .signal_semaphores(&signals)];
+        // SAFETY: all handles belong to this device; the fence is unsignalled (reset in `wait`).
+        unsafe {
+            self.ctx
+                .device
+                .queue_submit(self.ctx.queue, &submit, self.fence)?
+        };
+        self.in_flight = true;
+        Ok(())
+    }
+
+    /// The frame uniforms of the view (exposure: the camera's, see `exposure::display_exposure`).
+    pub fn uniforms(&self, view: &ViewMatrices, exposure: f32, aspect: f32) -> FrameUniforms {
+        // `FrameUniforms::new` fills the parameters; the matrices are the AR view's (the look-at
+        // camera it takes cannot roll).
+        let placeholder = forward::Camera::framing(glam::Vec3::ZERO, glam::Vec3::ONE);
+        let mut u = FrameUniforms::new(
+            &placeholder,
+            aspect,
+            exposure,
+            self.lighting.ibl.specular_max_lod(),
+            OutputFormat::Srgb8,
+        );
+        let vp = view.view_proj.as_mat4();
+        u.view_proj = vp.to_cols_array_2d();
+        u.inv_view_proj = vp.inverse().to_cols_array_2d();
+        let e = view.eye_model.as_vec3();
+        u.camera_pos = [e.x, e.y, e.z, 1.0];
+        u
+    }
+
+    pub fn destroy(mut self) {
+        let _ = self.wait();
+        let ctx = &self.ctx;
+        // SAFETY: the device is idle after the wait; each object is freed once.
+        unsafe {
+            let _ = ctx.device.device_wait_idle();
+            ctx.device.destroy_semaphore(self.acquired, None);
+            ctx.device.destroy_fence(self.fence, None);
+            ctx.device
+                .free_command_buffers(ctx.command_pool, &[self.cmd]);
+        }
+        self.ts.destroy(ctx);
+        if let Some(c) = self.capture.take() {
+            c.destroy(ctx);
+        }
+        if let Some(s) = self.shadows.take() {
+            s.destroy(ctx);
+        }
+        self.scene.destroy(ctx);
+        self.pass.destroy(ctx);
+        self.lighting.destroy(ctx);
+    }
+}
+
+/// The object's sphere decomposition and its shadow layout on the ground. The forward pass works
+/// in model space, where the ground the object stands on is y = its lowest point whatever its
+/// placement, so the layout is computed once.
+fn sphere_shadows(
+    ctx: &Context,
+    lighting: &Lighting,
+    model: &model::Model,
+    frame: &ModelFrame,
+) -> Result<ShadowGpu> {
+    let d = spheres::decompose(
+        model,
+        SPHERES,
+        SPHERE_SAMPLES,
+        1,
+        SphereRule::MeanDistance,
+        None,
+    )?;
+    let settings = ShadowSettings::default();
+    let layout = shadows::layout_shadows(
+        &d.spheres,
+        frame.anchor.y as f32,
+        &LuminanceBound::UNKNOWN,
+        &settings,
+    )?;
+    ShadowGpu::new(
+        ctx,
+        &layout,
+        lighting.env.size,
+        lighting.env.levels(),
+        &settings,
+    )
+}
