@@ -62,6 +62,10 @@ void main() {
     float metallic = clamp(material.metal_rough_occ_cutoff.x * mr.b, 0.0, 1.0);
     float roughness = clamp(material.metal_rough_occ_cutoff.y * mr.g, 0.0, 1.0);
     float occlusion = 1.0 + material.metal_rough_occ_cutoff.z * (texture(occlusion_tex, in_uv).r - 1.0);
+    if (frame.params.w > 0.5) {
+        out_color = finish(base.rgb, base.a);
+        return;
+    }
     vec3 n = normalize(in_normal);
     if (!gl_FrontFacing) n = -n;
     n = shading_normal(n);

@@ -7,7 +7,8 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     mat4 view_proj;
     mat4 inv_view_proj;
     vec4 camera_pos;   // xyz
-    vec4 params;       // x exposure, y specular max lod, z 1 = tone map (sRGB target) / 0 = linear HDR target
+    vec4 params;       // x exposure, y specular max lod, z 1 = tone map (sRGB target) / 0 = linear HDR target,
+                       // w 1 = unlit (base colour only: the benchmarks' baseline)
     vec4 diffuse;      // x 0 = irradiance cube / 1 = McGuire et al. 2013 (environment's lowest level), y its LOD
     vec4 background;   // x 0 = the environment cube / 1 = the camera frame (binding 5)
 } frame;

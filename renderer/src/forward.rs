@@ -80,7 +80,8 @@ pub struct FrameUniforms {
     pub view_proj: [[f32; 4]; 4],
     pub inv_view_proj: [[f32; 4]; 4],
     pub camera_pos: [f32; 4],
-    /// x exposure, y specular max LOD, z tone map (1) or linear (0), w unused.
+    /// x exposure, y specular max LOD, z tone map (1) or linear (0), w unlit (1: base colour only,
+    /// the benchmarks' baseline).
     pub params: [f32; 4],
     /// x: 0 = the irradiance cube, 1 = McGuire et al. 2013's lowest environment level (y: its LOD).
     pub diffuse: [f32; 4],

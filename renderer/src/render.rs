@@ -138,6 +138,8 @@ pub struct FrameSettings {
     /// Shade the diffuse term the way McGuire et al. 2013 do (the environment's lowest MIP level),
     /// for comparisons such as the seed's Fig. 4.
     pub mcguire_diffuse: bool,
+    /// Shade the object with its base colour only, no IBL (the benchmarks' baseline).
+    pub unlit: bool,
     /// An AR session: the camera frame behind the object (`capture::Capture::decoded`'s view,
     /// sampled), instead of the environment. The camera must then be the phone's.
     pub camera_frame: Option<vk::ImageView>,
@@ -152,6 +154,7 @@ impl Default for FrameSettings {
             exposure: 1.0,
             camera: None,
             mcguire_diffuse: false,
+            unlit: false,
             camera_frame: None,
         }
     }
@@ -305,6 +308,9 @@ pub fn render_frame_with(
         }
         if settings.camera_frame.is_some() {
             uniforms.background[0] = 1.0;
+        }
+        if settings.unlit {
+            uniforms.params[3] = 1.0;
         }
         let mut ts = Timestamps::new(ctx, 4)?;
         let run = ctx.run_commands(|cmd| {

@@ -158,3 +158,338 @@ fn measure(
     env.destroy(ctx);
     result
 }
+
+#[derive(clap::Args)]
+pub struct BenchAllArgs {
+    /// One point per curve and fewer frames (for CI).
+    #[arg(long)]
+    quick: bool,
+    /// Where the CSVs and plots go.
+    #[arg(long, default_value = "docs")]
+    docs: PathBuf,
+    #[arg(long)]
+    device: Option<String>,
+}
+
+fn forward_ms(
+    ctx: &Context,
+    lighting: &renderer::render::Lighting,
+    model: &renderer::model::Model,
+    shadows: Option<&renderer::render::Shadows>,
+    (width, height): (u32, u32),
+    unlit: bool,
+    runs: usize,
+) -> Result<f64> {
+    let settings = renderer::render::FrameSettings {
+        width,
+        height,
+        unlit,
+        ..Default::default()
+    };
+    let one = || -> Result<f64> {
+        let (_, t) = renderer::render::render_frame_with(ctx, lighting, model, shadows, &settings)?;
+        Ok(t.iter().find(|p| p.0 == "forward").map_or(0.0, |p| p.1))
+    };
+    one()?; // warm-up
+    let mut v = Vec::new();
+    for _ in 0..runs.max(1) {
+        v.push(one()?);
+    }
+    Ok(median(v))
+}
+
+fn shadows_for(
+    model: &renderer::model::Model,
+    eq: &renderer::envmap::Equirect,
+    count: usize,
+) -> Result<renderer::render::Shadows> {
+    use renderer::shadows::{layout_shadows, LuminanceBound, ShadowSettings};
+    let d = renderer::spheres::decompose(
+        model,
+        count,
+        20_000,
+        1,
+        renderer::spheres::SphereRule::InsetMean {
+            inset: renderer::spheres::DEFAULT_INSET,
+        },
+        None,
+    )?;
+    let settings = ShadowSettings::default();
+    let layout = layout_shadows(
+        &d.spheres,
+        0.0,
+        &LuminanceBound::from_equirect(eq),
+        &settings,
+    )?;
+    Ok(renderer::render::Shadows { layout, settings })
+}
+
+/// Every scaling curve, each stage as a ratio to a baseline measured in the same run:
+/// capture against the copy kernel (frame 480p…1080p, faces 128² and 256²); the environment and
+/// convolution passes per cube face size 32…512, SH9 on the GPU against Filament's cmgen on the
+/// same map when it is installed; the forward pass with IBL and shadows against the same pass
+/// unlit, per sphere count 1…256 and per render size 480p…1440p. Tables on stdout, CSVs and SVG
+/// plots in `--docs`.
+pub fn run_all(args: BenchAllArgs) -> Result<()> {
+    use crate::plot::{scatter_svg, Series};
+    use renderer::convolve::{Diffuse, IblDesc};
+    let ctx = Context::new(&ContextDesc {
+        device_name: args.device.clone(),
+        ..Default::default()
+    })?;
+    let device = ctx.device_description();
+    println!("device: {device}");
+    std::fs::create_dir_all(&args.docs)?;
+    let eq = renderer::envmap::load_equirect(&renderer::default_environment_path())?;
+    let model = renderer::model::load_model(&renderer::default_model_path())?;
+    let runs = if args.quick { 1 } else { 3 };
+
+    // 1. Capture against the copy kernel, per frame size.
+    let sizes: &[(u32, u32)] = if args.quick {
+        &[(640, 480)]
+    } else {
+        &[(640, 480), (1280, 720), (1920, 1080)]
+    };
+    let faces: &[u32] = if args.quick { &[128] } else { &[128, 256] };
+    let mut csv = String::from("width,height,face,capture_ms,copy_ms,ratio\n");
+    let mut capture_series: Vec<Series> = Vec::new();
+    println!("\ncapture (NV21 virtual-phone frames) against a copy kernel moving the same bytes");
+    for &face in faces {
+        let mut points = Vec::new();
+        for &(w, h) in sizes {
+            let phone = PhoneSettings {
+                width: w,
+                height: h,
+                format: PhoneFormat::Nv21 { padding: 64 },
+                ..Default::default()
+            };
+            let n = if args.quick { 3 } else { 8 };
+            let frames: Vec<_> = virtual_phone::scan_path(n)
+                .iter()
+                .take(n)
+                .enumerate()
+                .map(|(i, q)| virtual_phone::capture_frame(&eq, *q, &phone, i as u64))
+                .collect();
+            let (c, k, _) = measure(&ctx, &frames, face)?;
+            println!(
+                "  {w}x{h} into {face}²: capture {c:.2} ms, copy {k:.2} ms, ratio {:.2}",
+                c / k.max(1e-9)
+            );
+            let _ = writeln!(csv, "{w},{h},{face},{c:.3},{k:.3},{:.3}", c / k.max(1e-9));
+            points.push((f64::from(h), c / k.max(1e-9)));
+        }
+        capture_series.push(Series {
+            name: format!("{face}² faces"),
+            points,
+        });
+    }
+    std::fs::write(args.docs.join("bench_capture_scaling.csv"), &csv)?;
+    scatter_svg(
+        &args.docs.join("bench_capture_scaling.svg"),
+        "Capture per frame as a ratio to a copy of the same bytes",
+        "frame height (px)",
+        "capture / copy",
+        false,
+        false,
+        &capture_series,
+    )?;
+
+    // 2. Environment and convolution passes per cube face size; SH9 against cmgen.
+    let cube_sizes: &[u32] = if args.quick {
+        &[64]
+    } else {
+        &[32, 64, 128, 256, 512]
+    };
+    let mut csv = String::from(
+        "face,equirect_to_cube_ms,mip_ms,irradiance_brute_ms,irradiance_sh9_ms,prefilter_ms\n",
+    );
+    let mut conv_series = vec![
+        Series {
+            name: "irradiance, brute force".into(),
+            points: Vec::new(),
+        },
+        Series {
+            name: "irradiance, SH9".into(),
+            points: Vec::new(),
+        },
+        Series {
+            name: "GGX prefilter".into(),
+            points: Vec::new(),
+        },
+        Series {
+            name: "equirect→cube".into(),
+            points: Vec::new(),
+        },
+    ];
+    println!("\nenvironment and convolution per cube face size (courtyard)");
+    let mut sh9_ms = 0.0;
+    for &size in cube_sizes {
+        let pass =
+            |t: &[(&'static str, f64)], n: &str| t.iter().find(|p| p.0 == n).map_or(0.0, |p| p.1);
+        let mut brute = Vec::new();
+        let mut sh = Vec::new();
+        for _ in 0..runs {
+            let (l, t) =
+                renderer::render::prepare_lighting(&ctx, &eq, Some(size), IblDesc::default())?;
+            l.destroy(&ctx);
+            brute.push(t);
+            let desc = IblDesc {
+                diffuse: Diffuse::Sh9 { hanning: 0.0 },
+                ..IblDesc::default()
+            };
+            let (l, t) = renderer::render::prepare_lighting(&ctx, &eq, Some(size), desc)?;
+            l.destroy(&ctx);
+            sh.push(t);
+        }
+        let m = |v: &[Vec<(&'static str, f64)>], n: &str| {
+            median(v.iter().map(|t| pass(t, n)).collect())
+        };
+        let (e2c, mip, irr, sh9, pre) = (
+            m(&brute, "equirect→cube"),
+            m(&brute, "cube MIP chain"),
+            m(&brute, "irradiance"),
+            m(&sh, "irradiance"),
+            m(&brute, "GGX prefilter"),
+        );
+        sh9_ms = sh9;
+        println!("  {size:>3}²: equirect→cube {e2c:.2}, MIP {mip:.2}, irradiance brute {irr:.2} / SH9 {sh9:.2}, prefilter {pre:.2} ms");
+        let _ = writeln!(csv, "{size},{e2c:.3},{mip:.3},{irr:.3},{sh9:.3},{pre:.3}");
+        for (s, v) in conv_series.iter_mut().zip([irr, sh9, pre, e2c]) {
+            s.points.push((f64::from(size), v.max(1e-3)));
+        }
+    }
+    std::fs::write(args.docs.join("bench_cube_scaling.csv"), &csv)?;
+    scatter_svg(
+        &args.docs.join("bench_cube_scaling.svg"),
+        "Environment and convolution passes per cube face size",
+        "cube face size (texels)",
+        "GPU ms",
+        true,
+        true,
+        &conv_series,
+    )?;
+    // cmgen, the peer, on the same map (CPU; SH9 of bands 0..2).
+    let cmgen = std::process::Command::new("cmgen")
+        .arg("--help")
+        .output()
+        .is_ok();
+    if cmgen {
+        let dir = std::env::temp_dir().join(format!("arlight-cmgen-{}", std::process::id()));
+        std::fs::create_dir_all(&dir)?;
+        let t = std::time::Instant::now();
+        let out = std::process::Command::new("cmgen")
+            .arg("--sh=3")
+            .arg(format!("--sh-output={}", dir.join("sh.txt").display()))
+            .arg(renderer::default_environment_path())
+            .current_dir(&dir)
+            .output()?;
+        let cmgen_ms = t.elapsed().as_secs_f64() * 1e3;
+        let _ = std::fs::remove_dir_all(&dir);
+        if out.status.success() {
+            println!(
+                "  SH9 on the GPU {sh9_ms:.2} ms against cmgen --sh=3 (CPU, same map, whole process) {cmgen_ms:.0} ms: ratio {:.2e}",
+                sh9_ms / cmgen_ms
+            );
+            std::fs::write(
+                args.docs.join("bench_sh9_vs_cmgen.csv"),
+                format!(
+                    "sh9_gpu_ms,cmgen_ms,ratio\n{sh9_ms:.3},{cmgen_ms:.1},{:.4}\n",
+                    sh9_ms / cmgen_ms
+                ),
+            )?;
+        } else {
+            println!(
+                "  cmgen failed: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+        }
+    } else {
+        println!(
+            "  cmgen is not installed (apt-get install libfilament-tools): no SH9 peer timing"
+        );
+    }
+
+    // 3. and 4. The forward pass against the same pass unlit.
+    let (lighting, _) =
+        renderer::render::prepare_lighting(&ctx, &eq, Some(128), IblDesc::default())?;
+    let result = (|| -> Result<()> {
+        let counts: &[usize] = if args.quick {
+            &[16]
+        } else {
+            &[1, 4, 16, 64, 100, 256]
+        };
+        let mut csv = String::from("spheres,forward_ms,unlit_ms,ratio\n");
+        let mut points = Vec::new();
+        println!("\nforward pass with IBL and shadows against the same pass unlit, 1280x720");
+        let unlit = forward_ms(&ctx, &lighting, &model, None, (1280, 720), true, runs)?;
+        let lit = forward_ms(&ctx, &lighting, &model, None, (1280, 720), false, runs)?;
+        println!(
+            "  no shadow: {lit:.2} ms, unlit {unlit:.2} ms, ratio {:.2}",
+            lit / unlit.max(1e-9)
+        );
+        let _ = writeln!(csv, "0,{lit:.3},{unlit:.3},{:.3}", lit / unlit.max(1e-9));
+        for &count in counts {
+            let sh = shadows_for(&model, &eq, count)?;
+            let f = forward_ms(&ctx, &lighting, &model, Some(&sh), (1280, 720), false, runs)?;
+            println!(
+                "  {count:>3} spheres: {f:.2} ms, ratio {:.2}",
+                f / unlit.max(1e-9)
+            );
+            let _ = writeln!(csv, "{count},{f:.3},{unlit:.3},{:.3}", f / unlit.max(1e-9));
+            points.push((count as f64, f / unlit.max(1e-9)));
+        }
+        std::fs::write(args.docs.join("bench_forward_spheres.csv"), &csv)?;
+        scatter_svg(
+            &args.docs.join("bench_forward_spheres.svg"),
+            "Forward pass with IBL and shadows as a ratio to the same pass unlit, 1280×720",
+            "spheres",
+            "forward / unlit",
+            true,
+            false,
+            &[Series {
+                name: "pairwise".into(),
+                points,
+            }],
+        )?;
+        let renders: &[(u32, u32)] = if args.quick {
+            &[(854, 480)]
+        } else {
+            &[(854, 480), (1280, 720), (1920, 1080), (2560, 1440)]
+        };
+        let sh = shadows_for(&model, &eq, 16)?;
+        let mut csv = String::from("width,height,forward_ms,unlit_ms,ratio\n");
+        let mut points = Vec::new();
+        println!("\nforward pass (16 spheres) against the same pass unlit, per render size");
+        for &(w, h) in renders {
+            let f = forward_ms(&ctx, &lighting, &model, Some(&sh), (w, h), false, runs)?;
+            let u = forward_ms(&ctx, &lighting, &model, None, (w, h), true, runs)?;
+            println!(
+                "  {w}x{h}: {f:.2} ms, unlit {u:.2} ms, ratio {:.2}",
+                f / u.max(1e-9)
+            );
+            let _ = writeln!(csv, "{w},{h},{f:.3},{u:.3},{:.3}", f / u.max(1e-9));
+            points.push((f64::from(h), f / u.max(1e-9)));
+        }
+        std::fs::write(args.docs.join("bench_forward_sizes.csv"), &csv)?;
+        scatter_svg(
+            &args.docs.join("bench_forward_sizes.svg"),
+            "Forward pass (IBL, 16 shadow spheres) as a ratio to the same pass unlit",
+            "render height (px)",
+            "forward / unlit",
+            false,
+            false,
+            &[Series {
+                name: "16 spheres, pairwise".into(),
+                points,
+            }],
+        )?;
+        Ok(())
+    })();
+    lighting.destroy(&ctx);
+    result?;
+    println!(
+        "\nwrote the bench_*.csv and bench_*.svg files in {} ({device})",
+        args.docs.display()
+    );
+    Ok(())
+}

@@ -19,6 +19,7 @@ mod eval_ibl;
 mod eval_shadows;
 mod plot;
 mod profile;
+mod report;
 mod session;
 mod spheres_cmd;
 
@@ -48,6 +49,8 @@ enum Command {
     Eval(EvalCommand),
     /// Per-pass GPU and CPU frame times of a scripted AR session, with a Perfetto trace and a CSV.
     Profile(profile::ProfileArgs),
+    /// Regenerate docs/REPORT.md: every evaluation, benchmark and a profile, on the real data.
+    Report(report::ReportArgs),
     /// Benchmarks: each stage as a ratio to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -57,6 +60,8 @@ enum Command {
 enum BenchCommand {
     /// The capture pass against a copy kernel moving the same bytes.
     Capture(bench::BenchCaptureArgs),
+    /// Every scaling curve (capture, cube size, sphere count, render size) with its baseline.
+    All(bench::BenchAllArgs),
 }
 
 #[derive(Subcommand)]
@@ -294,7 +299,9 @@ fn main() {
         Command::Spheres(a) => spheres_cmd::run(a),
         Command::Capture(a) => capture_cmd::run(a),
         Command::Bench(BenchCommand::Capture(a)) => bench::run(a),
+        Command::Bench(BenchCommand::All(a)) => bench::run_all(a),
         Command::Profile(a) => profile::run(a),
+        Command::Report(a) => report::run(a),
     };
     if let Err(e) = result {
         // One clear line (the context chain joined), exit code 1: no panic, no backtrace.

@@ -334,3 +334,41 @@ fn profile_trace_holds_every_pass_of_every_frame() {
     let _ = std::fs::remove_file(&trace);
     let _ = std::fs::remove_file(&csv);
 }
+
+#[test]
+fn a_quick_report_regenerates_every_section() {
+    let docs = std::env::temp_dir().join(format!("arlight-report-{}", std::process::id()));
+    let run = arlight()
+        .args(["report", "--quick", "--docs"])
+        .arg(&docs)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "report failed:\n{stdout}\n{stderr}");
+    let report = std::fs::read_to_string(docs.join("REPORT.md")).unwrap();
+    for section in [
+        "## Image-based lighting",
+        "## Shadows",
+        "## Capture of real photos (durlach)",
+        "## Benchmarks",
+        "## Profile",
+        "commit ",
+        "luminance relative RMS",
+        "mean_err_vs_mesh",
+    ] {
+        let found = report.contains(section)
+            || std::fs::read_to_string(docs.join("shadow_eval.json"))
+                .is_ok_and(|j| j.contains(section));
+        assert!(found, "{section:?} missing from the report");
+    }
+    for file in [
+        "IBL_EVAL.md",
+        "SHADOW_EVAL.md",
+        "bench_forward_spheres.csv",
+        "profile_trace.json",
+    ] {
+        assert!(docs.join(file).is_file(), "{file} not written");
+    }
+    let _ = std::fs::remove_dir_all(&docs);
+}

@@ -1,0 +1,319 @@
+//! `arlight report`: regenerates `docs/REPORT.md` from scratch by running every measuring command
+//! of the repository on the real data in `../shared/data` and the shipped defaults — the IBL
+//! evaluation (with the cmgen, Ramamoorthi & Hanrahan and McGuire comparisons it holds), the shadow
+//! evaluation, the durlach capture against the author's stitch, the scaling benchmarks and a
+//! profile — each as a child process of this binary, its output kept verbatim in the report with
+//! the command line, its duration, the device and driver, the commit and the date.
+
+use anyhow::{bail, Context as _, Result};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    /// Reduced settings (one map, one model, few points): a check that the report runs (CI).
+    #[arg(long)]
+    quick: bool,
+    /// Where REPORT.md and every table, plot and image go.
+    #[arg(long, default_value = "docs")]
+    docs: PathBuf,
+    /// `../shared/data` [default: beside the repository].
+    #[arg(long)]
+    data: Option<PathBuf>,
+    #[arg(long)]
+    device: Option<String>,
+}
+
+fn text(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn git_commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+fn utc_now() -> String {
+    std::process::Command::new("date")
+        .args(["-u", "+%Y-%m-%d %H:%M UTC"])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+pub fn run(args: ReportArgs) -> Result<()> {
+    let data = args
+        .data
+        .clone()
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"));
+    if !data.is_dir() {
+        bail!(
+            "{}: the shared data folder is missing (--data)",
+            data.display()
+        );
+    }
+    std::fs::create_dir_all(&args.docs)
+        .with_context(|| format!("creating {}", args.docs.display()))?;
+    let docs = text(&args.docs);
+    let env = |m: &str| text(&data.join("env").join(m));
+    let models = |m: &str| text(&data.join("models").join(m));
+    let durlach = data.join("camera/durlach");
+    let bunny = text(&renderer::default_model_path());
+    let all_maps: Vec<String> = [
+        "city.hdr",
+        "courtyard.hdr",
+        "forest.hdr",
+        "grace_latlong.exr",
+        "interior.hdr",
+        "night.hdr",
+        "studio.hdr",
+        "sunrise.hdr",
+        "sunset.hdr",
+    ]
+    .iter()
+    .map(|m| env(m))
+    .collect();
+    let device: Vec<String> = args
+        .device
+        .iter()
+        .flat_map(|d| ["--device".to_string(), d.clone()])
+        .collect();
+    let mut steps: Vec<(&str, Vec<String>)> = Vec::new();
+    let strs = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    if args.quick {
+        steps.push((
+            "Image-based lighting",
+            [
+                strs(&["eval", "ibl", "--env"]),
+                vec![env("courtyard.hdr")],
+                strs(&[
+                    "--directions",
+                    "400",
+                    "--glossy-directions",
+                    "24",
+                    "--runs",
+                    "1",
+                    "--docs",
+                ]),
+                vec![docs.clone()],
+            ]
+            .concat(),
+        ));
+        steps.push((
+            "Shadows",
+            [
+                strs(&["eval", "shadows", "--model"]),
+                vec![bunny.clone(), "--env".into(), env("courtyard.hdr")],
+                strs(&[
+                    "--counts",
+                    "1,8",
+                    "--samples",
+                    "5000",
+                    "--grid",
+                    "8",
+                    "--runs",
+                    "1",
+                    "--width",
+                    "160",
+                    "--height",
+                    "90",
+                    "--docs",
+                ]),
+                vec![docs.clone()],
+            ]
+            .concat(),
+        ));
+        steps.push((
+            "Capture of real photos (durlach)",
+            [
+                strs(&["capture", "--size", "16", "--frames"]),
+                vec![
+                    text(&durlach),
+                    "--poses".into(),
+                    text(&durlach.join("poses_from_hugin.csv")),
+                    "--reference".into(),
+                    text(&durlach.join("stitched_equirect_2048x1024.jpg")),
+                    "--out".into(),
+                    text(&args.docs.join("durlach_capture.exr")),
+                ],
+            ]
+            .concat(),
+        ));
+        steps.push((
+            "Benchmarks",
+            [
+                strs(&["bench", "all", "--quick", "--docs"]),
+                vec![docs.clone()],
+            ]
+            .concat(),
+        ));
+        steps.push((
+            "Profile",
+            [
+                strs(&[
+                    "profile",
+                    "--frames",
+                    "3",
+                    "--width",
+                    "96",
+                    "--height",
+                    "72",
+                    "--cube",
+                    "16",
+                    "--spheres",
+                    "4",
+                    "--trace",
+                ]),
+                vec![
+                    text(&args.docs.join("profile_trace.json")),
+                    "--csv".into(),
+                    text(&args.docs.join("profile.csv")),
+                ],
+            ]
+            .concat(),
+        ));
+    } else {
+        steps.push((
+            "Image-based lighting",
+            [
+                strs(&["eval", "ibl", "--env"]),
+                all_maps,
+                strs(&["--docs"]),
+                vec![docs.clone()],
+            ]
+            .concat(),
+        ));
+        steps.push((
+            "Shadows",
+            [
+                strs(&["eval", "shadows", "--model"]),
+                vec![
+                    bunny.clone(),
+                    models("Duck_threejs_reexport.glb"),
+                    models("pmndrs_suzi.glb"),
+                    "--env".into(),
+                    env("courtyard.hdr"),
+                    env("sunset.hdr"),
+                    env("studio.hdr"),
+                    env("forest.hdr"),
+                ],
+                strs(&["--runs", "2", "--docs"]),
+                vec![docs.clone()],
+            ]
+            .concat(),
+        ));
+        steps.push((
+            "Capture of real photos (durlach)",
+            [
+                strs(&["capture", "--size", "128", "--frames"]),
+                vec![
+                    text(&durlach),
+                    "--poses".into(),
+                    text(&durlach.join("poses_from_hugin.csv")),
+                    "--reference".into(),
+                    text(&durlach.join("stitched_equirect_2048x1024.jpg")),
+                    "--out".into(),
+                    text(&args.docs.join("durlach_capture.exr")),
+                ],
+            ]
+            .concat(),
+        ));
+        steps.push((
+            "Benchmarks",
+            [strs(&["bench", "all", "--docs"]), vec![docs.clone()]].concat(),
+        ));
+        steps.push((
+            "Profile",
+            [
+                strs(&["profile", "--trace"]),
+                vec![
+                    text(&args.docs.join("profile_trace.json")),
+                    "--csv".into(),
+                    text(&args.docs.join("profile.csv")),
+                ],
+            ]
+            .concat(),
+        ));
+    }
+    let exe = std::env::current_exe().context("finding the arlight binary")?;
+    let t0 = Instant::now();
+    let mut md = String::from("# arlight: speed against error, every stage\n\n");
+    let mut device_line = String::new();
+    let mut sections = String::new();
+    let n = steps.len();
+    for (k, (title, mut argv)) in steps.into_iter().enumerate() {
+        argv.extend(device.iter().cloned());
+        let line = format!("arlight {}", argv.join(" "));
+        // The progress: a bar of the steps done and the elapsed time, redrawn on stderr.
+        let bar: String = (0..n).map(|i| if i < k { '#' } else { '.' }).collect();
+        eprint!(
+            "\r[{bar}] {}/{n} {title} ({:.0} s so far)   ",
+            k + 1,
+            t0.elapsed().as_secs_f64()
+        );
+        let t = Instant::now();
+        let out = std::process::Command::new(&exe)
+            .args(&argv)
+            .output()
+            .with_context(|| format!("running {line}"))?;
+        let secs = t.elapsed().as_secs_f64();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        if !out.status.success() {
+            bail!(
+                "{line} failed: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+        }
+        if device_line.is_empty() {
+            if let Some(l) = stdout.lines().find(|l| l.starts_with("device: ")) {
+                device_line = l["device: ".len()..].to_string();
+            }
+        }
+        let _ = writeln!(sections, "## {title}\n\n`{line}` ({secs:.0} s)\n\n```");
+        for l in stdout.lines().filter(|l| !l.starts_with("device: ")) {
+            let _ = writeln!(sections, "{l}");
+        }
+        let _ = writeln!(sections, "```\n");
+    }
+    eprintln!(
+        "\r[{}] done in {:.0} s{}",
+        "#".repeat(n),
+        t0.elapsed().as_secs_f64(),
+        " ".repeat(30)
+    );
+    let _ = writeln!(
+        md,
+        "Regenerated by `arlight report{}` in {:.0} s on {device_line}{}, commit {}, {}. Each section is \
+         the output of the command it names, run as a child process; the detailed tables, plots and \
+         images are beside this file: [IBL_EVAL.md](IBL_EVAL.md) (diffuse and glossy methods on the \
+         real maps, with Filament's cmgen, Ramamoorthi & Hanrahan's SH9 and McGuire et al. 2013), \
+         [SHADOW_EVAL.md](SHADOW_EVAL.md), `bench_*.csv`/`.svg` (scaling curves, each stage as a ratio \
+         to a baseline measured in the same run), `profile_trace.json` (Perfetto) and `profile.csv`.\n",
+        if args.quick { " --quick" } else { "" },
+        t0.elapsed().as_secs_f64(),
+        if device_line.contains("llvmpipe") {
+            " — lavapipe is CPU emulation of a GPU, not a phone"
+        } else {
+            ""
+        },
+        git_commit(),
+        utc_now()
+    );
+    md += &sections;
+    let path = args.docs.join("REPORT.md");
+    std::fs::write(&path, md).with_context(|| format!("writing {}", path.display()))?;
+    println!(
+        "wrote {} in {:.0} s",
+        path.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
