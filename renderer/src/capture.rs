@@ -869,6 +869,7 @@ pub struct Capture {
     seen: [u64; 6],
     seen_sr: [f64; 6],
     counters_pending: bool,
+    decoded_generation: u64,
 }
 
 fn face_view(ctx: &Context, image: &Image, face: u32) -> Result<vk::ImageView> {
@@ -1053,6 +1054,7 @@ impl Capture {
             seen: [0; 6],
             seen_sr: [0.0; 6],
             counters_pending: false,
+            decoded_generation: 0,
         };
         // Nothing seen: accumulation 0, coverage 0, the environment black, every chain built.
         let init = ctx.run_commands(|cmd| {
@@ -1166,6 +1168,12 @@ impl Capture {
         read_image(ctx, &self.decoded, 1, state::SAMPLED)
     }
 
+    /// Counts the decoded images made (one per frame size): a forward pass that binds `decoded`
+    /// must be rebuilt when it changes. 0: no frame submitted yet.
+    pub fn decoded_generation(&self) -> u64 {
+        self.decoded_generation
+    }
+
     /// Fraction of the sphere's solid angle seen so far, and of the texels.
     pub fn coverage_fraction(&self) -> (f64, f64) {
         let sr: f64 = self.seen_sr.iter().sum();
@@ -1276,6 +1284,7 @@ impl Capture {
             let old = std::mem::replace(&mut self.decoded, image);
             gpu::destroy_image(ctx, old);
             self.drop_frame_sets(ctx);
+            self.decoded_generation += 1;
         }
         let params = CaptureParams::new(desc, camera, &self.settings, offsets);
         gpu::write_buffer(&mut self.params, std::slice::from_ref(&params))?;

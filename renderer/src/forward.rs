@@ -23,6 +23,8 @@ use glam::{Mat4, Vec3};
 pub enum OutputFormat {
     /// Tone-mapped (PBR Neutral), sRGB-encoded 8-bit: what a display shows.
     Srgb8,
+    /// The same in BGRA order: the swapchain format X11 and most desktop drivers offer.
+    Bgra8Srgb,
     /// Linear exposure-scaled radiance in RGBA16F, no tone mapping (tests, HDR export).
     LinearHdr,
 }
@@ -31,6 +33,7 @@ impl OutputFormat {
     pub fn vk_format(self) -> vk::Format {
         match self {
             OutputFormat::Srgb8 => vk::Format::R8G8B8A8_SRGB,
+            OutputFormat::Bgra8Srgb => vk::Format::B8G8R8A8_SRGB,
             OutputFormat::LinearHdr => vk::Format::R16G16B16A16_SFLOAT,
         }
     }
@@ -105,7 +108,7 @@ impl FrameUniforms {
             params: [
                 exposure,
                 specular_max_lod,
-                if format == OutputFormat::Srgb8 {
+                if format != OutputFormat::LinearHdr {
                     1.0
                 } else {
                     0.0
@@ -1119,7 +1122,7 @@ pub fn record_readback(ctx: &Context, cmd: vk::CommandBuffer, target: &Target, b
 /// Bytes per pixel of the output format.
 pub fn output_pixel_bytes(format: OutputFormat) -> u64 {
     match format {
-        OutputFormat::Srgb8 => 4,
+        OutputFormat::Srgb8 | OutputFormat::Bgra8Srgb => 4,
         OutputFormat::LinearHdr => 8,
     }
 }

@@ -178,6 +178,11 @@ impl Frame {
         use anyhow::Context as _;
         let bytes = match self.format {
             OutputFormat::Srgb8 => self.rgba8.clone(),
+            OutputFormat::Bgra8Srgb => self
+                .rgba8
+                .chunks_exact(4)
+                .flat_map(|p| [p[2], p[1], p[0], p[3]])
+                .collect(),
             OutputFormat::LinearHdr => self
                 .linear
                 .iter()
@@ -336,7 +341,9 @@ pub fn render_frame_with(
         let n = (settings.width * settings.height) as usize;
         let frame = times.and_then(|times| {
             let (rgba8, linear) = match settings.format {
-                OutputFormat::Srgb8 => (gpu::read_buffer::<u8>(&readback, 4 * n)?, Vec::new()),
+                OutputFormat::Srgb8 | OutputFormat::Bgra8Srgb => {
+                    (gpu::read_buffer::<u8>(&readback, 4 * n)?, Vec::new())
+                }
                 OutputFormat::LinearHdr => {
                     let h = gpu::read_buffer::<[u16; 4]>(&readback, n)?;
                     (

@@ -22,6 +22,7 @@ mod profile;
 mod report;
 mod session;
 mod spheres_cmd;
+mod view;
 
 #[derive(Parser)]
 #[command(
@@ -49,6 +50,8 @@ enum Command {
     Eval(EvalCommand),
     /// Per-pass GPU and CPU frame times of a scripted AR session, with a Perfetto trace and a CSV.
     Profile(profile::ProfileArgs),
+    /// A live window: an AR session on the desktop (drag to turn the virtual phone).
+    View(view::ViewArgs),
     /// Regenerate docs/REPORT.md: every evaluation, benchmark and a profile, on the real data.
     Report(report::ReportArgs),
     /// Benchmarks: each stage as a ratio to a baseline measured in the same run.
@@ -115,7 +118,8 @@ pub(crate) struct RenderArgs {
     #[arg(long, default_value_t = 0)]
     pub(crate) session: usize,
     /// The session's pose path: `scan` (yaw sweeps in pitch rows 0°, ±35°, ±70°, then up and
-    /// down) or `horizon` (one yaw sweep at eye level).
+    /// down), `horizon` (one yaw sweep at eye level) or `still` (every frame at the view pose, as
+    /// `arlight view --still`).
     #[arg(long, value_enum, default_value_t = SessionPath::Scan)]
     pub(crate) session_path: SessionPath,
     /// Face size of the session's captured cube map.
@@ -127,6 +131,7 @@ pub(crate) struct RenderArgs {
 pub(crate) enum SessionPath {
     Scan,
     Horizon,
+    Still,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -302,6 +307,7 @@ fn main() {
         Command::Bench(BenchCommand::All(a)) => bench::run_all(a),
         Command::Profile(a) => profile::run(a),
         Command::Report(a) => report::run(a),
+        Command::View(a) => view::run(a),
     };
     if let Err(e) = result {
         // One clear line (the context chain joined), exit code 1: no panic, no backtrace.

@@ -58,6 +58,24 @@ pub struct ProfileArgs {
     model: Option<PathBuf>,
     #[arg(long)]
     device: Option<String>,
+    /// A soak instead: no trace kept, the resident memory sampled 20 times over the run, and an
+    /// error if it grows by more than `--max-growth-mib` after the first tenth of the frames.
+    #[arg(long)]
+    soak: bool,
+    #[arg(long, default_value_t = 16.0)]
+    max_growth_mib: f64,
+}
+
+/// Resident set size of this process in MiB (Linux /proc/self/statm), 0 where unknown.
+pub fn rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/statm")
+        .ok()
+        .and_then(|s| {
+            s.split_whitespace()
+                .nth(1)
+                .and_then(|v| v.parse::<f64>().ok())
+        })
+        .map_or(0.0, |pages| pages * 4096.0 / (1024.0 * 1024.0))
 }
 
 /// One GPU pass of one frame, in ms on the trace's clock.
@@ -234,6 +252,8 @@ fn session(
         let mut events: Vec<Event> = Vec::new();
         let mut cpu_frames: Vec<(f64, f64)> = Vec::new();
         let mut in_flight: Option<usize> = None;
+        let mut memory: Vec<(usize, f64)> = Vec::new();
+        let sample_every = (args.frames / 20).max(1);
         let collect = |slot: &InFlight, frame: usize, events: &mut Vec<Event>| -> Result<()> {
             let spans = slot.ts.read_spans(ctx)?;
             let origin = spans.first().map(|s| s.1).unwrap_or(0.0);
@@ -258,7 +278,12 @@ fn session(
             };
             if let Some(k) = in_flight.take() {
                 wait(ctx, &slots[k])?;
-                collect(&slots[k], i - 1, &mut events)?;
+                if !args.soak {
+                    collect(&slots[k], i - 1, &mut events)?;
+                }
+            }
+            if args.soak && i % sample_every == 0 {
+                memory.push((i, rss_mib()));
             }
             if let Some(f) = &frame {
                 cap.submit_frame(
@@ -321,13 +346,21 @@ fn session(
             }
             slot.submitted_ms = ms(Instant::now());
             in_flight = Some(k);
-            cpu_frames.push((ms(start), ms(Instant::now()) - ms(start)));
+            if !args.soak {
+                cpu_frames.push((ms(start), ms(Instant::now()) - ms(start)));
+            }
         }
         if let Some(k) = in_flight.take() {
             wait(ctx, &slots[k])?;
-            collect(&slots[k], args.frames - 1, &mut events)?;
+            if !args.soak {
+                collect(&slots[k], args.frames - 1, &mut events)?;
+            }
         }
         cap.read_counters()?;
+        if args.soak {
+            memory.push((args.frames, rss_mib()));
+            return soak_report(args, device, &memory, ms(Instant::now()));
+        }
         report(
             args,
             device,
@@ -352,6 +385,40 @@ fn session(
     scene.destroy(ctx);
     pass.destroy(ctx);
     result
+}
+
+fn soak_report(
+    args: &ProfileArgs,
+    device: &str,
+    memory: &[(usize, f64)],
+    total_ms: f64,
+) -> Result<()> {
+    println!(
+        "soak: {} frames in {:.0} s on {device}",
+        args.frames,
+        total_ms * 1e-3
+    );
+    for (frame, mib) in memory {
+        println!("  frame {frame:>6}: resident {mib:.1} MiB");
+    }
+    // After the first tenth (pipelines, caches and the allocator's pools warmed up).
+    let warm = memory
+        .iter()
+        .find(|m| m.0 >= args.frames / 10)
+        .map_or(0.0, |m| m.1);
+    let peak = memory.iter().map(|m| m.1).fold(0.0, f64::max);
+    let growth = peak - warm;
+    println!(
+        "growth after warm-up: {growth:.1} MiB (bound {:.1} MiB)",
+        args.max_growth_mib
+    );
+    if growth > args.max_growth_mib {
+        bail!(
+            "resident memory grew by {growth:.1} MiB over the soak (bound {:.1})",
+            args.max_growth_mib
+        );
+    }
+    Ok(())
 }
 
 fn report(

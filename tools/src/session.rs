@@ -83,6 +83,7 @@ fn session(
     let n = args.session.saturating_sub(1).max(1);
     let path = match args.session_path {
         SessionPath::Scan => virtual_phone::scan_path(n),
+        SessionPath::Still => vec![view_pose; n],
         SessionPath::Horizon => (0..n)
             .map(|k| {
                 capture::world_from_panotools(

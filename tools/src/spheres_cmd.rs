@@ -120,16 +120,9 @@ pub fn run(args: SpheresArgs) -> Result<()> {
     Ok(())
 }
 
-/// The model, translucent, under the shipped courtyard map with its spheres inside it in opaque blue.
-fn render_overlay(
-    model: &Model,
-    spheres: &[spheres::Sphere],
-    path: &std::path::Path,
-) -> Result<()> {
-    use renderer::context::{Context, ContextDesc};
-    use renderer::convolve::IblDesc;
+/// The model made translucent with its spheres inside it in opaque blue (the seed's Fig. 1).
+pub fn with_spheres(model: &Model, spheres: &[spheres::Sphere]) -> Model {
     use renderer::model::{AlphaMode, Material};
-    use renderer::render::{self, FrameSettings};
     let material = Material {
         name: "sphere overlay".into(),
         base_color_factor: [0.15, 0.35, 1.0, 1.0],
@@ -153,6 +146,19 @@ fn render_overlay(
         );
         scene = model::merged(&scene, &ball);
     }
+    scene
+}
+
+/// The model, translucent, under the shipped courtyard map with its spheres inside it in opaque blue.
+fn render_overlay(
+    model: &Model,
+    spheres: &[spheres::Sphere],
+    path: &std::path::Path,
+) -> Result<()> {
+    use renderer::context::{Context, ContextDesc};
+    use renderer::convolve::IblDesc;
+    use renderer::render::{self, FrameSettings};
+    let scene = with_spheres(model, spheres);
     let eq = renderer::envmap::load_equirect(&renderer::default_environment_path())?;
     let ctx = Context::new(&ContextDesc::default())?;
     let (lighting, _) = render::prepare_lighting(&ctx, &eq, Some(128), IblDesc::default())?;

@@ -372,3 +372,156 @@ fn a_quick_report_regenerates_every_section() {
     }
     let _ = std::fs::remove_dir_all(&docs);
 }
+
+/// An Xvfb server on a display of its own for the window tests; killed on drop.
+struct Xvfb {
+    child: std::process::Child,
+    display: String,
+}
+
+impl Xvfb {
+    fn start() -> Xvfb {
+        let display = format!(":{}", 90 + std::process::id() % 100);
+        let child = Command::new("Xvfb")
+            .args([
+                display.as_str(),
+                "-screen",
+                "0",
+                "1024x768x24",
+                "-nolisten",
+                "tcp",
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("Xvfb (Debian's xvfb, installed by .ci/install-deps)");
+        // The server is ready when its socket exists.
+        let socket = format!("/tmp/.X11-unix/X{}", &display[1..]);
+        for _ in 0..100 {
+            if std::path::Path::new(&socket).exists() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        Xvfb { child, display }
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[test]
+fn the_window_presents_what_the_headless_session_renders_and_survives_resizes() {
+    let x = Xvfb::start();
+    let dir = std::env::temp_dir();
+    let shot = dir.join(format!("arlight-view-{}.png", std::process::id()));
+    let headless = dir.join(format!("arlight-still-{}.png", std::process::id()));
+    let common = ["--width", "160", "--height", "120", "--spheres", "4"];
+    let run = arlight()
+        .env("DISPLAY", &x.display)
+        .args(["view", "--frames", "4", "--still", "--cube", "16"])
+        .args(common)
+        .arg("--screenshot")
+        .arg(&shot)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "view failed:\n{stdout}\n{stderr}");
+    assert!(
+        !stderr.contains("vulkan:"),
+        "validation messages:\n{stderr}"
+    );
+    assert!(
+        stdout.contains("presented 4 frames, 1 swapchain"),
+        "{stdout}"
+    );
+    let run = arlight()
+        .args([
+            "render",
+            "--session",
+            "4",
+            "--session-path",
+            "still",
+            "--session-cube",
+            "16",
+        ])
+        .args(["--quality", "low"])
+        .args(common)
+        .arg("--out")
+        .arg(&headless)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let a = image::open(&shot).unwrap().to_rgb8();
+    let b = image::open(&headless).unwrap().to_rgb8();
+    assert_eq!(a.dimensions(), b.dimensions());
+    let (mut worst, mut sum) = (0i32, 0f64);
+    for (p, q) in a.pixels().zip(b.pixels()) {
+        for c in 0..3 {
+            let d = (i32::from(p[c]) - i32::from(q[c])).abs();
+            worst = worst.max(d);
+            sum += f64::from(d);
+        }
+    }
+    let mean = sum / (3 * a.width() * a.height()) as f64;
+    println!("window screenshot vs headless session: worst {worst} of 255, mean {mean:.3}");
+    // The same pass on the same device: equal up to the swapchain's BGRA vs RGBA attachment.
+    assert!(worst <= 1 && mean < 0.05, "worst {worst}, mean {mean}");
+    // Resizes every 3 frames (to odd sizes too) keep presenting, validation-clean.
+    let run = arlight()
+        .env("DISPLAY", &x.display)
+        .args(["view", "--frames", "12", "--resize-test", "--cube", "16"])
+        .args(common)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        run.status.success(),
+        "resizing view failed:\n{stdout}\n{stderr}"
+    );
+    assert!(
+        !stderr.contains("vulkan:"),
+        "validation messages:\n{stderr}"
+    );
+    assert!(stdout.contains("presented 12 frames"), "{stdout}");
+    let swapchains = number_after(&stdout, "frames,");
+    assert!(
+        swapchains >= 3.0,
+        "the resizes recreated no swapchain:\n{stdout}"
+    );
+    let _ = std::fs::remove_file(&shot);
+    let _ = std::fs::remove_file(&headless);
+}
+
+#[test]
+fn a_short_soak_keeps_memory_flat() {
+    // 300 frames here (the 10 000-frame soak is in the README); validation on.
+    let run = arlight()
+        .args([
+            "profile", "--soak", "--frames", "300", "--width", "64", "--height", "48",
+        ])
+        .args(["--cube", "16", "--spheres", "4", "--max-growth-mib", "8"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "soak failed:\n{stdout}\n{stderr}");
+    assert!(
+        !stderr.contains("vulkan:"),
+        "validation messages:\n{stderr}"
+    );
+    assert!(
+        number_after(&stdout, "growth after warm-up:") <= 8.0,
+        "{stdout}"
+    );
+}

@@ -1,0 +1,965 @@
+//! `arlight view`: a live window that is an AR session on the desktop. Mouse drag turns the virtual
+//! phone, which looks into the panorama; every frame it sees goes through the capture stage, the
+//! lighting follows, and the frame is the background of the SAME single forward pass as headless
+//! runs, resolved into the swapchain image inside the pass (winit window, ash-window surface,
+//! FIFO present).
+//!
+//! Keys: 1–9 environment map (of `--env`), M diffuse method (brute force / all-faces / SH9),
+//! plus and minus double or halve the sphere count, S spheres shown (the seed's Fig. 1), C the
+//! captured cube behind the object instead of the camera frame, F freeze capture, P screenshot
+//! (PNG), Esc quit. The title bar shows the per-pass GPU times (read one frame later), the frame
+//! time and the coverage.
+//!
+//! Scripted runs (tests): `--frames N` presents N frames and exits, `--screenshot FILE` saves the
+//! last one, `--resize-test` resizes the window every few frames.
+
+use crate::{shadow_setup, CombineArg};
+use anyhow::{anyhow, bail, Context as _, Result};
+use ash::{khr, vk};
+use glam::{DQuat, DVec3, Vec3};
+use raw_window_handle::{HasDisplayHandle, HasWindowHandle};
+use renderer::ash;
+use renderer::capture::{self, Capture, CaptureSettings};
+use renderer::context::{Context, ContextDesc};
+use renderer::convolve::{Diffuse, Ibl, IblDesc, Quality};
+use renderer::environment::{Environment, Faces};
+use renderer::forward::{self, Camera, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
+use renderer::gpu::{self, Timestamps};
+use renderer::model::Model;
+use renderer::render::{self, Lighting};
+use renderer::shadows::{LuminanceBound, ShadowGpu};
+use renderer::virtual_phone::{self, PhoneFormat, PhoneSettings};
+use std::path::PathBuf;
+use std::time::Instant;
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, MouseButton, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::keyboard::{Key, NamedKey};
+use winit::window::{Window, WindowId};
+
+#[derive(clap::Args)]
+pub struct ViewArgs {
+    /// Environment maps the virtual phone looks into (keys 1–9) [default: the shipped courtyard].
+    #[arg(long, num_args = 1..)]
+    env: Vec<PathBuf>,
+    /// glTF model [default: the shipped bunny].
+    #[arg(long)]
+    model: Option<PathBuf>,
+    #[arg(long, default_value_t = 960)]
+    width: u32,
+    #[arg(long, default_value_t = 540)]
+    height: u32,
+    /// Face size of the captured cube map.
+    #[arg(long, default_value_t = 64)]
+    cube: u32,
+    /// Shadow spheres at start.
+    #[arg(long, default_value_t = 16)]
+    spheres: usize,
+    /// Present this many frames, then exit (scripted runs).
+    #[arg(long)]
+    frames: Option<u64>,
+    /// Save the last presented frame here (with --frames).
+    #[arg(long)]
+    screenshot: Option<PathBuf>,
+    /// Resize the window every 3 frames (scripted runs).
+    #[arg(long)]
+    resize_test: bool,
+    /// Keep the phone still (no mouse): every frame at the start pose.
+    #[arg(long)]
+    still: bool,
+    #[arg(long)]
+    device: Option<String>,
+    #[arg(long)]
+    validation: bool,
+}
+
+/// The phone's start pose: yaw 0, 30° down, the object 1.2 m ahead on the ground.
+pub const START_PITCH: f64 = -30.0;
+
+struct Swapchain {
+    loader: khr::swapchain::Device,
+    handle: vk::SwapchainKHR,
+    images: Vec<vk::Image>,
+    views: Vec<vk::ImageView>,
+    targets: Vec<Target>,
+    extent: vk::Extent2D,
+}
+
+struct Gpu {
+    ctx: Context,
+    surface_loader: khr::surface::Instance,
+    surface: vk::SurfaceKHR,
+    lighting: Lighting,
+    capture: Capture,
+    pass: Option<ForwardPass>,
+    scene: Option<SceneGpu>,
+    shadow: Option<ShadowGpu>,
+    swapchain: Option<Swapchain>,
+    cmd: vk::CommandBuffer,
+    fence: vk::Fence,
+    acquired: vk::Semaphore,
+    rendered: vk::Semaphore,
+    ts: Timestamps,
+    in_flight: bool,
+    scene_spheres: Vec<renderer::spheres::Sphere>,
+    /// The capture's decoded-frame generation the forward pass binds.
+    bound_generation: u64,
+}
+
+struct App {
+    args: ViewArgs,
+    maps: Vec<renderer::envmap::Equirect>,
+    map: usize,
+    model: Model,
+    window: Option<Window>,
+    gpu: Option<Gpu>,
+    error: Option<anyhow::Error>,
+    yaw: f64,
+    pitch: f64,
+    drag: Option<(f64, f64)>,
+    cursor: (f64, f64),
+    frozen: bool,
+    show_cube: bool,
+    show_spheres: bool,
+    spheres: usize,
+    diffuse: usize,
+    presented: u64,
+    frame_index: u64,
+    /// Swapchains created (1 + the recreations after resizes and out-of-date presents).
+    swapchains: u64,
+    last_times: String,
+    last_frame: Instant,
+    screenshot_now: bool,
+}
+
+const DIFFUSE: [(&str, Diffuse); 3] = [
+    ("SH9", Diffuse::Sh9 { hanning: 0.0 }),
+    ("all-faces", Diffuse::AllFaces { patches: 8 }),
+    ("brute force", Diffuse::BruteForce),
+];
+
+fn ibl_desc(diffuse: usize) -> IblDesc {
+    IblDesc {
+        diffuse: DIFFUSE[diffuse].1,
+        ..IblDesc::for_quality(Quality::Low)
+    }
+}
+
+pub fn run(args: ViewArgs) -> Result<()> {
+    let env_paths = if args.env.is_empty() {
+        vec![renderer::default_environment_path()]
+    } else {
+        args.env.clone()
+    };
+    let maps = env_paths
+        .iter()
+        .map(|p| renderer::envmap::load_equirect(p))
+        .collect::<Result<Vec<_>>>()?;
+    let model = renderer::model::load_model(
+        &args
+            .model
+            .clone()
+            .unwrap_or_else(renderer::default_model_path),
+    )?;
+    let event_loop = EventLoop::new().context("opening the window system (is DISPLAY set?)")?;
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let spheres = args.spheres;
+    let mut app = App {
+        args,
+        maps,
+        map: 0,
+        model,
+        window: None,
+        gpu: None,
+        error: None,
+        yaw: 0.0,
+        pitch: START_PITCH,
+        drag: None,
+        cursor: (0.0, 0.0),
+        frozen: false,
+        show_cube: false,
+        show_spheres: false,
+        spheres,
+        diffuse: 0,
+        presented: 0,
+        frame_index: 0,
+        swapchains: 0,
+        last_times: String::new(),
+        last_frame: Instant::now(),
+        screenshot_now: false,
+    };
+    event_loop
+        .run_app(&mut app)
+        .context("running the window's event loop")?;
+    if let Some(gpu) = app.gpu.take() {
+        destroy_gpu(gpu);
+    }
+    if let Some(e) = app.error {
+        return Err(e);
+    }
+    println!(
+        "presented {} frames, {} swapchain(s)",
+        app.presented, app.swapchains
+    );
+    Ok(())
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.window.is_some() {
+            return;
+        }
+        let attrs = Window::default_attributes()
+            .with_title("arlight")
+            .with_inner_size(winit::dpi::PhysicalSize::new(
+                self.args.width,
+                self.args.height,
+            ));
+        let result = event_loop
+            .create_window(attrs)
+            .map_err(|e| anyhow!("creating the window: {e}"))
+            .and_then(|w| {
+                let gpu = create_gpu(&w, &self.args, &self.maps[0], &self.model, self.spheres)?;
+                self.window = Some(w);
+                self.gpu = Some(gpu);
+                Ok(())
+            });
+        if let Err(e) = result {
+            self.error = Some(e);
+            event_loop.exit();
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        match event {
+            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::Resized(_) => {
+                if let Some(g) = self.gpu.as_mut() {
+                    drop_swapchain(g);
+                }
+            }
+            WindowEvent::MouseInput {
+                state,
+                button: MouseButton::Left,
+                ..
+            } => {
+                self.drag = (state == ElementState::Pressed).then_some(self.cursor);
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                self.cursor = (position.x, position.y);
+                if let Some((x0, y0)) = self.drag {
+                    // 0.2° per pixel: a drag across a 960-px window turns the phone 192°.
+                    self.yaw += 0.2 * (position.x - x0);
+                    self.pitch = (self.pitch - 0.2 * (position.y - y0)).clamp(-89.0, 89.0);
+                    self.drag = Some(self.cursor);
+                }
+            }
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
+                if let Err(e) = self.key(event.logical_key, event_loop) {
+                    self.error = Some(e);
+                    event_loop.exit();
+                }
+            }
+            WindowEvent::RedrawRequested => {
+                if let Err(e) = self.frame(event_loop) {
+                    self.error = Some(e);
+                    event_loop.exit();
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
+        if let Some(w) = &self.window {
+            w.request_redraw();
+        }
+    }
+}
+
+impl App {
+    fn key(&mut self, key: Key, event_loop: &ActiveEventLoop) -> Result<()> {
+        let Some(g) = self.gpu.as_mut() else {
+            return Ok(());
+        };
+        match key.as_ref() {
+            Key::Named(NamedKey::Escape) => event_loop.exit(),
+            Key::Character(c) => match c {
+                "f" | "F" => self.frozen = !self.frozen,
+                "c" | "C" => self.show_cube = !self.show_cube,
+                "p" | "P" => self.screenshot_now = true,
+                "s" | "S" => {
+                    self.show_spheres = !self.show_spheres;
+                    rebuild_scene(
+                        g,
+                        &self.model,
+                        self.spheres,
+                        self.show_spheres,
+                        &self.maps[self.map],
+                    )?;
+                }
+                "+" | "=" => {
+                    self.spheres = (self.spheres * 2).clamp(1, 256);
+                    rebuild_scene(
+                        g,
+                        &self.model,
+                        self.spheres,
+                        self.show_spheres,
+                        &self.maps[self.map],
+                    )?;
+                }
+                "-" => {
+                    self.spheres /= 2;
+                    rebuild_scene(
+                        g,
+                        &self.model,
+                        self.spheres,
+                        self.show_spheres,
+                        &self.maps[self.map],
+                    )?;
+                }
+                "m" | "M" => {
+                    self.diffuse = (self.diffuse + 1) % DIFFUSE.len();
+                    wait_idle(g)?;
+                    let ibl = Ibl::new(&g.ctx, &g.lighting.env, ibl_desc(self.diffuse))?;
+                    let old = std::mem::replace(&mut g.lighting.ibl, ibl);
+                    old.destroy(&g.ctx);
+                    // The new convolutions of the cube as it is now.
+                    let (ctx, l) = (&g.ctx, &g.lighting);
+                    ctx.run_commands(|cmd| {
+                        renderer::convolve::record_irradiance(ctx, cmd, &l.ibl);
+                        renderer::convolve::record_prefilter(ctx, cmd, &l.ibl);
+                        Ok(())
+                    })?;
+                    rebuild_pass(g, &self.model, self.show_spheres)?;
+                }
+                d if d.len() == 1 && d.as_bytes()[0].is_ascii_digit() && d != "0" => {
+                    let i = (d.as_bytes()[0] - b'1') as usize;
+                    if i < self.maps.len() {
+                        self.map = i;
+                    }
+                }
+                _ => {}
+            },
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn frame(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
+        let Some(window) = self.window.as_ref() else {
+            return Ok(());
+        };
+        let size = window.inner_size();
+        if size.width == 0 || size.height == 0 {
+            return Ok(()); // minimised: nothing to present
+        }
+        let g = self.gpu.as_mut().expect("gpu with the window");
+        // The previous frame: its fence (needed anyway before reusing the upload buffers), then its
+        // timestamps, with no further stall.
+        if g.in_flight {
+            wait_fence(g)?;
+            g.in_flight = false;
+            let times = g.ts.read(&g.ctx)?;
+            let gpu_ms: f64 = times.iter().map(|t| t.1).sum();
+            self.last_times = times
+                .iter()
+                .map(|(n, ms)| format!("{n} {ms:.1}"))
+                .collect::<Vec<_>>()
+                .join(" · ");
+            let frame_ms = self.last_frame.elapsed().as_secs_f64() * 1e3;
+            self.last_frame = Instant::now();
+            let (coverage, _) = g.capture.coverage_fraction();
+            window.set_title(&format!(
+                "arlight — GPU {gpu_ms:.1} ms ({}) — frame {frame_ms:.0} ms — coverage {:.0}% — {} — {} spheres{}",
+                self.last_times,
+                100.0 * coverage,
+                DIFFUSE[self.diffuse].0,
+                self.spheres,
+                if self.frozen { " — capture frozen" } else { "" }
+            ));
+        }
+        if g.swapchain.is_none() {
+            create_swapchain(g, size.width, size.height)?;
+            self.swapchains += 1;
+        }
+        let Some(extent) = g.swapchain.as_ref().map(|sc| sc.extent) else {
+            return Ok(());
+        };
+        // The phone's pose and its frame, at the swapchain's size (the render camera is the phone's).
+        let (yaw, pitch) = if self.args.still {
+            (0.0, START_PITCH)
+        } else {
+            (self.yaw, self.pitch)
+        };
+        let pose = capture::world_from_panotools(yaw, pitch, 0.0);
+        let phone = PhoneSettings {
+            width: extent.width,
+            height: extent.height,
+            format: PhoneFormat::Nv21 { padding: 64 },
+            noise: 0.5,
+            ..Default::default()
+        };
+        let f = virtual_phone::capture_frame(&self.maps[self.map], pose, &phone, self.frame_index);
+        self.frame_index += 1;
+        if !self.frozen {
+            g.capture.submit_frame(
+                &g.ctx,
+                &format!("view frame {}", self.frame_index),
+                &f.desc,
+                &f.planes(),
+                &f.camera,
+            )?;
+        }
+        // A new frame size replaced the decoded frame the pass binds: rebuild the pass (and the
+        // swapchain's targets) before acquiring an image.
+        if g.pass.is_none() || g.capture.decoded_generation() != g.bound_generation {
+            wait_idle(g)?;
+            rebuild_pass(g, &self.model, self.show_spheres)?;
+            create_swapchain(g, size.width, size.height)?;
+        }
+        let Some(sc) = g.swapchain.as_ref() else {
+            return Ok(());
+        };
+        let (index, suboptimal) = match unsafe {
+            sc.loader
+                .acquire_next_image(sc.handle, 5_000_000_000, g.acquired, vk::Fence::null())
+        } {
+            Ok(r) => r,
+            Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
+                drop_swapchain(g);
+                return Ok(());
+            }
+            Err(vk::Result::TIMEOUT) => bail!("the swapchain gave no image within 5 s"),
+            Err(e) => bail!("acquiring a swapchain image failed: {e}"),
+        };
+        let camera = view_camera(pose, &f.camera);
+        let mut uniforms = FrameUniforms::new(
+            &camera,
+            extent.width as f32 / extent.height as f32,
+            1.0,
+            g.lighting.ibl.specular_max_lod(),
+            OutputFormat::Bgra8Srgb,
+        );
+        uniforms.background[0] = if self.show_cube { 0.0 } else { 1.0 };
+        let sc = g.swapchain.as_ref().unwrap();
+        let cmd = g.cmd;
+        unsafe {
+            g.ctx
+                .device
+                .reset_command_buffer(cmd, vk::CommandBufferResetFlags::empty())?;
+            g.ctx.device.begin_command_buffer(
+                cmd,
+                &vk::CommandBufferBeginInfo::default()
+                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+            )?;
+        }
+        let ctx = &g.ctx;
+        g.ts.reset(ctx, cmd);
+        let mut changed = Faces::NONE;
+        g.ts.pass(ctx, cmd, "capture", || {
+            changed = capture::record_capture(ctx, cmd, &mut g.capture, &g.lighting.env)
+        });
+        render::record_lighting_update(ctx, cmd, &g.lighting, changed, &mut g.ts);
+        let target = &sc.targets[index as usize];
+        let pass = g.pass.as_mut().unwrap();
+        let scene = g.scene.as_ref().unwrap();
+        g.ts.pass(ctx, cmd, "forward", || {
+            forward::record_forward(ctx, cmd, pass, target, scene, g.shadow.as_mut(), &uniforms)
+        })?;
+        let want_screenshot = self.screenshot_now
+            || (self.args.screenshot.is_some() && self.args.frames == Some(self.presented + 1));
+        let shot = if want_screenshot {
+            Some(record_screenshot(
+                ctx,
+                cmd,
+                sc.images[index as usize],
+                extent,
+            )?)
+        } else {
+            None
+        };
+        unsafe {
+            ctx.device.end_command_buffer(cmd)?;
+            ctx.device.reset_fences(&[g.fence])?;
+            let waits = [g.acquired];
+            let stages = [vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT];
+            let cmds = [cmd];
+            let signals = [g.rendered];
+            let submit = [vk::SubmitInfo::default()
+                .wait_semaphores(&waits)
+                .wait_dst_stage_mask(&stages)
+                .command_buffers(&cmds)
+                .signal_semaphores(&signals)];
+            ctx.device.queue_submit(ctx.queue, &submit, g.fence)?;
+        }
+        g.in_flight = true;
+        let swapchains = [sc.handle];
+        let indices = [index];
+        let waits = [g.rendered];
+        let present = vk::PresentInfoKHR::default()
+            .wait_semaphores(&waits)
+            .swapchains(&swapchains)
+            .image_indices(&indices);
+        let presented = unsafe { sc.loader.queue_present(ctx.queue, &present) };
+        match presented {
+            Ok(false) if !suboptimal => {}
+            Ok(_) | Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
+                wait_fence(g)?;
+                g.in_flight = false;
+                drop_swapchain(g);
+            }
+            Err(e) => bail!("presenting failed: {e}"),
+        }
+        self.presented += 1;
+        if let Some(buffer) = shot {
+            wait_fence(g)?;
+            g.in_flight = false;
+            let path = if self.screenshot_now {
+                PathBuf::from(format!("arlight_view_{}.png", self.presented))
+            } else {
+                self.args.screenshot.clone().unwrap()
+            };
+            let bytes =
+                gpu::read_buffer::<u8>(&buffer, (4 * extent.width * extent.height) as usize);
+            gpu::destroy_buffer(&g.ctx, buffer);
+            let rgba: Vec<u8> = bytes?
+                .chunks_exact(4)
+                .flat_map(|p| [p[2], p[1], p[0], 255])
+                .collect();
+            image::save_buffer(
+                &path,
+                &rgba,
+                extent.width,
+                extent.height,
+                image::ColorType::Rgba8,
+            )
+            .with_context(|| format!("writing {}", path.display()))?;
+            println!(
+                "screenshot: {} ({}x{})",
+                path.display(),
+                extent.width,
+                extent.height
+            );
+            self.screenshot_now = false;
+        }
+        if self.args.resize_test && self.presented.is_multiple_of(3) {
+            let w = [
+                self.args.width,
+                self.args.width / 2 + 17,
+                self.args.width * 3 / 4,
+            ][(self.presented / 3 % 3) as usize];
+            let h = [
+                self.args.height,
+                self.args.height / 2 + 9,
+                self.args.height * 2 / 3,
+            ][(self.presented / 3 % 3) as usize];
+            let _ = window.request_inner_size(winit::dpi::PhysicalSize::new(w.max(8), h.max(8)));
+        }
+        if self.args.frames.is_some_and(|n| self.presented >= n) {
+            event_loop.exit();
+        }
+        Ok(())
+    }
+}
+
+/// The render camera: the phone's pose and vertical field of view, at 1.2 m from the object.
+pub fn view_camera(pose: DQuat, cam: &capture::FrameCamera) -> Camera {
+    let fwd = pose * DVec3::Z;
+    let start_fwd = capture::world_from_panotools(0.0, START_PITCH, 0.0) * DVec3::Z;
+    let eye = -1.2 * start_fwd;
+    let mut target = (eye + fwd).as_vec3();
+    // Straight up or down, look_at's up vector would be parallel to the view: nudge a hair.
+    if fwd.as_vec3().cross(Vec3::Y).length() < 1e-4 {
+        target += Vec3::new(0.0, 0.0, -1e-3);
+    }
+    Camera {
+        eye: eye.as_vec3(),
+        target,
+        vfov_deg: (2.0 * (0.5 * cam.height as f64 / cam.intrinsics.fy).atan()).to_degrees() as f32,
+        near: 0.05,
+        far: 50.0,
+    }
+}
+
+fn record_screenshot(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    image: vk::Image,
+    extent: vk::Extent2D,
+) -> Result<gpu::Buffer> {
+    let buffer = gpu::create_buffer(
+        ctx,
+        u64::from(4 * extent.width * extent.height),
+        vk::BufferUsageFlags::TRANSFER_DST,
+        gpu::MemoryLocation::GpuToCpu,
+        "screenshot",
+    )?;
+    let range = vk::ImageSubresourceRange {
+        aspect_mask: vk::ImageAspectFlags::COLOR,
+        base_mip_level: 0,
+        level_count: 1,
+        base_array_layer: 0,
+        layer_count: 1,
+    };
+    let present = (
+        vk::ImageLayout::PRESENT_SRC_KHR,
+        vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+        vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
+    );
+    let back = (
+        vk::ImageLayout::PRESENT_SRC_KHR,
+        vk::PipelineStageFlags::TRANSFER,
+        vk::AccessFlags::empty(),
+    );
+    gpu::image_barrier(ctx, cmd, image, range, present, gpu::state::TRANSFER_SRC);
+    let region = vk::BufferImageCopy::default()
+        .image_subresource(vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            mip_level: 0,
+            base_array_layer: 0,
+            layer_count: 1,
+        })
+        .image_extent(vk::Extent3D {
+            width: extent.width,
+            height: extent.height,
+            depth: 1,
+        });
+    unsafe {
+        ctx.device.cmd_copy_image_to_buffer(
+            cmd,
+            image,
+            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            buffer.handle,
+            &[region],
+        )
+    };
+    gpu::image_barrier(ctx, cmd, image, range, gpu::state::TRANSFER_SRC, back);
+    gpu::compute_to_host_barrier(ctx, cmd);
+    Ok(buffer)
+}
+
+fn create_gpu(
+    window: &Window,
+    args: &ViewArgs,
+    map: &renderer::envmap::Equirect,
+    model: &Model,
+    spheres: usize,
+) -> Result<Gpu> {
+    let display = window
+        .display_handle()
+        .map_err(|e| anyhow!("window display handle: {e}"))?
+        .as_raw();
+    let handle = window
+        .window_handle()
+        .map_err(|e| anyhow!("window handle: {e}"))?
+        .as_raw();
+    let required = ash_window::enumerate_required_extensions(display)
+        .map_err(|e| anyhow!("this window system has no Vulkan surface extension: {e}"))?;
+    let instance_extensions = required
+        .iter()
+        .map(|&p| unsafe { std::ffi::CStr::from_ptr(p) })
+        .collect();
+    let ctx = Context::new(&ContextDesc {
+        validation: args.validation,
+        device_name: args.device.clone(),
+        instance_extensions,
+        device_extensions: vec![khr::swapchain::NAME],
+    })?;
+    println!("device: {}", ctx.device_description());
+    let surface =
+        unsafe { ash_window::create_surface(&ctx.entry, &ctx.instance, display, handle, None) }
+            .map_err(|e| anyhow!("creating the window surface: {e}"))?;
+    let surface_loader = khr::surface::Instance::new(&ctx.entry, &ctx.instance);
+    let supported = unsafe {
+        surface_loader.get_physical_device_surface_support(
+            ctx.physical_device,
+            ctx.queue_family,
+            surface,
+        )
+    }?;
+    if !supported {
+        unsafe { surface_loader.destroy_surface(surface, None) };
+        bail!(
+            "{}: its queue cannot present to this window",
+            ctx.device_name()
+        );
+    }
+    let env = Environment::new(&ctx, args.cube)?;
+    let ibl = Ibl::new(&ctx, &env, ibl_desc(0))?;
+    let lighting = Lighting { env, ibl };
+    let capture = Capture::new(&ctx, &lighting.env, CaptureSettings::default())?;
+    let cmd = unsafe {
+        ctx.device.allocate_command_buffers(
+            &vk::CommandBufferAllocateInfo::default()
+                .command_pool(ctx.command_pool)
+                .level(vk::CommandBufferLevel::PRIMARY)
+                .command_buffer_count(1),
+        )?[0]
+    };
+    let fence = unsafe {
+        ctx.device
+            .create_fence(&vk::FenceCreateInfo::default(), None)?
+    };
+    let acquired = unsafe {
+        ctx.device
+            .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
+    };
+    let rendered = unsafe {
+        ctx.device
+            .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
+    };
+    let ts = Timestamps::new(&ctx, 8)?;
+    let mut g = Gpu {
+        ctx,
+        surface_loader,
+        surface,
+        lighting,
+        capture,
+        pass: None,
+        scene: None,
+        shadow: None,
+        swapchain: None,
+        cmd,
+        fence,
+        acquired,
+        rendered,
+        ts,
+        in_flight: false,
+        scene_spheres: Vec::new(),
+        bound_generation: 0,
+    };
+    rebuild_scene(&mut g, model, spheres, false, map)?;
+    Ok(g)
+}
+
+fn wait_fence(g: &Gpu) -> Result<()> {
+    match unsafe {
+        g.ctx
+            .device
+            .wait_for_fences(&[g.fence], true, 30_000_000_000)
+    } {
+        Ok(()) => Ok(()),
+        Err(vk::Result::TIMEOUT) => bail!("the GPU did not finish a frame within 30 s"),
+        Err(vk::Result::ERROR_DEVICE_LOST) => bail!("the GPU device was lost"),
+        Err(e) => Err(anyhow!("waiting for the GPU failed: {e}")),
+    }
+}
+
+fn wait_idle(g: &mut Gpu) -> Result<()> {
+    if g.in_flight {
+        wait_fence(g)?;
+        g.in_flight = false;
+    }
+    Ok(())
+}
+
+/// The shadow layout for `spheres`, and (through `rebuild_pass`) the scene with or without them drawn.
+fn rebuild_scene(
+    g: &mut Gpu,
+    model: &Model,
+    spheres: usize,
+    show: bool,
+    map: &renderer::envmap::Equirect,
+) -> Result<()> {
+    wait_idle(g)?;
+    if let Some(s) = g.shadow.take() {
+        s.destroy(&g.ctx);
+    }
+    let setup = shadow_setup(
+        &None,
+        spheres,
+        CombineArg::Pairwise,
+        model,
+        map,
+        Some(LuminanceBound::UNKNOWN),
+    )?;
+    g.shadow = setup
+        .as_ref()
+        .map(|s| {
+            ShadowGpu::new(
+                &g.ctx,
+                &s.layout,
+                g.lighting.env.size,
+                g.lighting.env.levels(),
+                &s.settings,
+            )
+        })
+        .transpose()?;
+    g.scene_spheres = setup.map(|s| s.layout.spheres).unwrap_or_default();
+    rebuild_pass(g, model, show)
+}
+
+fn rebuild_pass(g: &mut Gpu, model: &Model, show_spheres: bool) -> Result<()> {
+    drop_swapchain(g);
+    if let Some(s) = g.scene.take() {
+        s.destroy(&g.ctx);
+    }
+    if let Some(p) = g.pass.take() {
+        p.destroy(&g.ctx);
+    }
+    let camera_frame = (g.capture.decoded_generation() > 0).then(|| g.capture.decoded().view);
+    let pass = ForwardPass::new(
+        &g.ctx,
+        OutputFormat::Bgra8Srgb,
+        vk::ImageLayout::PRESENT_SRC_KHR,
+        &g.lighting.env,
+        &g.lighting.ibl,
+        camera_frame,
+    )?;
+    let shown = if show_spheres {
+        crate::spheres_cmd::with_spheres(model, &g.scene_spheres)
+    } else {
+        model.clone()
+    };
+    g.scene = Some(SceneGpu::upload(&g.ctx, &pass, &shown)?);
+    g.pass = Some(pass);
+    g.bound_generation = g.capture.decoded_generation();
+    Ok(())
+}
+
+fn create_swapchain(g: &mut Gpu, width: u32, height: u32) -> Result<()> {
+    let pass = g.pass.as_ref().ok_or_else(|| anyhow!("no forward pass"))?;
+    let caps = unsafe {
+        g.surface_loader
+            .get_physical_device_surface_capabilities(g.ctx.physical_device, g.surface)
+    }?;
+    let formats = unsafe {
+        g.surface_loader
+            .get_physical_device_surface_formats(g.ctx.physical_device, g.surface)
+    }?;
+    let format = vk::Format::B8G8R8A8_SRGB;
+    let Some(f) = formats.iter().find(|f| f.format == format) else {
+        bail!("the window offers no B8G8R8A8_SRGB swapchain format ({formats:?})");
+    };
+    let extent = if caps.current_extent.width != u32::MAX {
+        caps.current_extent
+    } else {
+        vk::Extent2D {
+            width: width.clamp(caps.min_image_extent.width, caps.max_image_extent.width),
+            height: height.clamp(caps.min_image_extent.height, caps.max_image_extent.height),
+        }
+    };
+    if extent.width == 0 || extent.height == 0 {
+        return Ok(());
+    }
+    let count = (caps.min_image_count + 1).min(if caps.max_image_count == 0 {
+        u32::MAX
+    } else {
+        caps.max_image_count
+    });
+    let loader = khr::swapchain::Device::new(&g.ctx.instance, &g.ctx.device);
+    // FIFO: vsync, the one present mode every device supports.
+    let info = vk::SwapchainCreateInfoKHR::default()
+        .surface(g.surface)
+        .min_image_count(count)
+        .image_format(format)
+        .image_color_space(f.color_space)
+        .image_extent(extent)
+        .image_array_layers(1)
+        .image_usage(vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC)
+        .image_sharing_mode(vk::SharingMode::EXCLUSIVE)
+        .pre_transform(caps.current_transform)
+        .composite_alpha(vk::CompositeAlphaFlagsKHR::OPAQUE)
+        .present_mode(vk::PresentModeKHR::FIFO)
+        .clipped(true);
+    let handle = unsafe { loader.create_swapchain(&info, None) }
+        .map_err(|e| anyhow!("creating the swapchain: {e}"))?;
+    let images = unsafe { loader.get_swapchain_images(handle)? };
+    let mut views = Vec::new();
+    let mut targets = Vec::new();
+    for &image in &images {
+        let view = unsafe {
+            g.ctx.device.create_image_view(
+                &vk::ImageViewCreateInfo::default()
+                    .image(image)
+                    .view_type(vk::ImageViewType::TYPE_2D)
+                    .format(format)
+                    .subresource_range(vk::ImageSubresourceRange {
+                        aspect_mask: vk::ImageAspectFlags::COLOR,
+                        base_mip_level: 0,
+                        level_count: 1,
+                        base_array_layer: 0,
+                        layer_count: 1,
+                    }),
+                None,
+            )?
+        };
+        views.push(view);
+        targets.push(Target::for_image(
+            &g.ctx,
+            pass,
+            image,
+            view,
+            extent.width,
+            extent.height,
+        )?);
+    }
+    g.swapchain = Some(Swapchain {
+        loader,
+        handle,
+        images,
+        views,
+        targets,
+        extent,
+    });
+    Ok(())
+}
+
+fn drop_swapchain(g: &mut Gpu) {
+    if g.in_flight {
+        let _ = wait_fence(g);
+        g.in_flight = false;
+    }
+    if let Some(sc) = g.swapchain.take() {
+        unsafe {
+            let _ = g.ctx.device.device_wait_idle();
+        }
+        for t in sc.targets {
+            t.destroy(&g.ctx);
+        }
+        for v in sc.views {
+            unsafe { g.ctx.device.destroy_image_view(v, None) };
+        }
+        unsafe { sc.loader.destroy_swapchain(sc.handle, None) };
+    }
+}
+
+fn destroy_gpu(mut g: Gpu) {
+    unsafe {
+        let _ = g.ctx.device.device_wait_idle();
+    }
+    drop_swapchain(&mut g);
+    if let Some(s) = g.shadow.take() {
+        s.destroy(&g.ctx);
+    }
+    if let Some(s) = g.scene.take() {
+        s.destroy(&g.ctx);
+    }
+    if let Some(p) = g.pass.take() {
+        p.destroy(&g.ctx);
+    }
+    let Gpu {
+        ctx,
+        surface_loader,
+        surface,
+        lighting,
+        capture,
+        cmd,
+        fence,
+        acquired,
+        rendered,
+        ts,
+        ..
+    } = g;
+    ts.destroy(&ctx);
+    capture.destroy(&ctx);
+    lighting.destroy(&ctx);
+    unsafe {
+        ctx.device.destroy_semaphore(acquired, None);
+        ctx.device.destroy_semaphore(rendered, None);
+        ctx.device.destroy_fence(fence, None);
+        ctx.device.free_command_buffers(ctx.command_pool, &[cmd]);
+        surface_loader.destroy_surface(surface, None);
+    }
+}
