@@ -358,7 +358,7 @@ fn a_quick_report_regenerates_every_section() {
         "mean_err_vs_mesh",
     ] {
         let found = report.contains(section)
-            || std::fs::read_to_string(docs.join("shadow_eval.json"))
+            || std::fs::read_to_string(docs.join("report/shadow_eval.json"))
                 .is_ok_and(|j| j.contains(section));
         assert!(found, "{section:?} missing from the report");
     }
@@ -368,7 +368,10 @@ fn a_quick_report_regenerates_every_section() {
         "bench_forward_spheres.csv",
         "profile_trace.json",
     ] {
-        assert!(docs.join(file).is_file(), "{file} not written");
+        assert!(
+            docs.join("report").join(file).is_file(),
+            "{file} not written"
+        );
     }
     let _ = std::fs::remove_dir_all(&docs);
 }
