@@ -289,11 +289,36 @@ pub fn run(args: ReportArgs) -> Result<()> {
                 device_line = l["device: ".len()..].to_string();
             }
         }
-        let _ = writeln!(sections, "## {title}\n\n`{line}` ({secs:.0} s)\n\n```");
-        for l in stdout.lines().filter(|l| !l.starts_with("device: ")) {
-            let _ = writeln!(sections, "{l}");
+        let _ = writeln!(sections, "## {title}\n\n`{line}` ({secs:.0} s)\n");
+        // The evaluations write a markdown document: embedded as markdown (headings one level
+        // down, links into report/). The other commands' output is kept as printed.
+        let doc = match argv.get(1).map(String::as_str) {
+            Some("ibl") if argv[0] == "eval" => Some(sub.join("IBL_EVAL.md")),
+            Some("shadows") if argv[0] == "eval" => Some(sub.join("SHADOW_EVAL.md")),
+            _ => None,
+        };
+        match doc.map(|p| {
+            std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))
+        }) {
+            Some(text) => {
+                for l in text?.lines().skip(1) {
+                    let l = if l.starts_with('#') {
+                        format!("##{l}")
+                    } else {
+                        l.to_string()
+                    };
+                    let _ = writeln!(sections, "{}", l.replace("](", "](report/"));
+                }
+                let _ = writeln!(sections);
+            }
+            None => {
+                let _ = writeln!(sections, "```");
+                for l in stdout.lines().filter(|l| !l.starts_with("device: ")) {
+                    let _ = writeln!(sections, "{l}");
+                }
+                let _ = writeln!(sections, "```\n");
+            }
         }
-        let _ = writeln!(sections, "```\n");
     }
     eprintln!(
         "\r[{}] done in {:.0} s{}",
