@@ -785,36 +785,15 @@ impl Timestamps {
 
     /// (name, milliseconds) per pass, once the commands have completed.
     pub fn read(&self, ctx: &Context) -> Result<Vec<(&'static str, f64)>> {
-        let Some(period) = ctx.timestamp_period_ns else {
-            return Ok(Vec::new());
-        };
-        if self.names.is_empty() {
-            return Ok(Vec::new());
-        }
-        let mut data = vec![0u64; 2 * self.names.len()];
-        unsafe {
-            ctx.device.get_query_pool_results(
-                self.pool,
-                0,
-                &mut data,
-                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
-            )?
-        };
         Ok(self
-            .names
-            .iter()
-            .enumerate()
-            .map(|(i, &n)| {
-                (
-                    n,
-                    data[2 * i + 1].saturating_sub(data[2 * i]) as f64 * period * 1e-6,
-                )
-            })
+            .read_spans(ctx)?
+            .into_iter()
+            .map(|(n, start, end)| (n, (end - start).max(0.0) * 1e-6))
             .collect())
     }
 
-    /// Each pass as (name, start, end) in nanoseconds of the device's timestamp clock (masked to
-    /// its valid bits), waiting for the results. For traces.
+    /// Each pass as (name, start, end) in nanoseconds since the first pass's start, waiting for
+    /// the results (traces; `read` gives the durations).
     pub fn read_spans(&self, ctx: &Context) -> Result<Vec<(&'static str, f64, f64)>> {
         let Some(period) = ctx.timestamp_period_ns else {
             return Ok(Vec::new());
@@ -836,11 +815,9 @@ impl Timestamps {
             .iter()
             .enumerate()
             .map(|(i, &n)| {
-                (
-                    n,
-                    data[2 * i] as f64 * period,
-                    data[2 * i + 1] as f64 * period,
-                )
+                // Relative to the first query, in integers first: raw ticks can exceed f64's 53 bits.
+                let at = |k: usize| data[k].saturating_sub(data[0]) as f64 * period;
+                (n, at(2 * i), at(2 * i + 1))
             })
             .collect())
     }

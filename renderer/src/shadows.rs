@@ -436,7 +436,6 @@ impl ShadowGpu {
             cells[2 * i] = cells.len() as u32;
             cells[2 * i + 1] = list.len() as u32;
             cells.extend_from_slice(list);
-            let _ = i;
         }
         let spheres = gpu::create_buffer_with_data(
             ctx,

@@ -76,12 +76,11 @@ pub fn load_linear_equirect(path: &Path) -> Result<renderer::envmap::Equirect> {
     })
 }
 
-/// Nearest texel of a cube (face-major RGBA texels) in direction `d`.
-fn cube_texel(texels: &[[f32; 4]], n: usize, d: DVec3) -> usize {
+/// Index of the nearest texel of an n×n-face cube (face-major, rows top to bottom) in direction `d`.
+fn cube_texel(n: usize, d: DVec3) -> usize {
     let (face, s, t) = reference::dir_to_cube(d);
     let i = ((s * n as f64) as usize).min(n - 1);
     let j = ((t * n as f64) as usize).min(n - 1);
-    let _ = texels;
     (face * n + j) * n + i
 }
 
@@ -151,7 +150,7 @@ pub fn compare_at(
             if r.iter().all(|v| *v <= 0.0) {
                 continue;
             }
-            let k = cube_texel(texels, n, turned(reference, col, row, yaw_deg));
+            let k = cube_texel(n, turned(reference, col, row, yaw_deg));
             if !seen[k] {
                 continue;
             }
@@ -363,7 +362,6 @@ fn write_side_by_side(
                 (row as f64 + 0.5) / h as f64,
             );
             let k = cube_texel(
-                texels,
                 n,
                 glam::DQuat::from_rotation_y(fit.yaw_deg.to_radians()) * d,
             );

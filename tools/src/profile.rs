@@ -256,12 +256,11 @@ fn session(
         let sample_every = (args.frames / 20).max(1);
         let collect = |slot: &InFlight, frame: usize, events: &mut Vec<Event>| -> Result<()> {
             let spans = slot.ts.read_spans(ctx)?;
-            let origin = spans.first().map(|s| s.1).unwrap_or(0.0);
             for (name, a, b) in spans {
                 events.push(Event {
                     frame,
                     name,
-                    start_ms: slot.submitted_ms + (a - origin) * 1e-6,
+                    start_ms: slot.submitted_ms + a * 1e-6,
                     dur_ms: (b - a).max(0.0) * 1e-6,
                 });
             }
