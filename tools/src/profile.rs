@@ -14,13 +14,13 @@
 use crate::{shadow_setup, CombineArg};
 use anyhow::{anyhow, bail, Context as _, Result};
 use ash::vk;
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 use renderer::ash;
 use renderer::capture::{self, Capture, CaptureSettings};
 use renderer::context::{Context, ContextDesc};
 use renderer::convolve::{Ibl, IblDesc, Quality};
 use renderer::environment::{Environment, Faces};
-use renderer::forward::{self, Camera, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
+use renderer::forward::{self, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
 use renderer::gpu::{self, Timestamps};
 use renderer::render::{self, Lighting};
 use renderer::shadows::{LuminanceBound, ShadowGpu};
@@ -266,7 +266,6 @@ fn session(
             }
             Ok(())
         };
-        let fwd = |q: glam::DQuat| q * DVec3::Z;
         for i in 0..args.frames {
             let start = Instant::now();
             // CPU work for frame i overlaps the GPU's frame i - 1.
@@ -294,15 +293,7 @@ fn session(
                 )?;
             }
             let cam = frame.as_ref().map_or(&first.camera, |f| &f.camera);
-            let dir = fwd(cam.world_from_camera);
-            let camera = Camera {
-                eye: (-1.2 * dir).as_vec3(),
-                target: Vec3::ZERO,
-                vfov_deg: (2.0 * (0.5 * cam.height as f64 / cam.intrinsics.fy).atan()).to_degrees()
-                    as f32,
-                near: 0.05,
-                far: 50.0,
-            };
+            let camera = crate::session::phone_view(-1.2 * (cam.world_from_camera * DVec3::Z), cam);
             let mut uniforms = FrameUniforms::new(
                 &camera,
                 target.aspect(),

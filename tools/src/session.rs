@@ -20,6 +20,24 @@ use renderer::shadows::LuminanceBound;
 use renderer::virtual_phone::{self, PhoneFormat, PhoneSettings};
 use std::time::Instant;
 
+/// The render camera of an AR frame: at `eye`, looking where the phone `cam` looks, with its
+/// vertical field of view (the camera frame is the background, so the two must agree). Straight
+/// up or down, look_at's up vector would be parallel to the view: the target is nudged a hair.
+pub fn phone_view(eye: DVec3, cam: &capture::FrameCamera) -> Camera {
+    let fwd = cam.world_from_camera * DVec3::Z;
+    let mut target = (eye + fwd).as_vec3();
+    if fwd.as_vec3().cross(Vec3::Y).length() < 1e-4 {
+        target += Vec3::new(0.0, 0.0, -1e-3);
+    }
+    Camera {
+        eye: eye.as_vec3(),
+        target,
+        vfov_deg: (2.0 * (0.5 * cam.height as f64 / cam.intrinsics.fy).atan()).to_degrees() as f32,
+        near: 0.05,
+        far: 50.0,
+    }
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return 0.0;
@@ -140,15 +158,7 @@ fn session(
     let (sr, _) = cap.coverage_fraction();
     let last = last.expect("at least the view frame");
     let cam = &last.camera;
-    let fwd = cam.world_from_camera * DVec3::Z;
-    let eye = -1.2 * fwd;
-    let camera = Camera {
-        eye: eye.as_vec3(),
-        target: Vec3::ZERO,
-        vfov_deg: (2.0 * (0.5 * cam.height as f64 / cam.intrinsics.fy).atan()).to_degrees() as f32,
-        near: 0.05,
-        far: 50.0,
-    };
+    let camera = phone_view(-1.2 * (cam.world_from_camera * DVec3::Z), cam);
     // What the CPU cannot know about a cube still being captured: the default contrast bound.
     let shadows = shadow_setup(
         &args.spheres_file,

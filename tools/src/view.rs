@@ -16,7 +16,7 @@
 use crate::{shadow_setup, CombineArg};
 use anyhow::{anyhow, bail, Context as _, Result};
 use ash::{khr, vk};
-use glam::{DQuat, DVec3, Vec3};
+use glam::DVec3;
 use raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use renderer::ash;
 use renderer::capture::{self, Capture, CaptureSettings};
@@ -433,7 +433,7 @@ impl App {
             Err(vk::Result::TIMEOUT) => bail!("the swapchain gave no image within 5 s"),
             Err(e) => bail!("acquiring a swapchain image failed: {e}"),
         };
-        let camera = view_camera(pose, &f.camera);
+        let camera = view_camera(&f.camera);
         let mut uniforms = FrameUniforms::new(
             &camera,
             extent.width as f32 / extent.height as f32,
@@ -563,23 +563,11 @@ impl App {
     }
 }
 
-/// The render camera: the phone's pose and vertical field of view, at 1.2 m from the object.
-pub fn view_camera(pose: DQuat, cam: &capture::FrameCamera) -> Camera {
-    let fwd = pose * DVec3::Z;
+/// The render camera: the phone's pose and field of view, from the start pose's eye 1.2 m from
+/// the object (3-DoF: the phone turns in place).
+pub fn view_camera(cam: &capture::FrameCamera) -> Camera {
     let start_fwd = capture::world_from_panotools(0.0, START_PITCH, 0.0) * DVec3::Z;
-    let eye = -1.2 * start_fwd;
-    let mut target = (eye + fwd).as_vec3();
-    // Straight up or down, look_at's up vector would be parallel to the view: nudge a hair.
-    if fwd.as_vec3().cross(Vec3::Y).length() < 1e-4 {
-        target += Vec3::new(0.0, 0.0, -1e-3);
-    }
-    Camera {
-        eye: eye.as_vec3(),
-        target,
-        vfov_deg: (2.0 * (0.5 * cam.height as f64 / cam.intrinsics.fy).atan()).to_degrees() as f32,
-        near: 0.05,
-        far: 50.0,
-    }
+    crate::session::phone_view(-1.2 * start_fwd, cam)
 }
 
 fn record_screenshot(
