@@ -278,6 +278,11 @@ pub fn run(args: ReportArgs) -> Result<()> {
             .with_context(|| format!("running {line}"))?;
         let secs = t.elapsed().as_secs_f64();
         let stdout = String::from_utf8_lossy(&out.stdout);
+        // Validation messages (ARLIGHT_VALIDATION=1) are failures here as everywhere.
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        if let Some(l) = stderr.lines().find(|l| l.starts_with("vulkan:")) {
+            bail!("{line}: {l}");
+        }
         if !out.status.success() {
             bail!(
                 "{line} failed: {}",
