@@ -9,7 +9,7 @@
 // or, in an AR session, the camera frame itself (capture's decoded, exposure-normalised image;
 // the render camera is the phone's, so `dir` projects back to the pixel it came through).
 vec3 background_radiance(samplerCube environment, sampler2D camera_frame, vec3 dir) {
-    if (frame.background.x < 0.5) return textureLod(environment, dir, 0.0).rgb;
+    if (frame.camera_background == 0u) return textureLod(environment, dir, 0.0).rgb;
     vec4 clip = frame.view_proj * vec4(frame.camera_pos.xyz + dir, 1.0);
     vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
     ivec2 size = textureSize(camera_frame, 0);

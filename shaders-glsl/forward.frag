@@ -62,7 +62,7 @@ void main() {
     float metallic = clamp(material.metal_rough_occ_cutoff.x * mr.b, 0.0, 1.0);
     float roughness = clamp(material.metal_rough_occ_cutoff.y * mr.g, 0.0, 1.0);
     float occlusion = 1.0 + material.metal_rough_occ_cutoff.z * (texture(occlusion_tex, in_uv).r - 1.0);
-    if (frame.params.w > 0.5) {
+    if (frame.unlit != 0u) {
         out_color = finish(base.rgb, base.a);
         return;
     }
@@ -72,9 +72,9 @@ void main() {
     vec3 v = normalize(frame.camera_pos.xyz - in_position);
     // McGuire et al. 2013's diffuse (the lowest MIP level in the normal's direction) is kept as a
     // comparison mode for the seed's Fig. 4.
-    vec3 e = frame.diffuse.x > 0.5 ? textureLod(environment, n, frame.diffuse.y).rgb
+    vec3 e = frame.mcguire_diffuse != 0u ? textureLod(environment, n, frame.mcguire_lod).rgb
                                    : ibl_irradiance(irradiance_cube, n);
-    vec3 color = ibl_shade(e, specular_cube, dfg_table, frame.params.y, n, v, base.rgb, metallic,
+    vec3 color = ibl_shade(e, specular_cube, dfg_table, frame.specular_max_lod, n, v, base.rgb, metallic,
                            roughness, occlusion);
     color += material.emissive_normal_scale.xyz * texture(emissive_tex, in_uv).rgb;
     out_color = finish(color, base.a);

@@ -6,18 +6,22 @@
 layout(std140, set = 0, binding = 0) uniform Frame {
     mat4 view_proj;
     mat4 inv_view_proj;
-    vec4 camera_pos;   // xyz
-    vec4 params;       // x exposure, y specular max lod, z 1 = tone map (sRGB target) / 0 = linear HDR target,
-                       // w 1 = unlit (base colour only: the benchmarks' baseline)
-    vec4 diffuse;      // x 0 = irradiance cube / 1 = McGuire et al. 2013 (environment's lowest level), y its LOD
-    vec4 background;   // x 0 = the environment cube / 1 = the camera frame (binding 5)
+    vec4 camera_pos;          // xyz
+    float exposure;
+    float specular_max_lod;
+    uint tone_map;            // 1: tone map (sRGB target), 0: linear HDR target
+    uint unlit;               // 1: base colour only (the benchmarks' baseline)
+    uint mcguire_diffuse;     // 1: McGuire et al. 2013's diffuse (the environment's lowest level)
+    float mcguire_lod;        // that level
+    uint camera_background;   // 1: the camera frame (binding 5) behind the object, 0: the environment
+    uint pad0;
 } frame;
 
 // Output of every fragment of the pass: exposure, then tone mapping when the target is 8-bit sRGB
 // (the attachment's sRGB format does the encoding, the MSAA resolve then averages display values).
 vec4 finish(vec3 radiance, float alpha) {
-    vec3 c = radiance * frame.params.x;
-    if (frame.params.z > 0.5) c = pbr_neutral(c);
+    vec3 c = radiance * frame.exposure;
+    if (frame.tone_map != 0u) c = pbr_neutral(c);
     return vec4(c, alpha);
 }
 #endif

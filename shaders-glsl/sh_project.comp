@@ -8,6 +8,7 @@
 //     convolution A_l / pi (A0 = pi, A1 = 2pi/3, A2 = pi/4, eq. 8) times an optional window w_l;
 //  2: evaluates E(n)/pi = sum c_lm Y_lm(n) into the irradiance cube, clamped at 0: SH9 of a map
 //     with a small bright source rings negative opposite it, and irradiance is never negative.
+#include "config.glsl"
 #include "cube.glsl"
 #include "half.glsl"
 #include "sh9.glsl"
@@ -19,8 +20,7 @@ layout(std430, set = 0, binding = 2) buffer Partials { vec4 partial[]; } partial
 layout(std430, set = 0, binding = 3) buffer Coefficients { vec4 c[9]; } coeffs;
 layout(set = 0, binding = 4, rgba16f) uniform writeonly image2DArray dst;
 layout(push_constant) uniform Push {
-    uint mode; uint size; uint groups; uint dst_size;
-    uint table_offset; uint pad0; uint pad1; uint pad2;
+    uint mode; uint size; uint dst_size; uint table_offset;
     vec4 window; // xyz: the window's factor for bands 0, 1, 2
 } pc;
 
@@ -33,7 +33,7 @@ void main() {
         for (int k = 0; k < 9; ++k) sum[k] = vec3(0.0);
         uint per_face = pc.size * pc.size;
         uint total = 6u * per_face;
-        uint stride = pc.groups * 64u;
+        uint stride = SH_GROUPS * 64u;
         for (uint t = gl_WorkGroupID.x * 64u + local; t < total; t += stride) {
             uint face = t / per_face;
             uint r = t - face * per_face;
@@ -55,7 +55,7 @@ void main() {
     } else if (pc.mode == 1u) {
         if (local >= 9u) return;
         vec3 s = vec3(0.0);
-        for (uint g = 0u; g < pc.groups; ++g) s += partials.partial[g * 9u + local].xyz;
+        for (uint g = 0u; g < SH_GROUPS; ++g) s += partials.partial[g * 9u + local].xyz;
         // A_l / pi: 1, 2/3, 1/4 for bands 0, 1, 2.
         uint band = local == 0u ? 0u : (local < 4u ? 1u : 2u);
         float a = band == 0u ? pc.window.x : (band == 1u ? (2.0 / 3.0) * pc.window.y : 0.25 * pc.window.z);

@@ -183,7 +183,7 @@ mod tests {
     use super::*;
     use crate::orientation::{capture_world_from_camera, view_world_from_camera};
     use glam::{DQuat, DVec2, DVec3};
-    use renderer::capture::{Exposure, FrameCamera, PanoToolsRadial, Response};
+    use renderer::capture::FrameCamera;
 
     fn near(a: f64, b: f64) -> bool {
         (a - b).abs() < 1e-9 * (1.0 + b.abs())
@@ -319,15 +319,8 @@ mod tests {
             cx: 331.0,
             cy: 236.0,
         };
-        let camera = |world_from_camera, intrinsics, width, height| FrameCamera {
-            width,
-            height,
-            intrinsics,
-            distortion: PanoToolsRadial::default(),
-            world_from_camera,
-            exposure: Exposure::REFERENCE,
-            response: Response::Srgb,
-            white_balance: [1.0; 3],
+        let camera = |world_from_camera, intrinsics, width, height| {
+            FrameCamera::ideal(width, height, intrinsics, world_from_camera)
         };
         for s in Quarter::ALL {
             for d in Quarter::ALL {

@@ -149,27 +149,6 @@ pub struct Trace {
     origin_ns: Option<i64>,
 }
 
-/// JSON string literal.
-fn json_string(s: &str) -> String {
-    let mut out = String::with_capacity(s.len() + 2);
-    out.push('"');
-    for c in s.chars() {
-        match c {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            '\n' => out.push_str("\\n"),
-            '\r' => out.push_str("\\r"),
-            '\t' => out.push_str("\\t"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(out, "\\u{:04x}", c as u32);
-            }
-            c => out.push(c),
-        }
-    }
-    out.push('"');
-    out
-}
-
 impl Trace {
     /// Keeps at most `capacity` events (later ones are counted as dropped).
     pub fn new(capacity: usize) -> Trace {
@@ -226,45 +205,36 @@ impl Trace {
         }
     }
 
-    /// The trace as Chrome trace-event JSON; `metadata` (device, driver, settings) goes into the
-    /// top-level "metadata" object.
+    /// The trace as Chrome trace-event JSON (serde_json: escaped strings, no bare NaN);
+    /// `metadata` (device, driver, settings) goes into the top-level "metadata" object. Times are
+    /// integer nanoseconds until written, so a reader's ts + dur is exactly the event's end.
     pub fn to_json(&self, metadata: &[(&str, String)]) -> String {
+        use serde_json::{json, Value};
         let origin = self.origin_ns.unwrap_or(0);
-        let mut s = String::from("{\"displayTimeUnit\":\"ms\",\"traceEvents\":[");
+        let micros = |ns: i64| Value::from(ns as f64 / 1000.0);
         let names = [
             (Track::Cpu, "CPU (render thread)"),
             (Track::Gpu, "GPU (timestamp queries)"),
             (Track::Camera, "camera"),
         ];
-        for (i, (track, name)) in names.iter().enumerate() {
-            if i > 0 {
-                s.push(',');
-            }
-            let _ = write!(
-                s,
-                "{{\"name\":\"thread_name\",\"ph\":\"M\",\"pid\":1,\"tid\":{},\"args\":{{\"name\":{}}}}}",
-                *track as u32,
-                json_string(name)
-            );
-        }
-        for e in &self.events {
-            let _ = write!(
-                s,
-                ",{{\"name\":{},\"cat\":\"arlight\",\"ph\":\"X\",\"pid\":1,\"tid\":{},\"ts\":{:.3},\"dur\":{:.3},\"args\":{{\"frame\":{}}}}}",
-                json_string(e.name),
-                e.track as u32,
-                (e.start_ns - origin) as f64 * 1e-3,
-                e.dur_ns as f64 * 1e-3,
-                e.frame
-            );
-        }
-        s.push_str("],\"metadata\":{");
-        let _ = write!(s, "\"dropped_events\":{}", self.dropped);
+        let mut events: Vec<Value> = names
+            .iter()
+            .map(|(track, name)| {
+                json!({"name": "thread_name", "ph": "M", "pid": 1, "tid": *track as u32,
+                       "args": {"name": name}})
+            })
+            .collect();
+        events.extend(self.events.iter().map(|e| {
+            json!({"name": e.name, "cat": "arlight", "ph": "X", "pid": 1, "tid": e.track as u32,
+                   "ts": micros(e.start_ns - origin), "dur": micros(e.dur_ns),
+                   "args": {"frame": e.frame}})
+        }));
+        let mut meta = serde_json::Map::new();
+        meta.insert("dropped_events".into(), self.dropped.into());
         for (k, v) in metadata {
-            let _ = write!(s, ",{}:{}", json_string(k), json_string(v));
+            meta.insert((*k).into(), v.as_str().into());
         }
-        s.push_str("}}");
-        s
+        json!({"displayTimeUnit": "ms", "traceEvents": events, "metadata": meta}).to_string()
     }
 
     /// Writes the JSON to `path` through a temporary file and a rename, so that a reader never

@@ -189,7 +189,7 @@ pub fn camera_frame_matrix(
 mod tests {
     use super::*;
     use crate::orientation::view_world_from_camera;
-    use renderer::capture::{Exposure, FrameCamera, PanoToolsRadial, Response};
+    use renderer::capture::FrameCamera;
 
     fn portrait_looking_north_tilted_down(deg: f64) -> DQuat {
         // Device upright facing north (see orientation tests), pitched down by `deg`.
@@ -262,16 +262,7 @@ mod tests {
         assert!((model.anchor - DVec3::new(0.0, 0.2, 0.1)).length() < 1e-7);
         assert!((model.scale - 0.3 / (1.2f32 as f64 - 0.2f32 as f64)).abs() < 1e-12);
         let object = DVec3::new(0.2, -1.4, -1.5);
-        let cam = FrameCamera {
-            width: w,
-            height: h,
-            intrinsics: i,
-            distortion: PanoToolsRadial::default(),
-            world_from_camera: q,
-            exposure: Exposure::REFERENCE,
-            response: Response::Srgb,
-            white_balance: [1.0; 3],
-        };
+        let cam = FrameCamera::ideal(w, h, i, q);
         let expected = cam.project(object).unwrap();
         for r in Quarter::ALL {
             let m = view_matrices(q, &i, w, h, r, &model, object, 0.05, 100.0);
@@ -319,16 +310,7 @@ mod tests {
             .world_from_model(object)
             .inverse()
             .transform_point3(DVec3::ZERO);
-        let cam = FrameCamera {
-            width: w,
-            height: h,
-            intrinsics: i,
-            distortion: PanoToolsRadial::default(),
-            world_from_camera: q,
-            exposure: Exposure::REFERENCE,
-            response: Response::Srgb,
-            white_balance: [1.0; 3],
-        };
+        let cam = FrameCamera::ideal(w, h, i, q);
         for (du, dv) in [(0.0, 0.0), (150.0, -100.0), (-300.0, 200.0)] {
             let dir = (q * DVec3::new(du / i.fx, dv / i.fy, 1.0)).normalize();
             let clip = m * (eye_model + dir).extend(1.0);

@@ -404,6 +404,26 @@ impl Context {
         }
     }
 
+    /// Opens a debug-utils label around the commands that follow (RenderDoc's and the validation
+    /// layer's pass names); a no-op without the extension.
+    pub fn begin_label(&self, cmd: vk::CommandBuffer, name: &str) {
+        if let Some((_, du)) = &self.debug_utils {
+            let Ok(name) = CString::new(name) else { return };
+            let label = vk::DebugUtilsLabelEXT::default().label_name(&name);
+            // SAFETY: `cmd` is recording (every record function's contract).
+            unsafe { du.cmd_begin_debug_utils_label(cmd, &label) };
+        }
+    }
+
+    /// Closes the label `begin_label` opened.
+    pub fn end_label(&self, cmd: vk::CommandBuffer) {
+        if let Some((_, du)) = &self.debug_utils {
+            // SAFETY: `cmd` is recording and has a label open (begin_label ran with the same
+            // extension state: `debug_utils` never changes after creation).
+            unsafe { du.cmd_end_debug_utils_label(cmd) };
+        }
+    }
+
     /// Records commands into a fresh command buffer, submits it and waits for the GPU.
     pub fn run_commands<R>(
         &self,
@@ -421,6 +441,8 @@ impl Context {
             self.device
                 .create_fence(&vk::FenceCreateInfo::default(), None)?
         };
+        self.name(cmd, "one-time commands");
+        self.name(fence, "one-time commands");
         let result = (|| {
             unsafe {
                 self.device.begin_command_buffer(

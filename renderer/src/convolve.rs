@@ -42,24 +42,21 @@ pub fn hanning_window(width: f32) -> [f32; 3] {
     })
 }
 
-/// Workgroups of the SH9 projection's first pass.
-const SH_GROUPS: u32 = 48;
+use crate::shaders::config::SH_GROUPS;
 
 #[repr(C)]
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct ShPush {
     mode: u32,
     size: u32,
-    groups: u32,
     dst_size: u32,
     table_offset: u32,
-    _pad: [u32; 3],
     window: [f32; 4],
 }
 
 /// The SH9 path's kernel, buffers and set.
 struct ShPath {
-    kernel: Kernel,
+    kernel: Kernel<ShPush>,
     partials: Buffer,
     /// The 9 premultiplied RGB coefficients (vec4 each): E(n)/pi = sum c_i Y_i(n).
     coefficients: Buffer,
@@ -132,6 +129,19 @@ impl IblDesc {
     }
 }
 
+/// The lighting stage's output: the environment cube and its convolutions, ready for shading.
+pub struct Lighting {
+    pub env: Environment,
+    pub ibl: Ibl,
+}
+
+impl Lighting {
+    pub fn destroy(self, ctx: &Context) {
+        self.ibl.destroy(ctx);
+        self.env.destroy(ctx);
+    }
+}
+
 pub struct Ibl {
     pub desc: IblDesc,
     pub irradiance: Image,
@@ -143,10 +153,10 @@ pub struct Ibl {
     pub irradiance_source_level: u32,
     /// Texel tables (direction, solid angle) of every source size used, back to back.
     table: Buffer,
-    convolve_kernel: Kernel,
-    prefilter_kernel: Kernel,
+    convolve_kernel: Kernel<ConvolvePush>,
+    prefilter_kernel: Kernel<PrefilterPush>,
     irradiance_dispatch: IrradianceDispatch,
-    allfaces_kernel: Kernel,
+    allfaces_kernel: Kernel<AllFacesPush>,
     /// Stands in for the probe buffers of allfaces_irradiance.comp when it writes a cube.
     dummy: Buffer,
     irradiance_view: vk::ImageView,
@@ -168,7 +178,7 @@ enum IrradianceDispatch {
 }
 
 #[repr(C)]
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct AllFacesPush {
     k: u32,
     dst_size: u32,
@@ -195,7 +205,7 @@ fn ggx_source_size(alpha: f32, min_size: u32, env_size: u32) -> u32 {
 }
 
 #[repr(C)]
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct ConvolvePush {
     src_size: u32,
     dst_size: u32,
@@ -205,7 +215,7 @@ struct ConvolvePush {
 }
 
 #[repr(C)]
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct PrefilterPush {
     dst_size: u32,
     samples: u32,
@@ -233,6 +243,18 @@ pub fn texel_table(n: u32) -> Vec<[f32; 4]> {
 
 impl Ibl {
     pub fn new(ctx: &Context, env: &Environment, desc: IblDesc) -> Result<Ibl> {
+        // What the user can get wrong is checked before anything is created.
+        let allfaces_level = match desc.diffuse {
+            Diffuse::AllFaces { patches } => {
+                Some(env.level_of_size(patches).with_context(|| {
+                    format!(
+                        "all-faces patches {patches}: not a level of the {}² environment cube",
+                        env.size
+                    )
+                })?)
+            }
+            _ => None,
+        };
         let mut desc = desc;
         desc.irradiance_source_size = desc.irradiance_source_size.min(env.size);
         desc.specular_size = desc.specular_size.min(env.size);
@@ -299,25 +321,8 @@ impl Ibl {
             vk::BufferUsageFlags::STORAGE_BUFFER,
             "cube texel tables",
         )?;
-        use vk::DescriptorType as D;
-        let convolve_kernel = gpu::create_kernel(
-            ctx,
-            shaders::CONVOLVE_CUBE_COMP,
-            "convolve_cube",
-            &[
-                D::COMBINED_IMAGE_SAMPLER,
-                D::STORAGE_BUFFER,
-                D::STORAGE_IMAGE,
-            ],
-            std::mem::size_of::<ConvolvePush>() as u32,
-        )?;
-        let prefilter_kernel = gpu::create_kernel(
-            ctx,
-            shaders::PREFILTER_GGX_COMP,
-            "prefilter_ggx",
-            &[D::COMBINED_IMAGE_SAMPLER, D::STORAGE_IMAGE],
-            std::mem::size_of::<PrefilterPush>() as u32,
-        )?;
+        let convolve_kernel = Kernel::new(ctx, &shaders::CONVOLVE_CUBE_COMP)?;
+        let prefilter_kernel = Kernel::new(ctx, &shaders::PREFILTER_GGX_COMP)?;
         let convolution = |src_size: u32,
                            dst_view: vk::ImageView,
                            dst_size: u32,
@@ -325,9 +330,8 @@ impl Ibl {
                            alpha: f32|
          -> Result<Convolution> {
             let src_level = env.level_of_size(src_size).unwrap_or(0);
-            let set = gpu::allocate_set(
+            let set = convolve_kernel.set(
                 ctx,
-                convolve_kernel.set_layout,
                 &[
                     Bind::Sampled(env.level_views[src_level as usize], env.sampler),
                     Bind::StorageBuffer(table.handle),
@@ -344,7 +348,7 @@ impl Ibl {
             Ok(Convolution { set, push })
         };
         let irradiance_view = gpu::cube_level_view(ctx, &irradiance, 0)?;
-        let allfaces_kernel = create_allfaces_kernel(ctx)?;
+        let allfaces_kernel = Kernel::new(ctx, &shaders::ALLFACES_IRRADIANCE_COMP)?;
         let dummy = gpu::create_buffer_with_data(
             ctx,
             &[[0f32; 4]],
@@ -360,15 +364,9 @@ impl Ibl {
                 0.0,
             )?),
             Diffuse::AllFaces { patches } => {
-                let level = env.level_of_size(patches).with_context(|| {
-                    format!(
-                        "all-faces patches {patches}: not a level of the {}² environment cube",
-                        env.size
-                    )
-                })?;
-                let set = gpu::allocate_set(
+                let level = allfaces_level.unwrap_or(0);
+                let set = allfaces_kernel.set(
                     ctx,
-                    allfaces_kernel.set_layout,
                     &[
                         Bind::Sampled(env.level_views[level as usize], env.sampler),
                         Bind::StorageImage(irradiance_view),
@@ -387,19 +385,7 @@ impl Ibl {
                 )
             }
             Diffuse::Sh9 { hanning } => {
-                let kernel = gpu::create_kernel(
-                    ctx,
-                    shaders::SH_PROJECT_COMP,
-                    "sh_project",
-                    &[
-                        D::COMBINED_IMAGE_SAMPLER,
-                        D::STORAGE_BUFFER,
-                        D::STORAGE_BUFFER,
-                        D::STORAGE_BUFFER,
-                        D::STORAGE_IMAGE,
-                    ],
-                    std::mem::size_of::<ShPush>() as u32,
-                )?;
+                let kernel = Kernel::new(ctx, &shaders::SH_PROJECT_COMP)?;
                 let partials = gpu::create_buffer(
                     ctx,
                     (SH_GROUPS * 9 * 16) as u64,
@@ -415,9 +401,8 @@ impl Ibl {
                     "sh9 coefficients",
                 )?;
                 let level = irradiance_source_level;
-                let set = gpu::allocate_set(
+                let set = kernel.set(
                     ctx,
-                    kernel.set_layout,
                     &[
                         Bind::Sampled(env.level_views[level as usize], env.sampler),
                         Bind::StorageBuffer(env.solid_angles.handle),
@@ -430,10 +415,8 @@ impl Ibl {
                 let push = ShPush {
                     mode: 0,
                     size: env.size >> level,
-                    groups: SH_GROUPS,
                     dst_size: desc.irradiance_size,
                     table_offset: env.solid_angle_offsets[level as usize],
-                    _pad: [0; 3],
                     window: [w[0], w[1], w[2], 0.0],
                 };
                 IrradianceDispatch::Sh9(Box::new(ShPath {
@@ -462,9 +445,8 @@ impl Ibl {
                     r * r,
                 )?));
             } else {
-                let set = gpu::allocate_set(
+                let set = prefilter_kernel.set(
                     ctx,
-                    prefilter_kernel.set_layout,
                     &[
                         Bind::Sampled(env.cube.view, env.sampler),
                         Bind::StorageImage(specular_views[level as usize]),
@@ -522,12 +504,12 @@ impl Ibl {
             IrradianceDispatch::AllFaces(set, _) => gpu::free_set(ctx, set),
             IrradianceDispatch::Sh9(p) => {
                 gpu::free_set(ctx, p.set);
-                gpu::destroy_kernel(ctx, p.kernel);
+                p.kernel.destroy(ctx);
                 gpu::destroy_buffer(ctx, p.partials);
                 gpu::destroy_buffer(ctx, p.coefficients);
             }
         }
-        gpu::destroy_kernel(ctx, self.allfaces_kernel);
+        self.allfaces_kernel.destroy(ctx);
         gpu::destroy_buffer(ctx, self.dummy);
         for s in self.specular_dispatch {
             match s {
@@ -542,8 +524,8 @@ impl Ibl {
             }
             ctx.device.destroy_sampler(self.sampler, None);
         }
-        gpu::destroy_kernel(ctx, self.convolve_kernel);
-        gpu::destroy_kernel(ctx, self.prefilter_kernel);
+        self.convolve_kernel.destroy(ctx);
+        self.prefilter_kernel.destroy(ctx);
         gpu::destroy_buffer(ctx, self.table);
         gpu::destroy_image(ctx, self.irradiance);
         gpu::destroy_image(ctx, self.specular);
@@ -602,35 +584,29 @@ pub fn record_irradiance(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
         state::UNDEFINED,
         state::COMPUTE_WRITE,
     );
-    let g = gpu::groups(ibl.desc.irradiance_size, 8);
+    let n = ibl.desc.irradiance_size;
     match &ibl.irradiance_dispatch {
         IrradianceDispatch::BruteForce(c) => {
-            gpu::dispatch(ctx, cmd, &ibl.convolve_kernel, c.set, &c.push, [g, g, 6])
+            ibl.convolve_kernel
+                .dispatch(ctx, cmd, c.set, &c.push, [n, n, 6])
         }
         IrradianceDispatch::AllFaces(set, push) => {
-            gpu::dispatch(ctx, cmd, &ibl.allfaces_kernel, *set, push, [g, g, 6])
+            ibl.allfaces_kernel
+                .dispatch(ctx, cmd, *set, push, [n, n, 6])
         }
         IrradianceDispatch::Sh9(p) => {
-            gpu::dispatch(ctx, cmd, &p.kernel, p.set, &p.push, [SH_GROUPS, 1, 1]);
+            // Mode 0: SH_GROUPS workgroups of partial sums; 1: one workgroup adds them; 2: one
+            // invocation per irradiance texel.
+            let group = p.kernel.shader.local_size[0];
+            p.kernel
+                .dispatch(ctx, cmd, p.set, &p.push, [SH_GROUPS * group, 1, 1]);
             gpu::compute_barrier(ctx, cmd);
-            gpu::dispatch(
-                ctx,
-                cmd,
-                &p.kernel,
-                p.set,
-                &ShPush { mode: 1, ..p.push },
-                [1, 1, 1],
-            );
+            let sum = ShPush { mode: 1, ..p.push };
+            p.kernel.dispatch(ctx, cmd, p.set, &sum, [group, 1, 1]);
             gpu::compute_barrier(ctx, cmd);
-            let texels = 6 * ibl.desc.irradiance_size * ibl.desc.irradiance_size;
-            gpu::dispatch(
-                ctx,
-                cmd,
-                &p.kernel,
-                p.set,
-                &ShPush { mode: 2, ..p.push },
-                [gpu::groups(texels, 64), 1, 1],
-            );
+            let evaluate = ShPush { mode: 2, ..p.push };
+            p.kernel
+                .dispatch(ctx, cmd, p.set, &evaluate, [6 * n * n, 1, 1]);
         }
     }
     gpu::image_barrier(
@@ -658,12 +634,14 @@ pub fn record_prefilter(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
     for level in &ibl.specular_dispatch {
         match level {
             SpecularLevel::Sampled(set, push) => {
-                let g = gpu::groups(push.dst_size, 8);
-                gpu::dispatch(ctx, cmd, &ibl.prefilter_kernel, *set, push, [g, g, 6]);
+                let n = push.dst_size;
+                ibl.prefilter_kernel
+                    .dispatch(ctx, cmd, *set, push, [n, n, 6]);
             }
             SpecularLevel::BruteForce(c) => {
-                let g = gpu::groups(c.push.dst_size, 8);
-                gpu::dispatch(ctx, cmd, &ibl.convolve_kernel, c.set, &c.push, [g, g, 6]);
+                let n = c.push.dst_size;
+                ibl.convolve_kernel
+                    .dispatch(ctx, cmd, c.set, &c.push, [n, n, 6]);
             }
         }
     }
@@ -677,159 +655,32 @@ pub fn record_prefilter(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
     );
 }
 
-/// One query of the `probe_ibl.comp` harness.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Probe {
-    /// Normal (xyz) and perceptual roughness (w).
-    pub n_roughness: [f32; 4],
-    /// View direction towards the eye (xyz) and metallic (w).
-    pub v_metallic: [f32; 4],
-    /// Base colour (rgb).
-    pub base_color: [f32; 4],
-}
-
-/// What `probe_ibl.comp` returns for a probe, all through the forward pass's own `ibl.glsl`.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
-pub struct ProbeResult {
-    /// The irradiance cube at n (E(n)/pi).
-    pub irradiance: [f32; 4],
-    /// The specular cube at r = n and the probe's roughness.
-    pub prefiltered: [f32; 4],
-    /// The split-sum (A, B) at (n.v, roughness).
-    pub dfg: [f32; 4],
-    /// The full IBL shading (ibl_shade) with occlusion 1.
-    pub shaded: [f32; 4],
-    /// McGuire et al. 2013: the environment's lowest MIP level at n.
-    pub mcguire_diffuse: [f32; 4],
-    /// McGuire et al. 2013: the environment's box MIP chain at r = n, level from the Blinn-Phong
-    /// exponent matching the probe's roughness.
-    pub mcguire_glossy: [f32; 4],
-}
-
-/// Evaluates the IBL lookups of the forward pass at arbitrary probes on the GPU (test harness).
-pub fn probe(
+/// Records what a frame must redo after level 0 of `changed` faces was rewritten (by capture, or
+/// any per-face source): their MIP chains, then the convolutions. Nothing at all when no face
+/// changed. Every irradiance texel and every prefiltered texel depends on all six faces (the
+/// all-faces and brute-force sums run over the whole sphere; wide GGX lobes too), so one changed
+/// face costs the full convolution: measured as the "irradiance" and "GGX prefilter" passes.
+/// Returns how many passes were recorded (0 or 3).
+pub fn record_lighting_update(
     ctx: &Context,
-    env: &Environment,
-    ibl: &Ibl,
-    probes: &[Probe],
-) -> Result<Vec<ProbeResult>> {
-    let push: [u32; 4] = [
-        probes.len() as u32,
-        ibl.specular_max_lod().to_bits(),
-        (env.size as f32).to_bits(),
-        ((env.levels() - 1) as f32).to_bits(),
-    ];
-    let samplers = [
-        (ibl.irradiance.view, ibl.sampler),
-        (ibl.specular.view, ibl.sampler),
-        (ibl.dfg.view, ibl.sampler),
-        (env.cube.view, env.sampler),
-    ];
-    gpu::run_queries(
-        ctx,
-        shaders::PROBE_IBL_COMP,
-        "probe_ibl",
-        &samplers,
-        probes,
-        &push,
-    )
+    cmd: vk::CommandBuffer,
+    lighting: &Lighting,
+    changed: crate::environment::Faces,
+    ts: &mut gpu::Timestamps,
+) -> usize {
+    if changed.is_empty() {
+        return 0;
+    }
+    let (env, ibl) = (&lighting.env, &lighting.ibl);
+    ts.pass(ctx, cmd, "cube MIP update", || {
+        crate::environment::record_mip_update(ctx, cmd, env, changed)
+    });
+    ts.pass(ctx, cmd, "irradiance", || record_irradiance(ctx, cmd, ibl));
+    ts.pass(ctx, cmd, "GGX prefilter", || {
+        record_prefilter(ctx, cmd, ibl)
+    });
+    3
 }
 
-fn create_allfaces_kernel(ctx: &Context) -> Result<Kernel> {
-    use vk::DescriptorType as D;
-    gpu::create_kernel(
-        ctx,
-        shaders::ALLFACES_IRRADIANCE_COMP,
-        "allfaces_irradiance",
-        &[
-            D::COMBINED_IMAGE_SAMPLER,
-            D::STORAGE_IMAGE,
-            D::STORAGE_BUFFER,
-            D::STORAGE_BUFFER,
-        ],
-        std::mem::size_of::<AllFacesPush>() as u32,
-    )
-}
-
-/// The all-faces irradiance evaluated directly at each of `dirs` (the per-pixel variant: what a
-/// fragment shader evaluating it would cost), from the `patches` level of `env`. Returns E(n)/pi per
-/// direction and the GPU time of the evaluation in ms (None without timestamps).
-pub fn allfaces_at(
-    ctx: &Context,
-    env: &Environment,
-    patches: u32,
-    dirs: &[[f32; 4]],
-) -> Result<(Vec<[f32; 4]>, Option<f64>)> {
-    let level = env.level_of_size(patches).with_context(|| {
-        format!(
-            "all-faces patches {patches}: not a level of the {}² environment cube",
-            env.size
-        )
-    })?;
-    let kernel = create_allfaces_kernel(ctx)?;
-    let input = gpu::create_buffer_with_data(
-        ctx,
-        dirs,
-        vk::BufferUsageFlags::STORAGE_BUFFER,
-        "allfaces dirs",
-    )?;
-    let output = gpu::create_buffer(
-        ctx,
-        (dirs.len() * 16) as u64,
-        vk::BufferUsageFlags::STORAGE_BUFFER,
-        gpu_allocator::MemoryLocation::GpuToCpu,
-        "allfaces results",
-    )?;
-    // Any 2D-array storage view will do for the unused image binding: mode 1 never writes it.
-    let set = gpu::allocate_set(
-        ctx,
-        kernel.set_layout,
-        &[
-            Bind::Sampled(env.level_views[level as usize], env.sampler),
-            Bind::StorageImage(env.level_views[0]),
-            Bind::StorageBuffer(input.handle),
-            Bind::StorageBuffer(output.handle),
-        ],
-    )?;
-    let mut ts = gpu::Timestamps::new(ctx, 1)?;
-    let push = AllFacesPush {
-        k: patches,
-        dst_size: 0,
-        mode: 1,
-        count: dirs.len() as u32,
-    };
-    // Rows of 8 workgroups (64 invocations wide, 8 high): 512 directions per row.
-    let gx = 8u32;
-    let gy = gpu::groups(dirs.len() as u32, 512);
-    let run = ctx.run_commands(|cmd| {
-        ts.reset(ctx, cmd);
-        // The cube's level 0 is SAMPLED; the storage binding needs GENERAL for the (unused, but
-        // declared writeonly, so counted as written by synchronization validation) image.
-        let range = gpu::level_range(&env.cube, 0);
-        let storage = (
-            vk::ImageLayout::GENERAL,
-            vk::PipelineStageFlags::COMPUTE_SHADER,
-            vk::AccessFlags::SHADER_WRITE,
-        );
-        gpu::image_barrier(ctx, cmd, env.cube.handle, range, state::SAMPLED, storage);
-        ts.pass(ctx, cmd, "allfaces per pixel", || {
-            gpu::dispatch(ctx, cmd, &kernel, set, &push, [gx, gy, 1])
-        });
-        gpu::image_barrier(ctx, cmd, env.cube.handle, range, storage, state::SAMPLED);
-        gpu::compute_to_host_barrier(ctx, cmd);
-        Ok(())
-    });
-    let result = run.and_then(|_| {
-        let values = gpu::read_buffer::<[f32; 4]>(&output, dirs.len())?;
-        let ms = ts.read(ctx)?.first().map(|t| t.1);
-        Ok((values, ms))
-    });
-    ts.destroy(ctx);
-    gpu::free_set(ctx, set);
-    gpu::destroy_buffer(ctx, input);
-    gpu::destroy_buffer(ctx, output);
-    gpu::destroy_kernel(ctx, kernel);
-    result
-}
+mod probe;
+pub use probe::{allfaces_at, probe, Probe, ProbeResult};

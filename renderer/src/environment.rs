@@ -20,8 +20,8 @@ pub struct Environment {
     pub level_views: Vec<vk::ImageView>,
     /// Trilinear, clamp-to-edge (cube sampling is seamless across faces in Vulkan).
     pub sampler: vk::Sampler,
-    to_cube: Kernel,
-    downsample: Kernel,
+    to_cube: Kernel<ToCubePush>,
+    downsample: Kernel<DownsamplePush>,
     downsample_sets: Vec<vk::DescriptorSet>,
     /// Exact solid angle of every texel of a face, levels 0..levels-1 back to back (float64,
     /// rounded once): the weights of `cube_downsample.comp`.
@@ -46,12 +46,20 @@ pub fn face_size_for(eq: &Equirect) -> u32 {
 }
 
 #[repr(C)]
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct ToCubePush {
     width: u32,
     height: u32,
     face_size: u32,
     supersampling: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct DownsamplePush {
+    dst_size: u32,
+    table_offset: u32,
+    face_base: u32,
 }
 
 /// Taps per side of each cube texel when resampling the equirect map (see equirect_to_cube.comp).
@@ -85,21 +93,8 @@ impl Environment {
             levels as f32,
             "environment",
         )?;
-        use vk::DescriptorType as D;
-        let to_cube = gpu::create_kernel(
-            ctx,
-            shaders::EQUIRECT_TO_CUBE_COMP,
-            "equirect_to_cube",
-            &[D::STORAGE_BUFFER, D::STORAGE_IMAGE],
-            std::mem::size_of::<ToCubePush>() as u32,
-        )?;
-        let downsample = gpu::create_kernel(
-            ctx,
-            shaders::CUBE_DOWNSAMPLE_COMP,
-            "cube_downsample",
-            &[D::STORAGE_IMAGE, D::STORAGE_IMAGE, D::STORAGE_BUFFER],
-            12,
-        )?;
+        let to_cube = Kernel::new(ctx, &shaders::EQUIRECT_TO_CUBE_COMP)?;
+        let downsample = Kernel::new(ctx, &shaders::CUBE_DOWNSAMPLE_COMP)?;
         let mut table = Vec::new();
         let mut solid_angle_offsets = Vec::new();
         for l in 0..levels {
@@ -119,9 +114,8 @@ impl Environment {
         )?;
         let downsample_sets = (1..levels as usize)
             .map(|l| {
-                gpu::allocate_set(
+                downsample.set(
                     ctx,
-                    downsample.set_layout,
                     &[
                         Bind::StorageImage(level_views[l - 1]),
                         Bind::StorageImage(level_views[l]),
@@ -157,8 +151,8 @@ impl Environment {
             gpu::free_set(ctx, s);
         }
         gpu::destroy_buffer(ctx, self.solid_angles);
-        gpu::destroy_kernel(ctx, self.to_cube);
-        gpu::destroy_kernel(ctx, self.downsample);
+        self.to_cube.destroy(ctx);
+        self.downsample.destroy(ctx);
         unsafe {
             ctx.device.destroy_sampler(self.sampler, None);
             for v in self.level_views {
@@ -187,9 +181,8 @@ pub fn upload_equirect(ctx: &Context, env: &Environment, eq: &Equirect) -> Resul
         vk::BufferUsageFlags::STORAGE_BUFFER,
         "equirect texels",
     )?;
-    let set = gpu::allocate_set(
+    let set = env.to_cube.set(
         ctx,
-        env.to_cube.set_layout,
         &[
             Bind::StorageBuffer(buffer.handle),
             Bind::StorageImage(env.level_views[0]),
@@ -229,8 +222,8 @@ pub fn record_equirect_to_cube(
         face_size: env.size,
         supersampling: SUPERSAMPLING,
     };
-    let g = gpu::groups(env.size, 8);
-    gpu::dispatch(ctx, cmd, &env.to_cube, src.set, &push, [g, g, 6]);
+    let n = env.size;
+    env.to_cube.dispatch(ctx, cmd, src.set, &push, [n, n, 6]);
 }
 
 /// The seed's six-colour cube (supplemental section 2, Fig. 4): one colour per face, in face order
@@ -336,28 +329,9 @@ pub fn record_cube_from_texels(
             before,
             state::TRANSFER_DST,
         );
-        let region = vk::BufferImageCopy::default()
-            .buffer_offset((run.0 as usize * n * n * 8) as u64)
-            .image_subresource(vk::ImageSubresourceLayers {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
-                mip_level: 0,
-                base_array_layer: run.0,
-                layer_count: run.1,
-            })
-            .image_extent(vk::Extent3D {
-                width: env.size,
-                height: env.size,
-                depth: 1,
-            });
-        unsafe {
-            ctx.device.cmd_copy_buffer_to_image(
-                cmd,
-                staging.handle,
-                env.cube.handle,
-                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                &[region],
-            )
-        };
+        let offset = (run.0 as usize * n * n * 8) as u64;
+        let region = gpu::layers_copy(env.cube.extent, 0, run, offset);
+        gpu::record_copy_to_image(ctx, cmd, &staging, env.cube.handle, region);
         gpu::image_barrier(
             ctx,
             cmd,
@@ -452,17 +426,15 @@ fn record_mip_faces(
     }
     for level in 1..env.levels() {
         let dst_size = env.size >> level;
-        let g = gpu::groups(dst_size, 8);
         for &run in &runs {
-            let push = [dst_size, env.solid_angle_offsets[level as usize - 1], run.0];
-            gpu::dispatch(
-                ctx,
-                cmd,
-                &env.downsample,
-                env.downsample_sets[level as usize - 1],
-                &push,
-                [g, g, run.1],
-            );
+            let push = DownsamplePush {
+                dst_size,
+                table_offset: env.solid_angle_offsets[level as usize - 1],
+                face_base: run.0,
+            };
+            let set = env.downsample_sets[level as usize - 1];
+            env.downsample
+                .dispatch(ctx, cmd, set, &push, [dst_size, dst_size, run.1]);
         }
         // Level `level` is read by the next dispatch.
         gpu::compute_barrier(ctx, cmd);
@@ -481,60 +453,8 @@ fn record_mip_faces(
 /// bottom) and returns the texels as f32 RGBA. For tests and cube map export; waits for the GPU.
 /// Expects the cube in SHADER_READ_ONLY_OPTIMAL and leaves it there.
 pub fn read_cube_level(ctx: &Context, cube: &Image, level: u32) -> Result<Vec<[f32; 4]>> {
-    let size = (cube.extent.width >> level).max(1);
-    let count = (6 * size * size) as usize;
-    let buffer = gpu::create_buffer(
-        ctx,
-        (count * 8) as u64,
-        vk::BufferUsageFlags::TRANSFER_DST,
-        gpu_allocator::MemoryLocation::GpuToCpu,
-        "cube readback",
-    )?;
-    let range = gpu::level_range(cube, level);
-    let result = ctx.run_commands(|cmd| {
-        gpu::image_barrier(
-            ctx,
-            cmd,
-            cube.handle,
-            range,
-            state::SAMPLED,
-            state::TRANSFER_SRC,
-        );
-        let region = vk::BufferImageCopy::default()
-            .image_subresource(vk::ImageSubresourceLayers {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
-                mip_level: level,
-                base_array_layer: 0,
-                layer_count: 6,
-            })
-            .image_extent(vk::Extent3D {
-                width: size,
-                height: size,
-                depth: 1,
-            });
-        unsafe {
-            ctx.device.cmd_copy_image_to_buffer(
-                cmd,
-                cube.handle,
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                buffer.handle,
-                &[region],
-            )
-        };
-        gpu::image_barrier(
-            ctx,
-            cmd,
-            cube.handle,
-            range,
-            state::TRANSFER_SRC,
-            state::SAMPLED,
-        );
-        gpu::compute_to_host_barrier(ctx, cmd);
-        Ok(())
-    });
-    let texels = result.and_then(|_| gpu::read_buffer::<[u16; 4]>(&buffer, count));
-    gpu::destroy_buffer(ctx, buffer);
-    Ok(texels?
+    let halves = gpu::read_image_level::<[u16; 4]>(ctx, cube, level, 6, state::SAMPLED)?;
+    Ok(halves
         .into_iter()
         .map(|t| t.map(|h| half::f16::from_bits(h).to_f32()))
         .collect())

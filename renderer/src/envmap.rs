@@ -10,7 +10,7 @@
 //! - Texel (row i, col j) has its centre at u = (j + 0.5)/W, v = (i + 0.5)/H and the exact solid
 //!   angle (2π/W)·(cos(iπ/H) − cos((i + 1)π/H)).
 //!
-//! The direction maths lives in [`crate::reference`] (`equirect_dir`, `equirect_uv`, ...), so the
+//! The direction maths lives in [`crate::directions`] (`equirect_dir`, `equirect_uv`, ...), so the
 //! loader and the float64 references cannot disagree.
 //!
 //! # What the loader accepts
@@ -24,7 +24,7 @@ use std::path::Path;
 use anyhow::{anyhow, bail, Result};
 use glam::DVec3;
 
-use crate::reference;
+use crate::directions;
 
 /// A linear-radiance equirectangular environment map (see the module docs for the layout).
 #[derive(Clone, Debug)]
@@ -166,7 +166,7 @@ impl Equirect {
             for col in 0..width {
                 let v = (row as f64 + 0.5) / height as f64;
                 let u = (col as f64 + 0.5) / width as f64;
-                texels.push(f(reference::equirect_dir(u, v)));
+                texels.push(f(directions::equirect_dir(u, v)));
             }
         }
         Equirect {
@@ -189,7 +189,7 @@ impl Equirect {
 
     /// The seed's Fig. 4 test environment: a cube map with one flat colour per face, here as an
     /// equirect. Each texel gets the colour of the face its centre direction's major axis picks
-    /// (ties: x, then y, then z, as [`reference::dir_to_cube`]): +X red, −X cyan, +Y green,
+    /// (ties: x, then y, then z, as [`directions::dir_to_cube`]): +X red, −X cyan, +Y green,
     /// −Y magenta, +Z blue, −Z yellow.
     pub fn six_colour(width: usize, height: usize) -> Self {
         const FACE_COLOURS: [[f32; 3]; 6] = [
@@ -201,7 +201,7 @@ impl Equirect {
             [1.0, 1.0, 0.0], // −Z yellow
         ];
         Self::from_fn(width, height, "six colour cube", |d| {
-            FACE_COLOURS[reference::dir_to_cube(d).0]
+            FACE_COLOURS[directions::dir_to_cube(d).0]
         })
     }
 
@@ -209,7 +209,7 @@ impl Equirect {
     pub fn texel_dir(&self, row: usize, col: usize) -> DVec3 {
         let u = (col as f64 + 0.5) / self.width as f64;
         let v = (row as f64 + 0.5) / self.height as f64;
-        reference::equirect_dir(u, v)
+        directions::equirect_dir(u, v)
     }
 
     /// The texel at (`row`, `col`).

@@ -11,12 +11,18 @@ use crate::context::Context;
 use crate::convolve::Ibl;
 use crate::environment::Environment;
 use crate::gpu::{self, state, Bind, Buffer, Image, ImageDesc};
-use crate::model::{AlphaMode, Model, Texture, Vertex};
+use crate::model::{AlphaMode, Model, Texture};
 use crate::shaders;
 use crate::shadows::ShadowGpu;
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use ash::vk;
 use glam::{Mat4, Vec3};
+
+mod pipeline;
+mod scene;
+
+use pipeline::{create_pipeline, create_render_pass, PipelineSpec};
+use scene::create_black_texture;
 
 /// What the pass writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -76,20 +82,25 @@ impl Camera {
     }
 }
 
-/// std140 twin of `Frame` in shaders-glsl/frame.glsl.
+/// std140 twin of `Frame` in shaders-glsl/frame.glsl (booleans as 0/1 integers, as GLSL reads them).
 #[repr(C)]
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct FrameUniforms {
     pub view_proj: [[f32; 4]; 4],
     pub inv_view_proj: [[f32; 4]; 4],
     pub camera_pos: [f32; 4],
-    /// x exposure, y specular max LOD, z tone map (1) or linear (0), w unlit (1: base colour only,
-    /// the benchmarks' baseline).
-    pub params: [f32; 4],
-    /// x: 0 = the irradiance cube, 1 = McGuire et al. 2013's lowest environment level (y: its LOD).
-    pub diffuse: [f32; 4],
-    /// x: 0 = the environment cube behind the object, 1 = the camera frame (an AR session).
-    pub background: [f32; 4],
+    pub exposure: f32,
+    pub specular_max_lod: f32,
+    /// 1: tone map (an 8-bit sRGB target), 0: linear HDR.
+    pub tone_map: u32,
+    /// 1: base colour only, no IBL (the benchmarks' baseline).
+    pub unlit: u32,
+    /// 1: McGuire et al. 2013's diffuse, the environment's lowest level (at `mcguire_lod`).
+    pub mcguire_diffuse: u32,
+    pub mcguire_lod: f32,
+    /// 1: the camera frame behind the object (an AR session), 0: the environment cube.
+    pub camera_background: u32,
+    pub _pad: u32,
 }
 
 impl FrameUniforms {
@@ -105,25 +116,21 @@ impl FrameUniforms {
             view_proj: vp.to_cols_array_2d(),
             inv_view_proj: vp.inverse().to_cols_array_2d(),
             camera_pos: [camera.eye.x, camera.eye.y, camera.eye.z, 1.0],
-            params: [
-                exposure,
-                specular_max_lod,
-                if format != OutputFormat::LinearHdr {
-                    1.0
-                } else {
-                    0.0
-                },
-                0.0,
-            ],
-            diffuse: [0.0; 4],
-            background: [0.0; 4],
+            exposure,
+            specular_max_lod,
+            tone_map: (format != OutputFormat::LinearHdr) as u32,
+            unlit: 0,
+            mcguire_diffuse: 0,
+            mcguire_lod: 0.0,
+            camera_background: 0,
+            _pad: 0,
         }
     }
 }
 
 /// Push constants of forward.frag (`Material`).
 #[repr(C)]
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 struct MaterialPush {
     base_color: [f32; 4],
     emissive_normal_scale: [f32; 4],
@@ -268,12 +275,12 @@ impl ForwardPass {
             )?
         };
         let modules = [
-            gpu::shader_module(ctx, shaders::FORWARD_VERT, "forward.vert")?,
-            gpu::shader_module(ctx, shaders::FORWARD_FRAG, "forward.frag")?,
-            gpu::shader_module(ctx, shaders::BACKGROUND_VERT, "background.vert")?,
-            gpu::shader_module(ctx, shaders::BACKGROUND_FRAG, "background.frag")?,
-            gpu::shader_module(ctx, shaders::GROUND_VERT, "ground.vert")?,
-            gpu::shader_module(ctx, shaders::GROUND_FRAG, "ground.frag")?,
+            gpu::shader_module(ctx, &shaders::FORWARD_VERT)?,
+            gpu::shader_module(ctx, &shaders::FORWARD_FRAG)?,
+            gpu::shader_module(ctx, &shaders::BACKGROUND_VERT)?,
+            gpu::shader_module(ctx, &shaders::BACKGROUND_FRAG)?,
+            gpu::shader_module(ctx, &shaders::GROUND_VERT)?,
+            gpu::shader_module(ctx, &shaders::GROUND_FRAG)?,
         ];
         let mut object_pipelines = [vk::Pipeline::null(); 4];
         for (i, p) in object_pipelines.iter_mut().enumerate() {
@@ -362,6 +369,22 @@ impl ForwardPass {
             ],
         )?;
         ctx.name(render_pass, "forward pass");
+        ctx.name(pipeline_layout, "forward pass");
+        ctx.name(frame_layout, "forward frame (set 0)");
+        ctx.name(material_layout, "forward material (set 1)");
+        ctx.name(shadow_layout, "forward shadow (set 2)");
+        ctx.name(frame_set, "forward frame");
+        for (i, &p) in object_pipelines.iter().enumerate() {
+            let name = [
+                "object",
+                "object, double-sided",
+                "object, blended",
+                "object, blended, double-sided",
+            ][i];
+            ctx.name(p, name);
+        }
+        ctx.name(background_pipeline, "background");
+        ctx.name(ground_pipeline, "shadow catcher");
         Ok(ForwardPass {
             render_pass,
             samples,
@@ -402,210 +425,6 @@ impl ForwardPass {
             d.destroy_render_pass(self.render_pass, None);
         }
     }
-}
-
-fn create_render_pass(
-    ctx: &Context,
-    color_format: vk::Format,
-    depth_format: vk::Format,
-    samples: vk::SampleCountFlags,
-    final_layout: vk::ImageLayout,
-) -> Result<vk::RenderPass> {
-    let msaa = samples != vk::SampleCountFlags::TYPE_1;
-    let color = vk::AttachmentDescription::default()
-        .format(color_format)
-        .samples(samples)
-        .load_op(vk::AttachmentLoadOp::CLEAR)
-        // The multisampled colour never leaves tile memory: only its resolve is stored.
-        .store_op(if msaa {
-            vk::AttachmentStoreOp::DONT_CARE
-        } else {
-            vk::AttachmentStoreOp::STORE
-        })
-        .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
-        .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
-        .initial_layout(vk::ImageLayout::UNDEFINED)
-        .final_layout(if msaa {
-            vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL
-        } else {
-            final_layout
-        });
-    let depth = vk::AttachmentDescription::default()
-        .format(depth_format)
-        .samples(samples)
-        .load_op(vk::AttachmentLoadOp::CLEAR)
-        .store_op(vk::AttachmentStoreOp::DONT_CARE)
-        .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
-        .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
-        .initial_layout(vk::ImageLayout::UNDEFINED)
-        .final_layout(vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL);
-    let resolve = vk::AttachmentDescription::default()
-        .format(color_format)
-        .samples(vk::SampleCountFlags::TYPE_1)
-        .load_op(vk::AttachmentLoadOp::DONT_CARE)
-        .store_op(vk::AttachmentStoreOp::STORE)
-        .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
-        .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
-        .initial_layout(vk::ImageLayout::UNDEFINED)
-        .final_layout(final_layout);
-    let color_ref = [vk::AttachmentReference {
-        attachment: 0,
-        layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-    }];
-    let depth_ref = vk::AttachmentReference {
-        attachment: 1,
-        layout: vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
-    };
-    let resolve_ref = [vk::AttachmentReference {
-        attachment: 2,
-        layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-    }];
-    let mut subpass = vk::SubpassDescription::default()
-        .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
-        .color_attachments(&color_ref)
-        .depth_stencil_attachment(&depth_ref);
-    if msaa {
-        subpass = subpass.resolve_attachments(&resolve_ref);
-    }
-    let attachment_stages = vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT
-        | vk::PipelineStageFlags::EARLY_FRAGMENT_TESTS
-        | vk::PipelineStageFlags::LATE_FRAGMENT_TESTS;
-    let attachment_writes =
-        vk::AccessFlags::COLOR_ATTACHMENT_WRITE | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_WRITE;
-    let dependencies = [
-        // Earlier use of the attachments (the previous frame, a readback copy, presentation) before
-        // this pass clears and writes them.
-        vk::SubpassDependency::default()
-            .src_subpass(vk::SUBPASS_EXTERNAL)
-            .dst_subpass(0)
-            .src_stage_mask(attachment_stages | vk::PipelineStageFlags::TRANSFER)
-            .dst_stage_mask(attachment_stages)
-            .src_access_mask(attachment_writes | vk::AccessFlags::TRANSFER_READ)
-            .dst_access_mask(
-                attachment_writes
-                    | vk::AccessFlags::COLOR_ATTACHMENT_READ
-                    | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_READ,
-            ),
-        // The resolved image is then copied out (readback) or presented.
-        vk::SubpassDependency::default()
-            .src_subpass(0)
-            .dst_subpass(vk::SUBPASS_EXTERNAL)
-            .src_stage_mask(vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT)
-            .dst_stage_mask(vk::PipelineStageFlags::TRANSFER)
-            .src_access_mask(vk::AccessFlags::COLOR_ATTACHMENT_WRITE)
-            .dst_access_mask(vk::AccessFlags::TRANSFER_READ),
-    ];
-    let attachments = [color, depth, resolve];
-    let count = if msaa { 3 } else { 2 };
-    let subpasses = [subpass];
-    let info = vk::RenderPassCreateInfo::default()
-        .attachments(&attachments[..count])
-        .subpasses(&subpasses)
-        .dependencies(&dependencies);
-    Ok(unsafe { ctx.device.create_render_pass(&info, None)? })
-}
-
-struct PipelineSpec {
-    vert: vk::ShaderModule,
-    frag: vk::ShaderModule,
-    vertex_input: bool,
-    cull: vk::CullModeFlags,
-    blend: bool,
-    depth_write: bool,
-    depth_compare: vk::CompareOp,
-}
-
-fn create_pipeline(
-    ctx: &Context,
-    render_pass: vk::RenderPass,
-    layout: vk::PipelineLayout,
-    samples: vk::SampleCountFlags,
-    spec: &PipelineSpec,
-) -> Result<vk::Pipeline> {
-    let stages = [
-        vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::VERTEX)
-            .module(spec.vert)
-            .name(c"main"),
-        vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::FRAGMENT)
-            .module(spec.frag)
-            .name(c"main"),
-    ];
-    let bindings = [vk::VertexInputBindingDescription {
-        binding: 0,
-        stride: std::mem::size_of::<Vertex>() as u32,
-        input_rate: vk::VertexInputRate::VERTEX,
-    }];
-    let attr = |location, format, offset| vk::VertexInputAttributeDescription {
-        location,
-        binding: 0,
-        format,
-        offset,
-    };
-    let attributes = [
-        attr(0, vk::Format::R32G32B32_SFLOAT, 0),
-        attr(1, vk::Format::R32G32B32_SFLOAT, 12),
-        attr(2, vk::Format::R32G32_SFLOAT, 24),
-        attr(3, vk::Format::R32G32B32A32_SFLOAT, 32),
-    ];
-    let vertex_input = if spec.vertex_input {
-        vk::PipelineVertexInputStateCreateInfo::default()
-            .vertex_binding_descriptions(&bindings)
-            .vertex_attribute_descriptions(&attributes)
-    } else {
-        vk::PipelineVertexInputStateCreateInfo::default()
-    };
-    let input_assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
-        .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
-    let viewport = vk::PipelineViewportStateCreateInfo::default()
-        .viewport_count(1)
-        .scissor_count(1);
-    // The projection flips y (Vulkan clip space is y-down), which keeps glTF's counter-clockwise
-    // front faces counter-clockwise in framebuffer coordinates (Vulkan spec 28.7.1).
-    let raster = vk::PipelineRasterizationStateCreateInfo::default()
-        .polygon_mode(vk::PolygonMode::FILL)
-        .cull_mode(spec.cull)
-        .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
-        .line_width(1.0);
-    let multisample =
-        vk::PipelineMultisampleStateCreateInfo::default().rasterization_samples(samples);
-    let depth = vk::PipelineDepthStencilStateCreateInfo::default()
-        .depth_test_enable(true)
-        .depth_write_enable(spec.depth_write)
-        .depth_compare_op(spec.depth_compare);
-    let blend_attachment = [vk::PipelineColorBlendAttachmentState::default()
-        .blend_enable(spec.blend)
-        .src_color_blend_factor(vk::BlendFactor::SRC_ALPHA)
-        .dst_color_blend_factor(vk::BlendFactor::ONE_MINUS_SRC_ALPHA)
-        .color_blend_op(vk::BlendOp::ADD)
-        .src_alpha_blend_factor(vk::BlendFactor::ONE)
-        .dst_alpha_blend_factor(vk::BlendFactor::ONE_MINUS_SRC_ALPHA)
-        .alpha_blend_op(vk::BlendOp::ADD)
-        .color_write_mask(vk::ColorComponentFlags::RGBA)];
-    let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachment);
-    let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
-    let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
-    let info = [vk::GraphicsPipelineCreateInfo::default()
-        .stages(&stages)
-        .vertex_input_state(&vertex_input)
-        .input_assembly_state(&input_assembly)
-        .viewport_state(&viewport)
-        .rasterization_state(&raster)
-        .multisample_state(&multisample)
-        .depth_stencil_state(&depth)
-        .color_blend_state(&blend)
-        .dynamic_state(&dynamic)
-        .layout(layout)
-        .render_pass(render_pass)
-        .subpass(0)];
-    let pipelines = unsafe {
-        ctx.device
-            .create_graphics_pipelines(vk::PipelineCache::null(), &info, None)
-    };
-    Ok(pipelines
-        .map_err(|(_, e)| e)
-        .context("creating a forward pipeline")?[0])
 }
 
 impl Target {
@@ -703,7 +522,10 @@ impl Target {
             )
         };
         let framebuffer = match framebuffer {
-            Ok(f) => f,
+            Ok(f) => {
+                ctx.name(f, "forward target");
+                f
+            }
             Err(e) => {
                 if let Some(m) = msaa {
                     gpu::destroy_image(ctx, m);
@@ -737,239 +559,6 @@ impl Target {
 
     pub fn aspect(&self) -> f32 {
         self.extent.width as f32 / self.extent.height.max(1) as f32
-    }
-}
-
-/// A 1x1 black RGBA8 texture, sampled (SHADER_READ_ONLY_OPTIMAL).
-fn create_black_texture(ctx: &Context) -> Result<Image> {
-    let t = Texture {
-        width: 1,
-        height: 1,
-        rgba8: vec![0, 0, 0, 255],
-        srgb: false,
-        name: "no camera frame".into(),
-    };
-    let mut staging = None;
-    let image = ctx.run_commands(|cmd| {
-        let (image, s) = record_texture(ctx, cmd, &t)?;
-        staging = Some(s);
-        Ok(image)
-    });
-    if let Some(s) = staging {
-        gpu::destroy_buffer(ctx, s);
-    }
-    image
-}
-
-fn texture_format(t: &Texture) -> vk::Format {
-    if t.srgb {
-        vk::Format::R8G8B8A8_SRGB
-    } else {
-        vk::Format::R8G8B8A8_UNORM
-    }
-}
-
-/// Records the upload of an RGBA8 texture and its MIP chain (blits; R8G8B8A8 UNORM/SRGB support
-/// BLIT_SRC/DST and linear filtering on every Vulkan device, spec 34.3). Returns the staging buffer.
-fn record_texture(ctx: &Context, cmd: vk::CommandBuffer, t: &Texture) -> Result<(Image, Buffer)> {
-    let levels = 32 - t.width.max(t.height).max(1).leading_zeros();
-    let image = gpu::create_image(
-        ctx,
-        &ImageDesc {
-            name: &t.name,
-            format: texture_format(t),
-            extent: vk::Extent2D {
-                width: t.width,
-                height: t.height,
-            },
-            levels,
-            cube: false,
-            samples: vk::SampleCountFlags::TYPE_1,
-            usage: vk::ImageUsageFlags::SAMPLED
-                | vk::ImageUsageFlags::TRANSFER_DST
-                | vk::ImageUsageFlags::TRANSFER_SRC,
-        },
-    )?;
-    let staging = gpu::record_upload_image(ctx, cmd, &image, &t.rgba8)?;
-    let (mut w, mut h) = (t.width as i32, t.height as i32);
-    for level in 1..levels {
-        gpu::image_barrier(
-            ctx,
-            cmd,
-            image.handle,
-            gpu::level_range(&image, level - 1),
-            state::TRANSFER_DST,
-            state::TRANSFER_SRC,
-        );
-        let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
-        let sub = |mip_level| vk::ImageSubresourceLayers {
-            aspect_mask: vk::ImageAspectFlags::COLOR,
-            mip_level,
-            base_array_layer: 0,
-            layer_count: 1,
-        };
-        let blit = vk::ImageBlit::default()
-            .src_subresource(sub(level - 1))
-            .src_offsets([vk::Offset3D::default(), vk::Offset3D { x: w, y: h, z: 1 }])
-            .dst_subresource(sub(level))
-            .dst_offsets([vk::Offset3D::default(), vk::Offset3D { x: nw, y: nh, z: 1 }]);
-        unsafe {
-            ctx.device.cmd_blit_image(
-                cmd,
-                image.handle,
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                image.handle,
-                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                &[blit],
-                vk::Filter::LINEAR,
-            )
-        };
-        (w, h) = (nw, nh);
-    }
-    for level in 0..levels {
-        let from = if level + 1 == levels {
-            state::TRANSFER_DST
-        } else {
-            state::TRANSFER_SRC
-        };
-        gpu::image_barrier(
-            ctx,
-            cmd,
-            image.handle,
-            gpu::level_range(&image, level),
-            from,
-            state::FRAGMENT_SAMPLED,
-        );
-    }
-    Ok((image, staging))
-}
-
-impl SceneGpu {
-    pub fn upload(ctx: &Context, pass: &ForwardPass, model: &Model) -> Result<SceneGpu> {
-        let vertices = gpu::create_buffer_with_data(
-            ctx,
-            &model.vertices,
-            vk::BufferUsageFlags::VERTEX_BUFFER,
-            "vertices",
-        )?;
-        let indices = gpu::create_buffer_with_data(
-            ctx,
-            &model.indices,
-            vk::BufferUsageFlags::INDEX_BUFFER,
-            "indices",
-        )?;
-        let white = Texture {
-            width: 1,
-            height: 1,
-            rgba8: vec![255; 4],
-            srgb: false,
-            name: "default white".into(),
-        };
-        let flat = Texture {
-            width: 1,
-            height: 1,
-            rgba8: vec![128, 128, 255, 255],
-            srgb: false,
-            name: "default normal".into(),
-        };
-        let (textures, defaults) = ctx
-            .run_commands(|cmd| {
-                let mut staging = Vec::new();
-                let mut images = Vec::new();
-                for t in model.textures.iter().chain([&white, &flat]) {
-                    let (image, s) = record_texture(ctx, cmd, t)?;
-                    images.push(image);
-                    staging.push(s);
-                }
-                Ok((images, staging))
-            })
-            .map(|(mut images, staging)| {
-                for s in staging {
-                    gpu::destroy_buffer(ctx, s);
-                }
-                let flat = images.pop().unwrap();
-                let white = images.pop().unwrap();
-                (images, [white, flat])
-            })?;
-        let sampler = gpu::create_sampler(
-            ctx,
-            vk::SamplerAddressMode::REPEAT,
-            vk::LOD_CLAMP_NONE,
-            "material textures",
-        )?;
-        let view = |index: Option<usize>, fallback: &Image| {
-            index
-                .and_then(|i| textures.get(i))
-                .map_or(fallback.view, |t| t.view)
-        };
-        let mut material_sets = Vec::new();
-        for m in &model.materials {
-            let binds = [
-                Bind::Sampled(view(m.base_color_texture, &defaults[0]), sampler),
-                Bind::Sampled(view(m.metallic_roughness_texture, &defaults[0]), sampler),
-                Bind::Sampled(view(m.normal_texture, &defaults[1]), sampler),
-                Bind::Sampled(view(m.occlusion_texture, &defaults[0]), sampler),
-                Bind::Sampled(view(m.emissive_texture, &defaults[0]), sampler),
-            ];
-            material_sets.push(gpu::allocate_set(ctx, pass.material_layout, &binds)?);
-        }
-        let draws = model
-            .primitives
-            .iter()
-            .map(|p| {
-                let m = &model.materials[p.material];
-                let cutoff = if m.alpha_mode == AlphaMode::Mask {
-                    m.alpha_cutoff
-                } else {
-                    -1.0
-                };
-                Draw {
-                    first_index: p.first_index,
-                    index_count: p.index_count,
-                    material: p.material,
-                    push: MaterialPush {
-                        base_color: m.base_color_factor,
-                        emissive_normal_scale: [
-                            m.emissive_factor[0],
-                            m.emissive_factor[1],
-                            m.emissive_factor[2],
-                            m.normal_scale,
-                        ],
-                        metal_rough_occ_cutoff: [
-                            m.metallic_factor,
-                            m.roughness_factor,
-                            m.occlusion_strength,
-                            cutoff,
-                        ],
-                        flags: m.normal_texture.is_some() as u32,
-                        _pad: [0; 3],
-                    },
-                    double_sided: m.double_sided,
-                    blend: m.alpha_mode == AlphaMode::Blend,
-                }
-            })
-            .collect();
-        Ok(SceneGpu {
-            vertices,
-            indices,
-            textures,
-            defaults,
-            sampler,
-            material_sets,
-            draws,
-        })
-    }
-
-    pub fn destroy(self, ctx: &Context) {
-        for s in self.material_sets {
-            gpu::free_set(ctx, s);
-        }
-        unsafe { ctx.device.destroy_sampler(self.sampler, None) };
-        for t in self.textures.into_iter().chain(self.defaults) {
-            gpu::destroy_image(ctx, t);
-        }
-        gpu::destroy_buffer(ctx, self.vertices);
-        gpu::destroy_buffer(ctx, self.indices);
     }
 }
 
@@ -1049,16 +638,12 @@ pub fn record_forward(
                 &[scene.material_sets[dr.material]],
                 &[],
             );
-            let bytes = std::slice::from_raw_parts(
-                &dr.push as *const MaterialPush as *const u8,
-                std::mem::size_of::<MaterialPush>(),
-            );
             d.cmd_push_constants(
                 cmd,
                 pass.pipeline_layout,
                 vk::ShaderStageFlags::FRAGMENT,
                 0,
-                bytes,
+                bytemuck::bytes_of(&dr.push),
             );
             d.cmd_draw_indexed(cmd, dr.index_count, 1, dr.first_index, 0, 0);
         };
@@ -1095,27 +680,8 @@ pub fn record_forward(
 
 /// Records the copy of the target's output (TRANSFER_SRC_OPTIMAL after the pass) into `buffer`.
 pub fn record_readback(ctx: &Context, cmd: vk::CommandBuffer, target: &Target, buffer: &Buffer) {
-    let region = vk::BufferImageCopy::default()
-        .image_subresource(vk::ImageSubresourceLayers {
-            aspect_mask: vk::ImageAspectFlags::COLOR,
-            mip_level: 0,
-            base_array_layer: 0,
-            layer_count: 1,
-        })
-        .image_extent(vk::Extent3D {
-            width: target.extent.width,
-            height: target.extent.height,
-            depth: 1,
-        });
-    unsafe {
-        ctx.device.cmd_copy_image_to_buffer(
-            cmd,
-            target.output_handle,
-            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-            buffer.handle,
-            &[region],
-        )
-    };
+    let region = gpu::layers_copy(target.extent, 0, (0, 1), 0);
+    gpu::record_copy_to_buffer(ctx, cmd, target.output_handle, region, buffer);
     gpu::compute_to_host_barrier(ctx, cmd);
 }
 

@@ -15,9 +15,11 @@ pub use ash;
 pub mod capture;
 pub mod context;
 pub mod convolve;
+pub mod directions;
 pub mod environment;
 pub mod envmap;
 pub mod forward;
+pub mod frame;
 pub mod gpu;
 pub mod hugin;
 pub mod model;
@@ -29,8 +31,11 @@ pub mod shadows;
 pub mod spheres;
 pub mod virtual_phone;
 
-/// SPIR-V of every stage in `shaders-glsl/`, compiled by build.rs.
+/// Every stage in `shaders-glsl/`, compiled and reflected by build.rs: a `gpu::Shader` each (its
+/// SPIR-V, bindings, push-constant size, local size), and `config`, the constants GLSL and Rust
+/// share.
 pub mod shaders {
+    use crate::gpu::{Binding, Shader};
     include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
 }
 

@@ -6,6 +6,7 @@ use crate::convolve::{self, Ibl, IblDesc};
 use crate::environment::{self, Environment};
 use crate::envmap::Equirect;
 use crate::forward::{self, Camera, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
+use crate::frame::{self, ForwardDraw, FrameWork};
 use crate::gpu::{self, Timestamps};
 use crate::model::Model;
 use crate::shadows::{ShadowGpu, ShadowLayout, ShadowSettings};
@@ -16,18 +17,7 @@ use glam::Vec3;
 /// GPU time of each pass, in milliseconds, in recording order.
 pub type PassTimes = Vec<(&'static str, f64)>;
 
-/// The environment cube and its convolutions, ready for shading.
-pub struct Lighting {
-    pub env: Environment,
-    pub ibl: Ibl,
-}
-
-impl Lighting {
-    pub fn destroy(self, ctx: &Context) {
-        self.ibl.destroy(ctx);
-        self.env.destroy(ctx);
-    }
-}
+pub use crate::convolve::{record_lighting_update, Lighting};
 
 /// Where the environment comes from.
 #[derive(Clone, Copy)]
@@ -309,31 +299,31 @@ pub fn render_frame_with(
             settings.format,
         );
         if settings.mcguire_diffuse {
-            uniforms.diffuse = [1.0, (lighting.env.levels() - 1) as f32, 0.0, 0.0];
+            uniforms.mcguire_diffuse = 1;
+            uniforms.mcguire_lod = (lighting.env.levels() - 1) as f32;
         }
         if settings.camera_frame.is_some() {
-            uniforms.background[0] = 1.0;
+            uniforms.camera_background = 1;
         }
         if settings.unlit {
-            uniforms.params[3] = 1.0;
+            uniforms.unlit = 1;
         }
         let mut ts = Timestamps::new(ctx, 4)?;
         let run = ctx.run_commands(|cmd| {
             ts.reset(ctx, cmd);
-            ts.pass(ctx, cmd, "forward", || {
-                forward::record_forward(
-                    ctx,
-                    cmd,
-                    &mut pass,
-                    &target,
-                    &scene,
-                    shadow_gpu.as_mut(),
-                    &uniforms,
-                )
-            })?;
-            ts.pass(ctx, cmd, "readback", || {
-                forward::record_readback(ctx, cmd, &target, &readback)
-            });
+            let work = FrameWork {
+                capture: None,
+                lighting,
+                forward: Some(ForwardDraw {
+                    pass: &mut pass,
+                    target: &target,
+                    scene: &scene,
+                    shadows: shadow_gpu.as_mut(),
+                    uniforms: &uniforms,
+                }),
+                readback: Some(&readback),
+            };
+            frame::record_frame(ctx, cmd, &mut ts, work, &mut |_| {})?;
             Ok(())
         });
         let times = run.and_then(|_| ts.read(ctx));
@@ -376,33 +366,4 @@ pub fn render_frame_with(
     scene.destroy(ctx);
     cleanup_pass(pass);
     result
-}
-
-/// Records what a frame must redo after level 0 of `changed` faces was rewritten (by capture, or
-/// any per-face source): their MIP chains, then the convolutions. Nothing at all when no face
-/// changed. Every irradiance texel and every prefiltered texel depends on all six faces (the
-/// all-faces and brute-force sums run over the whole sphere; wide GGX lobes too), so one changed
-/// face costs the full convolution: measured as the "irradiance" and "GGX prefilter" passes.
-/// Returns how many passes were recorded (0 or 3).
-pub fn record_lighting_update(
-    ctx: &Context,
-    cmd: vk::CommandBuffer,
-    lighting: &Lighting,
-    changed: environment::Faces,
-    ts: &mut Timestamps,
-) -> usize {
-    if changed.is_empty() {
-        return 0;
-    }
-    let (env, ibl) = (&lighting.env, &lighting.ibl);
-    ts.pass(ctx, cmd, "cube MIP update", || {
-        environment::record_mip_update(ctx, cmd, env, changed)
-    });
-    ts.pass(ctx, cmd, "irradiance", || {
-        convolve::record_irradiance(ctx, cmd, ibl)
-    });
-    ts.pass(ctx, cmd, "GGX prefilter", || {
-        convolve::record_prefilter(ctx, cmd, ibl)
-    });
-    3
 }

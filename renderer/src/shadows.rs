@@ -28,7 +28,7 @@ use glam::DVec3;
 
 /// One query of the `shadow_probe.comp` harness.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ShadowQuery {
     /// The point on the ground plane (xyz; w unused).
     pub p: [f32; 4],
@@ -42,7 +42,7 @@ pub struct ShadowQuery {
 /// What the harness returns for a query, each as (`cap_cosine_clipped`, `shadow_factor_one`,
 /// `combine_product(light.z, F)`, 0).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ShadowResult {
     /// Evaluated in fp32.
     pub fp32: [f32; 4],
@@ -54,14 +54,7 @@ pub struct ShadowResult {
 /// Runs `shadow_probe.comp` on `queries`, one invocation each.
 pub fn probe_shadow(ctx: &Context, queries: &[ShadowQuery]) -> Result<Vec<ShadowResult>> {
     let push: [u32; 1] = [queries.len() as u32];
-    gpu::run_queries(
-        ctx,
-        shaders::SHADOW_PROBE_COMP,
-        "shadow_probe",
-        &[],
-        queries,
-        &push,
-    )
+    gpu::run_queries(ctx, &shaders::SHADOW_PROBE_COMP, &[], queries, &push)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -496,7 +489,7 @@ impl ShadowGpu {
 
 /// What [`probe_ground`] returns per point.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GroundResult {
     /// F at the point, as ground.frag computes it.
     pub f: f32,
@@ -511,31 +504,26 @@ pub struct GroundResult {
 /// height), with the live environment and irradiance cubes, through `shadow_ground.comp`.
 pub fn probe_ground(
     ctx: &Context,
-    lighting: &crate::render::Lighting,
+    lighting: &crate::convolve::Lighting,
     shadows: &ShadowGpu,
     points: &[[f32; 3]],
 ) -> Result<Vec<GroundResult>> {
     let queries: Vec<[f32; 4]> = points.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
     let push: [u32; 1] = [queries.len() as u32];
-    gpu::run_queries_with(
-        ctx,
-        shaders::SHADOW_GROUND_COMP,
-        "shadow_ground",
-        &[
-            (lighting.env.cube.view, lighting.env.sampler),
-            (lighting.ibl.irradiance.view, lighting.ibl.sampler),
-        ],
-        &[shadows.spheres.handle, shadows.cells.handle],
-        &queries,
-        &push,
-    )
+    let bound = [
+        Bind::Sampled(lighting.env.cube.view, lighting.env.sampler),
+        Bind::Sampled(lighting.ibl.irradiance.view, lighting.ibl.sampler),
+        Bind::StorageBuffer(shadows.spheres.handle),
+        Bind::StorageBuffer(shadows.cells.handle),
+    ];
+    gpu::run_queries(ctx, &shaders::SHADOW_GROUND_COMP, &bound, &queries, &push)
 }
 
 /// F at ground `points` for `layout`, evaluated by the forward pass's GLSL through
 /// [`probe_ground`] (the layout uploaded for the call, then freed).
 pub fn ground_factors(
     ctx: &Context,
-    lighting: &crate::render::Lighting,
+    lighting: &crate::convolve::Lighting,
     layout: &ShadowLayout,
     settings: &ShadowSettings,
     points: &[DVec3],

@@ -58,6 +58,20 @@ impl Default for PhoneSettings {
     }
 }
 
+impl PhoneSettings {
+    /// The desktop AR session's phone (`arlight render --session`, `profile`, `view`): the default
+    /// camera (NV21 with 64 bytes of row padding) at `width` x `height`, with 0.5 codes of read
+    /// noise.
+    pub fn session(width: u32, height: u32) -> PhoneSettings {
+        PhoneSettings {
+            width,
+            height,
+            noise: 0.5,
+            ..Default::default()
+        }
+    }
+}
+
 /// One synthesised frame: its planes (one buffer; `plane_ranges` slice it), description and camera.
 #[derive(Clone, Debug)]
 pub struct PhoneFrame {

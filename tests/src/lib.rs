@@ -3,8 +3,11 @@
 
 use glam::{DVec3, Vec3};
 use renderer::context::{Context, ContextDesc};
+use renderer::convolve::{self, IblDesc, Probe};
+use renderer::envmap::Equirect;
 pub use renderer::model::uv_sphere;
 use renderer::model::Material;
+use renderer::render;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -42,6 +45,35 @@ pub fn with_gpu<R>(f: impl FnOnce(&Context) -> anyhow::Result<R>) -> R {
         messages.join("\n")
     );
     result.unwrap_or_else(|e| panic!("{e:#}"))
+}
+
+/// Diffuse probes (roughness 0) at `normals`, for `convolve::probe`.
+pub fn probes(normals: &[DVec3]) -> Vec<Probe> {
+    normals
+        .iter()
+        .map(|n| Probe {
+            n_roughness: [n.x as f32, n.y as f32, n.z as f32, 0.0],
+            ..Default::default()
+        })
+        .collect()
+}
+
+/// The irradiance cube of `eq` (default convolution, cube faces `face_size` or the map's own)
+/// read at `normals` through the forward pass's own lookup (probe_ibl.comp → ibl.glsl), under the
+/// validation layer.
+pub fn gpu_irradiance(eq: &Equirect, face_size: Option<u32>, normals: &[DVec3]) -> Vec<DVec3> {
+    let got = with_gpu(|ctx| {
+        let (lighting, _) = render::prepare_lighting(ctx, eq, face_size, IblDesc::default())?;
+        let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes(normals));
+        lighting.destroy(ctx);
+        r
+    });
+    got.iter().map(|g| rgb(g.irradiance)).collect()
+}
+
+/// The rgb of a GPU result, in float64.
+pub fn rgb(v: [f32; 4]) -> DVec3 {
+    DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
 }
 
 pub fn material(base: [f32; 3], metallic: f32, roughness: f32) -> Material {

@@ -1,10 +1,10 @@
 //! The seed's all-faces diffuse (section 2, Fig. 4): exact on an environment constant per face,
 //! continuous across face edges, and close to float64 on real maps.
 
-use arlight_tests::{rel_err, with_gpu};
+use arlight_tests::{probes, rel_err, with_gpu};
 use glam::DVec3;
 use renderer::context::Context;
-use renderer::convolve::{self, Diffuse, Ibl, IblDesc, Probe};
+use renderer::convolve::{self, Diffuse, Ibl, IblDesc};
 use renderer::environment::{self, Environment};
 use renderer::reference;
 
@@ -51,15 +51,6 @@ fn six_colour_ibl(ctx: &Context, diffuse: Diffuse) -> anyhow::Result<(Environmen
     })?;
     renderer::gpu::destroy_buffer(ctx, staging);
     Ok((env, ibl))
-}
-
-fn probes(dirs: &[DVec3]) -> Vec<Probe> {
-    dirs.iter()
-        .map(|n| Probe {
-            n_roughness: [n.x as f32, n.y as f32, n.z as f32, 0.0],
-            ..Default::default()
-        })
-        .collect()
 }
 
 #[test]

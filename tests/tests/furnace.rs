@@ -3,8 +3,8 @@
 //! included). Also the seed's six-colour cube (Fig. 4): it renders finite everywhere.
 
 use arlight_tests::{material, rel_err, uv_sphere, with_gpu};
-use glam::{DVec3, Vec3};
-use renderer::convolve::{self, IblDesc, Probe};
+use glam::Vec3;
+use renderer::convolve::IblDesc;
 use renderer::envmap::Equirect;
 use renderer::forward::OutputFormat;
 use renderer::model::Material;
@@ -110,27 +110,10 @@ fn six_colour_cube_renders_finite_and_its_irradiance_matches_float64() {
         }
     }
     let truth = reference::irradiance_many(&eq, &normals);
-    let got = with_gpu(|ctx| {
-        let (lighting, _) = render::prepare_lighting(ctx, &eq, Some(64), IblDesc::default())?;
-        let probes: Vec<Probe> = normals
-            .iter()
-            .map(|n| Probe {
-                n_roughness: [n.x as f32, n.y as f32, n.z as f32, 0.0],
-                ..Default::default()
-            })
-            .collect();
-        let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
-        lighting.destroy(ctx);
-        r
-    });
+    let got = arlight_tests::gpu_irradiance(&eq, Some(64), &normals);
     let mut worst = 0.0f64;
     for (g, t) in got.iter().zip(&truth) {
-        let g = DVec3::new(
-            g.irradiance[0] as f64,
-            g.irradiance[1] as f64,
-            g.irradiance[2] as f64,
-        );
-        worst = worst.max(rel_err(g, *t));
+        worst = worst.max(rel_err(*g, *t));
     }
     println!(
         "six-colour cube: max relative irradiance error {:.3}%",

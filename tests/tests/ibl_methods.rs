@@ -2,9 +2,9 @@
 //! of the full map: the bounds are the errors `arlight eval ibl` measures (docs/IBL_EVAL.md), with
 //! margin. 1000 normals here; the evaluation uses 10 000.
 
-use arlight_tests::{rel_err, with_gpu};
+use arlight_tests::{rel_err, rgb, with_gpu};
 use glam::DVec3;
-use renderer::convolve::{self, Diffuse, Ibl, IblDesc, Probe};
+use renderer::convolve::{self, Diffuse, Ibl, IblDesc};
 use renderer::envmap::load_equirect;
 use renderer::{reference, render};
 
@@ -25,13 +25,7 @@ fn diffuse_methods_on_a_real_map_stay_within_their_measured_errors() {
     let eq = load_equirect(&renderer::default_environment_path()).unwrap();
     let dirs = reference::fibonacci_sphere(1000);
     let truth = reference::irradiance_many(&eq, &dirs);
-    let probes: Vec<Probe> = dirs
-        .iter()
-        .map(|n| Probe {
-            n_roughness: [n.x as f32, n.y as f32, n.z as f32, 0.0],
-            ..Default::default()
-        })
-        .collect();
+    let probes = arlight_tests::probes(&dirs);
     let d4: Vec<[f32; 4]> = dirs
         .iter()
         .map(|d| [d.x as f32, d.y as f32, d.z as f32, 0.0])
@@ -78,37 +72,14 @@ fn diffuse_methods_on_a_real_map_stay_within_their_measured_errors() {
             let p = convolve::probe(ctx, &lighting.env, &ibl, &probes);
             ibl.destroy(ctx);
             let p = p?;
-            mcguire = p
-                .iter()
-                .map(|v| {
-                    DVec3::new(
-                        v.mcguire_diffuse[0] as f64,
-                        v.mcguire_diffuse[1] as f64,
-                        v.mcguire_diffuse[2] as f64,
-                    )
-                })
-                .collect();
-            results.push(
-                p.iter()
-                    .map(|v| {
-                        DVec3::new(
-                            v.irradiance[0] as f64,
-                            v.irradiance[1] as f64,
-                            v.irradiance[2] as f64,
-                        )
-                    })
-                    .collect::<Vec<_>>(),
-            );
+            mcguire = p.iter().map(|v| rgb(v.mcguire_diffuse)).collect();
+            results.push(p.iter().map(|v| rgb(v.irradiance)).collect::<Vec<_>>());
         }
         // All-faces per direction (no cube in between), at two patch resolutions: it must converge.
         let mut direct = Vec::new();
         for k in [8u32, 32] {
             let (v, _) = convolve::allfaces_at(ctx, &lighting.env, k, &d4)?;
-            direct.push(
-                v.iter()
-                    .map(|x| DVec3::new(x[0] as f64, x[1] as f64, x[2] as f64))
-                    .collect::<Vec<_>>(),
-            );
+            direct.push(v.iter().map(|x| rgb(*x)).collect::<Vec<_>>());
         }
         lighting.destroy(ctx);
         Ok((results, mcguire, direct))

@@ -1,39 +1,19 @@
 //! Convolve stage, diffuse: the irradiance cube, read through the forward pass's own lookup
 //! (probe_ibl.comp → ibl.glsl), against the float64 integral over every texel of the full map.
 
-use arlight_tests::{rel_err, shared_data, with_gpu};
-use glam::DVec3;
-use renderer::convolve::{self, IblDesc, Probe};
+use arlight_tests::{gpu_irradiance, rel_err, shared_data};
 use renderer::envmap::{load_equirect, Equirect};
 use renderer::reference;
-use renderer::render;
 
 /// (relative RMS error, max relative error) of the GPU irradiance over `count` spread normals.
 fn irradiance_error(eq: &Equirect, count: usize) -> (f64, f64) {
     let normals = reference::fibonacci_sphere(count);
     let truth = reference::irradiance_many(eq, &normals);
-    let got = with_gpu(|ctx| {
-        let (lighting, _) = render::prepare_lighting(ctx, eq, None, IblDesc::default())?;
-        let probes: Vec<Probe> = normals
-            .iter()
-            .map(|n| Probe {
-                n_roughness: [n.x as f32, n.y as f32, n.z as f32, 0.0],
-                ..Default::default()
-            })
-            .collect();
-        let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
-        lighting.destroy(ctx);
-        r
-    });
+    let got = gpu_irradiance(eq, None, &normals);
     let mut sum2 = 0.0;
     let mut max = 0.0f64;
     for (g, t) in got.iter().zip(&truth) {
-        let g = DVec3::new(
-            g.irradiance[0] as f64,
-            g.irradiance[1] as f64,
-            g.irradiance[2] as f64,
-        );
-        let e = rel_err(g, *t);
+        let e = rel_err(*g, *t);
         sum2 += e * e;
         max = max.max(e);
     }

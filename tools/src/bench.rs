@@ -7,7 +7,7 @@ use anyhow::Result;
 use ash::vk;
 use renderer::ash;
 use renderer::capture::{self, Capture, CaptureSettings};
-use renderer::context::{Context, ContextDesc};
+use renderer::context::Context;
 use renderer::environment::{self, Environment};
 use renderer::gpu::{self, Bind, Timestamps};
 use renderer::virtual_phone::{self, PhoneFormat, PhoneSettings};
@@ -20,10 +20,12 @@ pub struct BenchCaptureArgs {
     #[arg(long, default_value_t = 8)]
     frames: usize,
     /// CSV output.
-    #[arg(long, default_value = "docs/bench_capture.csv")]
+    #[arg(long, default_value = "bench_capture.csv")]
     csv: PathBuf,
+    /// Also write the records as JSON here: {device, records: [{frame, faces, capture_ms,
+    /// copy_ms, ratio, texels}]} (frame "640x480", faces the cube's face size).
     #[arg(long)]
-    device: Option<String>,
+    json: Option<PathBuf>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -32,15 +34,16 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 pub fn run(args: BenchCaptureArgs) -> Result<()> {
-    let ctx = Context::new(&ContextDesc {
-        device_name: args.device.clone(),
-        ..Default::default()
-    })?;
+    if args.frames == 0 {
+        anyhow::bail!("--frames must be at least 1 (the median of no frame is undefined)");
+    }
+    let ctx = Context::new(&crate::context_desc())?;
     let device = ctx.device_description();
     println!("device: {device}");
-    let eq = renderer::envmap::load_equirect(&renderer::default_environment_path())?;
+    let eq = crate::assets::environment(None)?;
     let mut csv = String::from("width,height,face,capture_ms,copy_ms,ratio,texels_per_frame\n");
     println!("frame      faces  capture ms  copy ms  ratio  texels/frame");
+    let mut records = Vec::new();
     for (w, h) in [(640u32, 480u32), (1920, 1080)] {
         let phone = PhoneSettings {
             width: w,
@@ -63,6 +66,14 @@ pub fn run(args: BenchCaptureArgs) -> Result<()> {
                 csv,
                 "{w},{h},{size},{cap_ms:.3},{copy_ms:.3},{ratio:.2},{texels:.0}"
             );
+            records.push(serde_json::json!({
+                "frame": format!("{w}x{h}"),
+                "faces": size,
+                "capture_ms": cap_ms,
+                "copy_ms": copy_ms,
+                "ratio": ratio,
+                "texels": texels,
+            }));
         }
     }
     if let Some(dir) = args.csv.parent() {
@@ -70,7 +81,22 @@ pub fn run(args: BenchCaptureArgs) -> Result<()> {
     }
     std::fs::write(&args.csv, csv)?;
     println!("wrote {} ({device})", args.csv.display());
+    if let Some(path) = &args.json {
+        crate::json::write(
+            path,
+            &serde_json::json!({"device": device, "records": records}),
+        )?;
+        println!("wrote {}", path.display());
+    }
     Ok(())
+}
+
+/// `bench_copy.comp`: copies (and expands) `src_words` into `dst_words`.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct CopyPush {
+    src_words: u32,
+    dst_words: u32,
 }
 
 /// Median capture and copy times over the frames after two warm-ups, and texels per frame.
@@ -81,13 +107,7 @@ fn measure(
 ) -> Result<(f64, f64, f64)> {
     let env = Environment::new(ctx, size)?;
     let mut cap = Capture::new(ctx, &env, CaptureSettings::default())?;
-    let kernel = gpu::create_kernel(
-        ctx,
-        renderer::shaders::BENCH_COPY_COMP,
-        "bench_copy",
-        &[vk::DescriptorType::STORAGE_BUFFER; 2],
-        8,
-    )?;
+    let kernel = gpu::Kernel::<CopyPush>::new(ctx, &renderer::shaders::BENCH_COPY_COMP)?;
     let result = (|| {
         let (mut cap_ms, mut copy_ms, mut texels) = (Vec::new(), Vec::new(), Vec::new());
         for (i, f) in frames.iter().enumerate() {
@@ -108,17 +128,18 @@ fn measure(
                 gpu::MemoryLocation::GpuOnly,
                 "copy dst",
             )?;
-            let set = gpu::allocate_set(
+            let set = kernel.set(
                 ctx,
-                kernel.set_layout,
                 &[
                     Bind::StorageBuffer(src.handle),
                     Bind::StorageBuffer(dst.handle),
                 ],
             )?;
             let mut ts = Timestamps::new(ctx, 3)?;
-            let src_words = (src.size / 4) as u32;
-            let dst_words = (dst_bytes / 4) as u32;
+            let push = CopyPush {
+                src_words: (src.size / 4) as u32,
+                dst_words: (dst_bytes / 4) as u32,
+            };
             let run = ctx.run_commands(|cmd| {
                 ts.reset(ctx, cmd);
                 let mut changed = environment::Faces::NONE;
@@ -126,16 +147,12 @@ fn measure(
                     changed = capture::record_capture(ctx, cmd, &mut cap, &env)
                 });
                 environment::record_mip_update(ctx, cmd, &env, changed);
-                let groups = dst_words.div_ceil(64);
+                // Rows of at most 65535 workgroups (the smallest maxComputeWorkGroupCount).
+                let group = kernel.shader.local_size[0];
+                let groups = push.dst_words.div_ceil(group);
+                let threads = [groups.min(65535) * group, groups.div_ceil(65535), 1];
                 ts.pass(ctx, cmd, "copy", || {
-                    gpu::dispatch(
-                        ctx,
-                        cmd,
-                        &kernel,
-                        set,
-                        &[src_words, dst_words],
-                        [groups.min(65535), groups.div_ceil(65535), 1],
-                    )
+                    kernel.dispatch(ctx, cmd, set, &push, threads)
                 });
                 Ok(())
             });
@@ -153,7 +170,7 @@ fn measure(
         }
         Ok((median(cap_ms), median(copy_ms), median(texels)))
     })();
-    gpu::destroy_kernel(ctx, kernel);
+    kernel.destroy(ctx);
     cap.destroy(ctx);
     env.destroy(ctx);
     result
@@ -164,11 +181,9 @@ pub struct BenchAllArgs {
     /// One point per curve and fewer frames (for CI).
     #[arg(long)]
     quick: bool,
-    /// Where the CSVs and plots go.
-    #[arg(long, default_value = "docs")]
+    /// Where the CSVs and plots go (`arlight report` passes docs/report).
+    #[arg(long, default_value = ".")]
     docs: PathBuf,
-    #[arg(long)]
-    device: Option<String>,
 }
 
 fn forward_ms(
@@ -233,15 +248,12 @@ fn shadows_for(
 pub fn run_all(args: BenchAllArgs) -> Result<()> {
     use crate::plot::{scatter_svg, Series};
     use renderer::convolve::{Diffuse, IblDesc};
-    let ctx = Context::new(&ContextDesc {
-        device_name: args.device.clone(),
-        ..Default::default()
-    })?;
+    let ctx = Context::new(&crate::context_desc())?;
     let device = ctx.device_description();
     println!("device: {device}");
     std::fs::create_dir_all(&args.docs)?;
-    let eq = renderer::envmap::load_equirect(&renderer::default_environment_path())?;
-    let model = renderer::model::load_model(&renderer::default_model_path())?;
+    let eq = crate::assets::environment(None)?;
+    let model = crate::assets::model(None)?;
     let runs = if args.quick { 1 } else { 3 };
 
     // 1. Capture against the copy kernel, per frame size.

@@ -6,7 +6,7 @@
 use anyhow::{bail, Context as _, Result};
 use glam::DVec3;
 use renderer::capture::{self, Capture, CaptureSettings, FrameDesc};
-use renderer::context::{Context, ContextDesc};
+use renderer::context::Context;
 use renderer::environment::{self, Environment};
 use renderer::gpu::Timestamps;
 use renderer::reference;
@@ -32,8 +32,11 @@ pub struct CaptureArgs {
     /// A stitched equirect panorama (.hdr, .exr, or an 8-bit sRGB .jpg/.png) to compare with.
     #[arg(long)]
     reference: Option<PathBuf>,
+    /// Also write the results as JSON here: {coverage, lum_rel_rms, mean_abs_srgb, yaw_deg,
+    /// frames, faces} (coverage a fraction of the sphere; the last three fields null without
+    /// --reference).
     #[arg(long)]
-    device: Option<String>,
+    json: Option<PathBuf>,
 }
 
 /// Result of a reconstruction compared with a reference panorama.
@@ -247,10 +250,7 @@ pub fn run(args: CaptureArgs) -> Result<()> {
         .as_deref()
         .map(load_linear_equirect)
         .transpose()?;
-    let ctx = Context::new(&ContextDesc {
-        device_name: args.device.clone(),
-        ..Default::default()
-    })?;
+    let ctx = Context::new(&crate::context_desc())?;
     println!("device: {}", ctx.device_description());
     let env = Environment::new(&ctx, args.size)?;
     let result = (|| {
@@ -324,8 +324,19 @@ fn capture_all(
         sorted.get(sorted.len() / 2).copied().unwrap_or(0.0)
     );
     println!("wrote {} and {}", args.out.display(), png.display());
+    let mut summary = serde_json::json!({
+        "coverage": sr,
+        "lum_rel_rms": null,
+        "mean_abs_srgb": null,
+        "yaw_deg": null,
+        "frames": poses.len(),
+        "faces": args.size,
+    });
     if let Some(r) = reference {
         let c = compare(&texels, &seen, args.size as usize, r);
+        summary["lum_rel_rms"] = c.luminance_rel_rms.into();
+        summary["mean_abs_srgb"] = c.mean_code_error.into();
+        summary["yaw_deg"] = c.yaw_deg.into();
         let side = args.out.with_extension("vs_reference.png");
         write_side_by_side(&side, &texels, &seen, args.size as usize, r, &c)?;
         println!(
@@ -337,6 +348,10 @@ fn capture_all(
              per-channel fit {:.4?}, luminance relative RMS {:.3}, mean |Δ| {:.1} of 255 sRGB codes",
             r.name, c.yaw_deg, c.pixels, c.scale, c.luminance_rel_rms, c.mean_code_error
         );
+    }
+    if let Some(path) = &args.json {
+        crate::json::write(path, &summary)?;
+        println!("wrote {}", path.display());
     }
     Ok(())
 }

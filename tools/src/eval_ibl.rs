@@ -10,7 +10,7 @@
 use crate::plot::{self, Series};
 use anyhow::{Context as _, Result};
 use glam::DVec3;
-use renderer::context::{Context, ContextDesc};
+use renderer::context::Context;
 use renderer::convolve::{self, Diffuse, Ibl, IblDesc, Probe, ProbeResult};
 use renderer::environment::{self, Environment};
 use renderer::envmap::{self, Equirect};
@@ -24,7 +24,7 @@ pub struct EvalIblArgs {
     /// Equirect maps to evaluate [default: the shipped courtyard.hdr].
     #[arg(long, num_args = 1..)]
     env: Vec<PathBuf>,
-    /// Also write the records as JSON here (docs/ibl_eval.json is always written).
+    /// Also write the records as JSON here (ibl_eval.json in --docs is always written).
     #[arg(long)]
     json: Option<PathBuf>,
     /// Spread normals for the diffuse error.
@@ -36,14 +36,13 @@ pub struct EvalIblArgs {
     /// GPU runs per timing (the median is reported).
     #[arg(long, default_value_t = 5)]
     runs: usize,
-    /// Where the table, plots and images go.
-    #[arg(long, default_value = "docs")]
+    /// Where the table, plots and images go (`arlight report` passes docs/report).
+    #[arg(long, default_value = ".")]
     docs: PathBuf,
-    #[arg(long)]
-    device: Option<String>,
 }
 
 /// One measured (map, method, setting).
+#[derive(serde::Serialize)]
 struct Record {
     map: String,
     kind: &'static str, // "diffuse" or "glossy"
@@ -394,26 +393,8 @@ fn evaluate_map(
     result
 }
 
-fn json(records: &[Record], device: &str) -> String {
-    let mut s = format!("{{\n  \"device\": {device:?},\n  \"records\": [\n");
-    for (i, r) in records.iter().enumerate() {
-        let opt = |v: Option<f64>| v.map_or("null".to_string(), |x| format!("{x:.6e}"));
-        let _ = writeln!(
-            s,
-            "    {{\"map\": {:?}, \"kind\": {:?}, \"method\": {:?}, \"setting\": {:?}, \"gpu_ms\": {:.4}, \"per_frame_ms\": {}, \"rel_rms\": {:.6e}, \"max_rel\": {:.6e}, \"seam\": {}}}{}",
-            r.map,
-            r.kind,
-            r.method,
-            r.setting,
-            r.gpu_ms,
-            opt(r.per_frame_ms),
-            r.rel_rms,
-            r.max_rel,
-            opt(r.seam),
-            if i + 1 < records.len() { "," } else { "" }
-        );
-    }
-    s + "  ]\n}\n"
+fn json(records: &[Record], device: &str) -> serde_json::Value {
+    serde_json::json!({ "device": device, "records": records })
 }
 
 fn table(records: &[Record]) -> String {
@@ -548,10 +529,7 @@ pub fn run(args: EvalIblArgs) -> Result<()> {
     } else {
         args.env.clone()
     };
-    let ctx = Context::new(&ContextDesc {
-        device_name: args.device.clone(),
-        ..Default::default()
-    })?;
+    let ctx = Context::new(&crate::context_desc())?;
     let device = ctx.device_description();
     eprintln!("device: {device}");
     let mut records = Vec::new();
@@ -576,9 +554,9 @@ pub fn run(args: EvalIblArgs) -> Result<()> {
     );
     std::fs::write(args.docs.join("IBL_EVAL.md"), header + &t)?;
     let j = json(&records, &device);
-    std::fs::write(args.docs.join("ibl_eval.json"), &j)?;
+    crate::json::write(&args.docs.join("ibl_eval.json"), &j)?;
     if let Some(p) = &args.json {
-        std::fs::write(p, &j).with_context(|| format!("writing {}", p.display()))?;
+        crate::json::write(p, &j)?;
     }
     plot::scatter_svg(
         &args.docs.join("ibl_diffuse_speed_vs_error.svg"),

@@ -12,7 +12,7 @@
 use crate::plot::{self, Series};
 use anyhow::{Context as _, Result};
 use glam::{DVec3, Vec3};
-use renderer::context::{Context, ContextDesc};
+use renderer::context::Context;
 use renderer::convolve::IblDesc;
 use renderer::envmap::{self, Equirect};
 use renderer::forward::OutputFormat;
@@ -51,16 +51,15 @@ pub struct EvalShadowsArgs {
     /// Frame size of the timing runs.
     #[arg(long, default_value_t = 640)]
     width: u32,
+    /// Frame height of the timing runs.
     #[arg(long, default_value_t = 360)]
     height: u32,
-    /// Also write the records as JSON here (docs/shadow_eval.json is always written).
+    /// Also write the records as JSON here (shadow_eval.json in --docs is always written).
     #[arg(long)]
     json: Option<PathBuf>,
-    /// Where the table, plots and images go.
-    #[arg(long, default_value = "docs")]
+    /// Where the table, plots and images go (`arlight report` passes docs/report).
+    #[arg(long, default_value = ".")]
     docs: PathBuf,
-    #[arg(long)]
-    device: Option<String>,
 }
 
 struct Record {
@@ -157,34 +156,27 @@ fn save_strip_png(path: &Path, grids: &[Vec<f64>], n: usize, scale: usize) -> Re
         .with_context(|| format!("writing {}", path.display()))
 }
 
-fn json(records: &[Record], device: &str) -> String {
-    let mut s = String::from("{\n");
-    let _ = writeln!(s, "  \"device\": {device:?},");
-    s += "  \"records\": [\n";
-    for (i, r) in records.iter().enumerate() {
-        let _ = write!(
-            s,
-            "    {{\"model\": {:?}, \"map\": {:?}, \"count\": {}, \"combine\": {:?}, \
-             \"decompose_s\": {:.4}, \"gpu_shadow_ms\": {:.3}, \"cells_drawn\": {}, \
-             \"spheres_per_cell\": {:.2}, \"mean_err_vs_spheres\": {:.6}, \
-             \"max_err_vs_spheres\": {:.6}, \"mean_err_vs_mesh\": {:.6}, \"max_err_vs_mesh\": {:.6}}}",
-            r.model,
-            r.map,
-            r.count,
-            r.combine.name(),
-            r.decompose_s,
-            r.gpu_ms,
-            r.cells_drawn,
-            r.spheres_per_cell,
-            r.mean_err_vs_spheres,
-            r.max_err_vs_spheres,
-            r.mean_err_vs_mesh,
-            r.max_err_vs_mesh
-        );
-        s += if i + 1 < records.len() { ",\n" } else { "\n" };
-    }
-    s += "  ]\n}\n";
-    s
+fn json(records: &[Record], device: &str) -> serde_json::Value {
+    let records: Vec<_> = records
+        .iter()
+        .map(|r| {
+            serde_json::json!({
+                "model": r.model,
+                "map": r.map,
+                "count": r.count,
+                "combine": r.combine.name(),
+                "decompose_s": r.decompose_s,
+                "gpu_shadow_ms": r.gpu_ms,
+                "cells_drawn": r.cells_drawn,
+                "spheres_per_cell": r.spheres_per_cell,
+                "mean_err_vs_spheres": r.mean_err_vs_spheres,
+                "max_err_vs_spheres": r.max_err_vs_spheres,
+                "mean_err_vs_mesh": r.mean_err_vs_mesh,
+                "max_err_vs_mesh": r.max_err_vs_mesh,
+            })
+        })
+        .collect();
+    serde_json::json!({ "device": device, "records": records })
 }
 
 pub fn run(args: EvalShadowsArgs) -> Result<()> {
@@ -206,10 +198,7 @@ pub fn run(args: EvalShadowsArgs) -> Result<()> {
     }
     std::fs::create_dir_all(args.docs.join("shadows"))
         .with_context(|| format!("creating {}", args.docs.join("shadows").display()))?;
-    let ctx = Context::new(&ContextDesc {
-        device_name: args.device.clone(),
-        ..Default::default()
-    })?;
+    let ctx = Context::new(&crate::context_desc())?;
     let device = ctx.device_description();
     println!("device: {device}");
     let maps: Vec<Equirect> = envs
@@ -341,9 +330,9 @@ fn write_outputs(
     image_count: usize,
 ) -> Result<()> {
     let j = json(records, device);
-    std::fs::write(args.docs.join("shadow_eval.json"), &j)?;
+    crate::json::write(&args.docs.join("shadow_eval.json"), &j)?;
     if let Some(p) = &args.json {
-        std::fs::write(p, &j).with_context(|| format!("writing {}", p.display()))?;
+        crate::json::write(p, &j)?;
     }
     let mut series = Vec::new();
     for combine in [Combine::Product, Combine::Pairwise] {

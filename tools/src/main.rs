@@ -13,10 +13,12 @@ use renderer::{envmap, model};
 use std::path::PathBuf;
 use std::time::Instant;
 
+mod assets;
 mod bench;
 mod capture_cmd;
 mod eval_ibl;
 mod eval_shadows;
+mod json;
 mod plot;
 mod profile;
 mod report;
@@ -31,8 +33,40 @@ mod view;
     about = "Image-based lighting for mobile AR, on Vulkan"
 )]
 struct Cli {
+    #[command(flatten)]
+    gpu: GpuOptions,
     #[command(subcommand)]
     command: Command,
+}
+
+/// The options of every subcommand that opens a GPU (given before or after the subcommand).
+#[derive(clap::Args, Clone, Default)]
+pub(crate) struct GpuOptions {
+    /// Use the first Vulkan device whose name contains this, case-insensitively (`arlight devices`
+    /// lists them) [default: discrete > integrated > virtual > CPU].
+    #[arg(long, global = true)]
+    pub(crate) device: Option<String>,
+    /// Enable the Khronos validation layer with synchronization validation; its messages go to
+    /// stderr (also: ARLIGHT_VALIDATION=1).
+    #[arg(long, global = true)]
+    pub(crate) validation: bool,
+}
+
+/// The command line's `GpuOptions`, set once in `main`.
+static GPU_OPTIONS: std::sync::OnceLock<GpuOptions> = std::sync::OnceLock::new();
+
+pub(crate) fn gpu_options() -> GpuOptions {
+    GPU_OPTIONS.get().cloned().unwrap_or_default()
+}
+
+/// The context description of the command line's `--device` and `--validation`.
+pub(crate) fn context_desc() -> ContextDesc {
+    let gpu = gpu_options();
+    ContextDesc {
+        validation: gpu.validation,
+        device_name: gpu.device,
+        ..Default::default()
+    }
 }
 
 #[derive(Subcommand)]
@@ -86,19 +120,15 @@ pub(crate) struct RenderArgs {
     /// Output PNG.
     #[arg(long, default_value = "arlight.png")]
     pub(crate) out: PathBuf,
+    /// Image width in pixels.
     #[arg(long, default_value_t = 1280)]
     pub(crate) width: u32,
+    /// Image height in pixels.
     #[arg(long, default_value_t = 720)]
     pub(crate) height: u32,
-    /// Use the first device whose name contains this (see `arlight devices`).
-    #[arg(long)]
-    device: Option<String>,
     /// Exposure multiplier applied before tone mapping.
     #[arg(long, default_value_t = 1.0)]
     pub(crate) exposure: f32,
-    /// Enable the Khronos validation layer (also: ARLIGHT_VALIDATION=1).
-    #[arg(long)]
-    validation: bool,
     /// IBL quality preset (see the README's convolution section).
     #[arg(long, value_enum, default_value_t = QualityArg::High)]
     quality: QualityArg,
@@ -156,30 +186,14 @@ pub(crate) fn print_times(times: &PassTimes) {
 }
 
 fn render(args: RenderArgs) -> Result<()> {
-    let env_path = args
-        .env
-        .clone()
-        .unwrap_or_else(renderer::default_environment_path);
-    let model_path = args
-        .model
-        .clone()
-        .unwrap_or_else(renderer::default_model_path);
     let t0 = Instant::now();
-    let eq = envmap::load_equirect(&env_path)?;
-    let model = model::load_model(&model_path)?;
-    let ctx = Context::new(&ContextDesc {
-        validation: args.validation,
-        device_name: args.device.clone(),
-        ..Default::default()
-    })?;
+    let eq = assets::environment(args.env.as_deref())?;
+    let model = assets::model(args.model.as_deref())?;
+    let ctx = Context::new(&context_desc())?;
     println!("device: {}", ctx.device_description());
     println!(
         "environment: {} ({}x{}), model: {} ({} triangles)",
-        env_path.display(),
-        eq.width,
-        eq.height,
-        model_path.display(),
-        model.triangle_count
+        eq.name, eq.width, eq.height, model.name, model.triangle_count
     );
     let desc = IblDesc::for_quality(match args.quality {
         QualityArg::Low => Quality::Low,
@@ -216,14 +230,19 @@ fn render(args: RenderArgs) -> Result<()> {
     } else {
         println!("this device's queue has no timestamps: no GPU times");
     }
+    print_wrote(&args.out, &frame, t0);
+    Ok(())
+}
+
+/// The last line of `arlight render`: what it wrote and how long the whole run took.
+pub(crate) fn print_wrote(out: &std::path::Path, frame: &render::Frame, t0: Instant) {
     println!(
         "wrote {} ({}x{}) in {:.2} s",
-        args.out.display(),
+        out.display(),
         frame.width,
         frame.height,
         t0.elapsed().as_secs_f64()
     );
-    Ok(())
 }
 
 /// The ground shadow of `render`: spheres from a file or decomposed now, binned for the catcher.
@@ -289,13 +308,14 @@ fn devices() -> Result<()> {
     for d in renderer::context::list_devices()? {
         println!("{d}");
     }
-    let ctx = Context::new(&ContextDesc::default())?;
-    println!("chosen by default: {}", ctx.device_description());
+    let ctx = Context::new(&context_desc())?;
+    println!("chosen: {}", ctx.device_description());
     Ok(())
 }
 
 fn main() {
     let cli = Cli::parse();
+    let _ = GPU_OPTIONS.set(cli.gpu);
     let result = match cli.command {
         Command::Render(a) => render(a),
         Command::Devices => devices(),

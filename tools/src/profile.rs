@@ -7,24 +7,27 @@
 //! queries only after the fence it waits on anyway before reusing the upload buffers — reading them
 //! adds no stall. Per pass: median, p95 and p99 in ms and the share of the frame; the CPU frame time
 //! likewise. A Chrome/Perfetto trace-event JSON (ui.perfetto.dev, chrome://tracing) holds one
-//! event per pass per frame on a "GPU" track and the CPU frames on a "CPU" track; the GPU track of
-//! each frame is placed at the CPU time of its submission (the device clock is not calibrated
-//! against the host's). A CSV holds the same events.
+//! event per pass per frame on a "GPU" track and the CPU frames on a "CPU" track. The GPU track
+//! keeps the device's own clock (one origin for all frames, so frames queue behind each other as
+//! they ran), placed so that the first pass starts when the first frame was submitted (the device
+//! clock is not calibrated against the host's). Every time is integer nanoseconds until it is
+//! written, so touching events never overlap. A CSV holds the same events; `--json` the summary.
 
 use crate::{shadow_setup, CombineArg};
-use anyhow::{anyhow, bail, Context as _, Result};
+use anyhow::{bail, Context as _, Result};
 use ash::vk;
 use glam::DVec3;
 use renderer::ash;
-use renderer::capture::{self, Capture, CaptureSettings};
-use renderer::context::{Context, ContextDesc};
+use renderer::capture::{Capture, CaptureSettings};
+use renderer::context::Context;
 use renderer::convolve::{Ibl, IblDesc, Quality};
-use renderer::environment::{Environment, Faces};
-use renderer::forward::{self, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
-use renderer::gpu::{self, Timestamps};
-use renderer::render::{self, Lighting};
+use renderer::environment::Environment;
+use renderer::forward::{ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
+use renderer::frame::{self, ForwardDraw, FrameSlot, FrameWork};
+use renderer::gpu;
+use renderer::render::Lighting;
 use renderer::shadows::{LuminanceBound, ShadowGpu};
-use renderer::virtual_phone::{self, PhoneFormat, PhoneSettings};
+use renderer::virtual_phone::{self, PhoneSettings};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -34,8 +37,10 @@ pub struct ProfileArgs {
     /// Frames of the scripted session.
     #[arg(long, default_value_t = 30)]
     frames: usize,
+    /// Width of the phone's frames and of the render, in pixels.
     #[arg(long, default_value_t = 640)]
     width: u32,
+    /// Height of the phone's frames and of the render, in pixels.
     #[arg(long, default_value_t = 480)]
     height: u32,
     /// Face size of the captured cube map.
@@ -50,18 +55,22 @@ pub struct ProfileArgs {
     /// The same events as CSV.
     #[arg(long, default_value = "arlight_profile.csv")]
     csv: PathBuf,
+    /// Also write the summary as JSON here: {device, frames, gpu_frame_ms: {median, p95, p99},
+    /// cpu_frame_ms: {..}, passes: [{name, stage, median_ms, p95_ms, p99_ms, share}]}, with stage
+    /// one of capture, lighting, forward, other.
+    #[arg(long)]
+    json: Option<PathBuf>,
     /// Environment map the virtual phone looks at [default: the shipped courtyard.hdr].
     #[arg(long)]
     env: Option<PathBuf>,
     /// Model [default: the shipped bunny].
     #[arg(long)]
     model: Option<PathBuf>,
-    #[arg(long)]
-    device: Option<String>,
     /// A soak instead: no trace kept, the resident memory sampled 20 times over the run, and an
     /// error if it grows by more than `--max-growth-mib` after the first tenth of the frames.
     #[arg(long)]
     soak: bool,
+    /// The soak's bound on the resident memory's growth after warm-up, MiB.
     #[arg(long, default_value_t = 16.0)]
     max_growth_mib: f64,
 }
@@ -78,12 +87,33 @@ pub fn rss_mib() -> f64 {
         .map_or(0.0, |pages| pages * 4096.0 / (1024.0 * 1024.0))
 }
 
-/// One GPU pass of one frame, in ms on the trace's clock.
+/// One GPU pass of one frame, in nanoseconds on the trace's clock.
 pub struct Event {
     pub frame: usize,
     pub name: &'static str,
-    pub start_ms: f64,
-    pub dur_ms: f64,
+    pub start_ns: u64,
+    pub dur_ns: u64,
+}
+
+impl Event {
+    pub fn dur_ms(&self) -> f64 {
+        self.dur_ns as f64 * 1e-6
+    }
+}
+
+/// The stage of the AR pipeline a pass belongs to (`arlight profile --json`'s `stage`).
+pub fn stage_of(pass: &str) -> &'static str {
+    match pass {
+        "capture" => "capture",
+        "cube MIP update" | "irradiance" | "GGX prefilter" => "lighting",
+        "forward" => "forward",
+        _ => "other",
+    }
+}
+
+/// Nanoseconds as trace-event microseconds: exact decimals, so a reader's ts + dur is the end.
+fn micros(ns: u64) -> serde_json::Value {
+    serde_json::Value::from(ns as f64 / 1000.0)
 }
 
 /// The q-quantile (nearest rank) of `v`.
@@ -98,54 +128,21 @@ pub fn quantile(v: &[f64], q: f64) -> f64 {
 }
 
 struct InFlight {
-    cmd: vk::CommandBuffer,
-    fence: vk::Fence,
-    ts: Timestamps,
-    submitted_ms: f64,
+    slot: FrameSlot,
+    /// When the frame was submitted, ns since the session's start.
+    submitted_ns: u64,
 }
 
-fn begin(ctx: &Context, slot: &InFlight) -> Result<()> {
-    unsafe {
-        ctx.device.begin_command_buffer(
-            slot.cmd,
-            &vk::CommandBufferBeginInfo::default()
-                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
-        )?;
-    }
-    Ok(())
-}
-
-fn wait(ctx: &Context, slot: &InFlight) -> Result<()> {
-    match unsafe {
-        ctx.device
-            .wait_for_fences(&[slot.fence], true, 120_000_000_000)
-    } {
-        Ok(()) => Ok(()),
-        Err(vk::Result::TIMEOUT) => bail!("the GPU did not finish a frame within 120 s"),
-        Err(e) => Err(anyhow!("waiting for the GPU failed: {e}")),
-    }
-}
+/// How long a frame may take on the GPU before the run is an error (lavapipe, large frames).
+const FRAME_TIMEOUT_NS: u64 = 120_000_000_000;
 
 pub fn run(args: ProfileArgs) -> Result<()> {
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }
-    let eq = renderer::envmap::load_equirect(
-        &args
-            .env
-            .clone()
-            .unwrap_or_else(renderer::default_environment_path),
-    )?;
-    let model = renderer::model::load_model(
-        &args
-            .model
-            .clone()
-            .unwrap_or_else(renderer::default_model_path),
-    )?;
-    let ctx = Context::new(&ContextDesc {
-        device_name: args.device.clone(),
-        ..Default::default()
-    })?;
+    let eq = crate::assets::environment(args.env.as_deref())?;
+    let model = crate::assets::model(args.model.as_deref())?;
+    let ctx = Context::new(&crate::context_desc())?;
     let device = ctx.device_description();
     println!("device: {device}");
     if ctx.timestamp_period_ns.is_none() {
@@ -171,13 +168,7 @@ fn session(
     cap: &mut Capture,
     device: &str,
 ) -> Result<()> {
-    let phone = PhoneSettings {
-        width: args.width,
-        height: args.height,
-        format: PhoneFormat::Nv21 { padding: 64 },
-        noise: 0.5,
-        ..Default::default()
-    };
+    let phone = PhoneSettings::session(args.width, args.height);
     let path = virtual_phone::scan_path(args.frames);
     let pose = |i: usize| path[i % path.len()];
     // The first frame is captured before the forward pass exists (it binds the decoded frame).
@@ -226,42 +217,32 @@ fn session(
             )
         })
         .transpose()?;
-    let cmds = unsafe {
-        ctx.device.allocate_command_buffers(
-            &vk::CommandBufferAllocateInfo::default()
-                .command_pool(ctx.command_pool)
-                .level(vk::CommandBufferLevel::PRIMARY)
-                .command_buffer_count(2),
-        )?
-    };
     let mut slots = Vec::new();
-    for &cmd in &cmds {
+    for name in ["frame slot 0", "frame slot 1"] {
         slots.push(InFlight {
-            cmd,
-            fence: unsafe {
-                ctx.device
-                    .create_fence(&vk::FenceCreateInfo::default(), None)?
-            },
-            ts: Timestamps::new(ctx, 8)?,
-            submitted_ms: 0.0,
+            slot: FrameSlot::new(ctx, name)?,
+            submitted_ns: 0,
         });
     }
     let result = (|| {
         let t0 = Instant::now();
-        let ms = |t: Instant| t.duration_since(t0).as_secs_f64() * 1e3;
+        let ns = |t: Instant| t.duration_since(t0).as_nanos() as u64;
         let mut events: Vec<Event> = Vec::new();
-        let mut cpu_frames: Vec<(f64, f64)> = Vec::new();
+        // (start, duration) of each CPU frame, ns.
+        let mut cpu_frames: Vec<(u64, u64)> = Vec::new();
+        // The GPU clock's reading at the first pass, and the host time it is placed at.
+        let mut gpu_origin: Option<(u64, u64)> = None;
         let mut in_flight: Option<usize> = None;
         let mut memory: Vec<(usize, f64)> = Vec::new();
         let sample_every = (args.frames / 20).max(1);
-        let collect = |slot: &InFlight, frame: usize, events: &mut Vec<Event>| -> Result<()> {
-            let spans = slot.ts.read_spans(ctx)?;
-            for (name, a, b) in spans {
+        let mut collect = |slot: &InFlight, frame: usize, events: &mut Vec<Event>| -> Result<()> {
+            for span in slot.slot.ts.read_spans(ctx)? {
+                let (gpu0, host0) = *gpu_origin.get_or_insert((span.start_ns, slot.submitted_ns));
                 events.push(Event {
                     frame,
-                    name,
-                    start_ms: slot.submitted_ms + a * 1e-6,
-                    dur_ms: (b - a).max(0.0) * 1e-6,
+                    name: span.name,
+                    start_ns: host0 + span.start_ns.saturating_sub(gpu0),
+                    dur_ns: span.end_ns - span.start_ns,
                 });
             }
             Ok(())
@@ -275,7 +256,7 @@ fn session(
                 Some(virtual_phone::capture_frame(eq, pose(i), &phone, i as u64))
             };
             if let Some(k) = in_flight.take() {
-                wait(ctx, &slots[k])?;
+                slots[k].slot.wait(ctx, FRAME_TIMEOUT_NS)?;
                 if !args.soak {
                     collect(&slots[k], i - 1, &mut events)?;
                 }
@@ -301,47 +282,32 @@ fn session(
                 lighting.ibl.specular_max_lod(),
                 OutputFormat::Srgb8,
             );
-            uniforms.background[0] = 1.0;
+            uniforms.camera_background = 1;
             let k = i % 2;
-            let slot = &mut slots[k];
-            unsafe { ctx.device.reset_fences(&[slot.fence])? };
-            begin(ctx, slot)?;
-            let cmd = slot.cmd;
-            let ts = &mut slot.ts;
-            ts.reset(ctx, cmd);
-            let mut changed = Faces::NONE;
-            ts.pass(ctx, cmd, "capture", || {
-                changed = capture::record_capture(ctx, cmd, cap, &lighting.env)
-            });
-            render::record_lighting_update(ctx, cmd, lighting, changed, ts);
-            ts.pass(ctx, cmd, "forward", || {
-                forward::record_forward(
-                    ctx,
-                    cmd,
-                    &mut pass,
-                    &target,
-                    &scene,
-                    shadow_gpu.as_mut(),
-                    &uniforms,
-                )
-            })?;
-            ts.pass(ctx, cmd, "readback", || {
-                forward::record_readback(ctx, cmd, &target, &readback)
-            });
-            unsafe {
-                ctx.device.end_command_buffer(cmd)?;
-                let c = [cmd];
-                let submit = [vk::SubmitInfo::default().command_buffers(&c)];
-                ctx.device.queue_submit(ctx.queue, &submit, slot.fence)?;
-            }
-            slot.submitted_ms = ms(Instant::now());
+            let InFlight { slot, submitted_ns } = &mut slots[k];
+            let cmd = slot.begin(ctx)?;
+            let work = FrameWork {
+                capture: Some(&mut *cap),
+                lighting,
+                forward: Some(ForwardDraw {
+                    pass: &mut pass,
+                    target: &target,
+                    scene: &scene,
+                    shadows: shadow_gpu.as_mut(),
+                    uniforms: &uniforms,
+                }),
+                readback: Some(&readback),
+            };
+            frame::record_frame(ctx, cmd, &mut slot.ts, work, &mut |_| {})?;
+            slot.submit(ctx, &[], &[])?;
+            *submitted_ns = ns(Instant::now());
             in_flight = Some(k);
             if !args.soak {
-                cpu_frames.push((ms(start), ms(Instant::now()) - ms(start)));
+                cpu_frames.push((ns(start), ns(Instant::now()) - ns(start)));
             }
         }
         if let Some(k) = in_flight.take() {
-            wait(ctx, &slots[k])?;
+            slots[k].slot.wait(ctx, FRAME_TIMEOUT_NS)?;
             if !args.soak {
                 collect(&slots[k], args.frames - 1, &mut events)?;
             }
@@ -349,7 +315,7 @@ fn session(
         cap.read_counters()?;
         if args.soak {
             memory.push((args.frames, rss_mib()));
-            return soak_report(args, device, &memory, ms(Instant::now()));
+            return soak_report(args, device, &memory, ns(Instant::now()) as f64 * 1e-6);
         }
         report(
             args,
@@ -363,10 +329,8 @@ fn session(
         let _ = ctx.device.device_wait_idle();
     }
     for s in slots {
-        unsafe { ctx.device.destroy_fence(s.fence, None) };
-        s.ts.destroy(ctx);
+        s.slot.destroy(ctx);
     }
-    unsafe { ctx.device.free_command_buffers(ctx.command_pool, &cmds) };
     if let Some(s) = shadow_gpu {
         s.destroy(ctx);
     }
@@ -415,7 +379,7 @@ fn report(
     args: &ProfileArgs,
     device: &str,
     events: &[Event],
-    cpu_frames: &[(f64, f64)],
+    cpu_frames: &[(u64, u64)],
     coverage: f64,
 ) -> Result<()> {
     let mut names: Vec<&'static str> = Vec::new();
@@ -428,7 +392,7 @@ fn report(
     // GPU frame time: the sum of a frame's passes.
     let mut gpu_frame = vec![0.0; frames];
     for e in events {
-        gpu_frame[e.frame] += e.dur_ms;
+        gpu_frame[e.frame] += e.dur_ms();
     }
     let total_median = quantile(&gpu_frame, 0.5);
     println!(
@@ -444,24 +408,34 @@ fn report(
         "pass", "median ms", "p95 ms", "p99 ms", "share", "frames"
     );
     let mut csv_summary = String::new();
+    let mut passes = Vec::new();
     for name in &names {
         let d: Vec<f64> = events
             .iter()
             .filter(|e| e.name == *name)
-            .map(|e| e.dur_ms)
+            .map(Event::dur_ms)
             .collect();
         let (m, p95, p99) = (quantile(&d, 0.5), quantile(&d, 0.95), quantile(&d, 0.99));
+        let share = m / total_median.max(1e-12);
         println!(
             "{name:<18} {m:>10.3} {p95:>10.3} {p99:>10.3} {:>6.1}% {:>7}",
-            100.0 * m / total_median.max(1e-12),
+            100.0 * share,
             d.len()
         );
+        passes.push(serde_json::json!({
+            "name": name,
+            "stage": stage_of(name),
+            "median_ms": m,
+            "p95_ms": p95,
+            "p99_ms": p99,
+            "share": share,
+        }));
         let _ = writeln!(
             csv_summary,
             "# {name}: median {m:.3} ms, p95 {p95:.3}, p99 {p99:.3}"
         );
     }
-    let cpu: Vec<f64> = cpu_frames.iter().map(|c| c.1).collect();
+    let cpu: Vec<f64> = cpu_frames.iter().map(|c| c.1 as f64 * 1e-6).collect();
     println!(
         "{:<18} {:>10.3} {:>10.3} {:>10.3}",
         "GPU frame (sum)",
@@ -476,48 +450,62 @@ fn report(
         quantile(&cpu, 0.95),
         quantile(&cpu, 0.99)
     );
+    if let Some(path) = &args.json {
+        let quantiles = |v: &[f64]| {
+            serde_json::json!({
+                "median": quantile(v, 0.5),
+                "p95": quantile(v, 0.95),
+                "p99": quantile(v, 0.99),
+            })
+        };
+        let summary = serde_json::json!({
+            "device": device,
+            "frames": frames,
+            "gpu_frame_ms": quantiles(&gpu_frame),
+            "cpu_frame_ms": quantiles(&cpu),
+            "passes": passes,
+        });
+        crate::json::write(path, &summary)?;
+    }
     // Trace: pid 1, tid 1 = CPU frames, tid 2 = GPU passes. Times in microseconds.
-    let mut json = String::from("{\"displayTimeUnit\": \"ms\",\n");
-    let _ = writeln!(
-        json,
-        "\"metadata\": {{\"device\": {device:?}, \"frames\": {frames}, \"width\": {}, \"height\": {}}},",
-        args.width, args.height
-    );
-    json += "\"traceEvents\": [\n";
-    json += "  {\"name\": \"process_name\", \"ph\": \"M\", \"pid\": 1, \"args\": {\"name\": \"arlight\"}},\n";
-    json += "  {\"name\": \"thread_name\", \"ph\": \"M\", \"pid\": 1, \"tid\": 1, \"args\": {\"name\": \"CPU\"}},\n";
-    json += "  {\"name\": \"thread_name\", \"ph\": \"M\", \"pid\": 1, \"tid\": 2, \"args\": {\"name\": \"GPU\"}}";
-    for (i, (start, dur)) in cpu_frames.iter().enumerate() {
-        let _ = write!(
-            json,
-            ",\n  {{\"name\": \"frame\", \"cat\": \"cpu\", \"ph\": \"X\", \"pid\": 1, \"tid\": 1, \"ts\": {:.3}, \"dur\": {:.3}, \"args\": {{\"frame\": {i}}}}}",
-            start * 1e3,
-            dur * 1e3
-        );
+    let complete = |name: &str, cat: &str, tid: u32, start_ns: u64, dur_ns: u64, frame: usize| {
+        serde_json::json!({
+            "name": name, "cat": cat, "ph": "X", "pid": 1, "tid": tid,
+            "ts": micros(start_ns), "dur": micros(dur_ns), "args": {"frame": frame},
+        })
+    };
+    let thread = |tid: u32, name: &str| serde_json::json!({"name": "thread_name", "ph": "M", "pid": 1, "tid": tid, "args": {"name": name}});
+    let mut trace_events = vec![
+        serde_json::json!({"name": "process_name", "ph": "M", "pid": 1, "args": {"name": "arlight"}}),
+        thread(1, "CPU"),
+        thread(2, "GPU"),
+    ];
+    for (i, &(start, dur)) in cpu_frames.iter().enumerate() {
+        trace_events.push(complete("frame", "cpu", 1, start, dur, i));
     }
     let mut csv = format!("# {device}\nframe,pass,start_ms,dur_ms\n");
+    let ms = |ns: u64| ns as f64 * 1e-6;
     for e in events {
-        let _ = write!(
-            json,
-            ",\n  {{\"name\": {:?}, \"cat\": \"gpu\", \"ph\": \"X\", \"pid\": 1, \"tid\": 2, \"ts\": {:.3}, \"dur\": {:.3}, \"args\": {{\"frame\": {}}}}}",
-            e.name,
-            e.start_ms * 1e3,
-            e.dur_ms * 1e3,
-            e.frame
-        );
+        trace_events.push(complete(e.name, "gpu", 2, e.start_ns, e.dur_ns, e.frame));
         let _ = writeln!(
             csv,
             "{},{},{:.6},{:.6}",
-            e.frame, e.name, e.start_ms, e.dur_ms
+            e.frame,
+            e.name,
+            ms(e.start_ns),
+            ms(e.dur_ns)
         );
     }
-    for (i, (start, dur)) in cpu_frames.iter().enumerate() {
-        let _ = writeln!(csv, "{i},cpu frame,{start:.6},{dur:.6}");
+    for (i, &(start, dur)) in cpu_frames.iter().enumerate() {
+        let _ = writeln!(csv, "{i},cpu frame,{:.6},{:.6}", ms(start), ms(dur));
     }
-    json += "\n]}\n";
+    let trace = serde_json::json!({
+        "displayTimeUnit": "ms",
+        "metadata": {"device": device, "frames": frames, "width": args.width, "height": args.height},
+        "traceEvents": trace_events,
+    });
+    crate::json::write(&args.trace, &trace)?;
     csv += &csv_summary;
-    std::fs::write(&args.trace, json)
-        .with_context(|| format!("writing {}", args.trace.display()))?;
     std::fs::write(&args.csv, csv).with_context(|| format!("writing {}", args.csv.display()))?;
     println!(
         "wrote {} (open in ui.perfetto.dev or chrome://tracing) and {}",

@@ -21,12 +21,35 @@ pub struct ReportArgs {
     /// `../shared/data` [default: beside the repository].
     #[arg(long)]
     data: Option<PathBuf>,
-    #[arg(long)]
-    device: Option<String>,
 }
 
+/// A path as the report's command lines show it: relative to the current directory (the
+/// repository, where `arlight report` runs) where it lies below it or beside it, so the report
+/// shows no machine's absolute paths; the child runs share the directory, so the path still works.
 fn text(p: &Path) -> String {
-    p.display().to_string()
+    let here = std::env::current_dir().ok();
+    let relative = here.as_deref().and_then(|here| {
+        // Lexically normalised: `a/b/../c` is `a/c`.
+        let mut abs = std::path::PathBuf::new();
+        for c in std::path::absolute(p).ok()?.components() {
+            match c {
+                std::path::Component::ParentDir => {
+                    abs.pop();
+                }
+                std::path::Component::CurDir => {}
+                c => abs.push(c),
+            }
+        }
+        if let Ok(r) = abs.strip_prefix(here) {
+            return Some(r.to_path_buf());
+        }
+        let r = abs.as_path().strip_prefix(here.parent()?).ok()?;
+        Some(Path::new("..").join(r))
+    });
+    relative
+        .unwrap_or_else(|| p.to_path_buf())
+        .display()
+        .to_string()
 }
 
 fn git_commit() -> String {
@@ -83,150 +106,84 @@ pub fn run(args: ReportArgs) -> Result<()> {
     .iter()
     .map(|m| env(m))
     .collect();
-    let device: Vec<String> = args
+    let device: Vec<String> = crate::gpu_options()
         .device
         .iter()
         .flat_map(|d| ["--device".to_string(), d.clone()])
         .collect();
-    let mut steps: Vec<(&str, Vec<String>)> = Vec::new();
     let strs = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-    if args.quick {
-        steps.push((
-            "Image-based lighting",
-            [
-                strs(&["eval", "ibl", "--env"]),
-                vec![env("courtyard.hdr")],
-                strs(&[
-                    "--directions",
-                    "400",
-                    "--glossy-directions",
-                    "24",
-                    "--runs",
-                    "1",
-                    "--docs",
-                ]),
-                vec![docs.clone()],
-            ]
-            .concat(),
-        ));
-        steps.push((
-            "Shadows",
-            [
-                strs(&["eval", "shadows", "--model"]),
-                vec![bunny.clone(), "--env".into(), env("courtyard.hdr")],
-                strs(&[
-                    "--counts",
-                    "1,8",
-                    "--samples",
-                    "5000",
-                    "--grid",
-                    "8",
-                    "--runs",
-                    "1",
-                    "--width",
-                    "160",
-                    "--height",
-                    "90",
-                    "--docs",
-                ]),
-                vec![docs.clone()],
-            ]
-            .concat(),
-        ));
-        steps.push((
-            "Capture of real photos (durlach)",
-            [
-                strs(&["capture", "--size", "16", "--frames"]),
-                vec![
-                    text(&durlach),
-                    "--poses".into(),
-                    text(&durlach.join("poses_from_hugin.csv")),
-                    "--reference".into(),
-                    text(&durlach.join("stitched_equirect_2048x1024.jpg")),
-                    "--out".into(),
-                    text(&sub.join("durlach_capture.exr")),
-                ],
-            ]
-            .concat(),
-        ));
-        steps.push((
-            "Benchmarks",
-            [
-                strs(&["bench", "all", "--quick", "--docs"]),
-                vec![docs.clone()],
-            ]
-            .concat(),
-        ));
-        steps.push((
-            "Profile",
-            [
-                strs(&[
-                    "profile",
-                    "--frames",
-                    "3",
-                    "--width",
-                    "96",
-                    "--height",
-                    "72",
-                    "--cube",
-                    "16",
-                    "--spheres",
-                    "4",
-                    "--trace",
-                ]),
-                vec![
-                    text(&sub.join("profile_trace.json")),
-                    "--csv".into(),
-                    text(&sub.join("profile.csv")),
-                ],
-            ]
-            .concat(),
-        ));
+    // Each step's settings, quick (the test suite's) or full. The full run is sized to finish
+    // within 15 minutes on the 2-core lavapipe machine: fewer directions and runs than each
+    // command's defaults (those are for deeper single studies).
+    let pick = |quick: &[&str], full: &[&str]| strs(if args.quick { quick } else { full });
+    let (maps, shadow_models, shadow_envs) = if args.quick {
+        (
+            vec![env("courtyard.hdr")],
+            vec![bunny.clone()],
+            vec![env("courtyard.hdr")],
+        )
     } else {
-        // Sized to finish within 15 minutes on the 2-core lavapipe machine: fewer directions and
-        // runs than each command's defaults (those are for deeper single studies).
-        steps.push((
+        (
+            all_maps,
+            vec![
+                bunny.clone(),
+                models("Duck_threejs_reexport.glb"),
+                models("pmndrs_suzi.glb"),
+            ],
+            ["courtyard.hdr", "sunset.hdr", "studio.hdr", "forest.hdr"]
+                .map(env)
+                .to_vec(),
+        )
+    };
+    let steps: Vec<(&str, Vec<String>)> = vec![
+        (
             "Image-based lighting",
             [
                 strs(&["eval", "ibl", "--env"]),
-                all_maps,
-                strs(&[
-                    "--directions",
-                    "2000",
-                    "--glossy-directions",
-                    "100",
-                    "--runs",
-                    "1",
-                    "--docs",
-                ]),
+                maps,
+                pick(
+                    &["--directions", "400", "--glossy-directions", "24"],
+                    &["--directions", "2000", "--glossy-directions", "100"],
+                ),
+                strs(&["--runs", "1", "--docs"]),
                 vec![docs.clone()],
             ]
             .concat(),
-        ));
-        steps.push((
+        ),
+        (
             "Shadows",
             [
                 strs(&["eval", "shadows", "--model"]),
-                vec![
-                    bunny.clone(),
-                    models("Duck_threejs_reexport.glb"),
-                    models("pmndrs_suzi.glb"),
-                    "--env".into(),
-                    env("courtyard.hdr"),
-                    env("sunset.hdr"),
-                    env("studio.hdr"),
-                    env("forest.hdr"),
-                ],
-                strs(&["--counts", "1,4,16,64,256", "--runs", "1", "--docs"]),
+                shadow_models,
+                strs(&["--env"]),
+                shadow_envs,
+                pick(
+                    &[
+                        "--counts",
+                        "1,8",
+                        "--samples",
+                        "5000",
+                        "--grid",
+                        "8",
+                        "--width",
+                        "160",
+                        "--height",
+                        "90",
+                    ],
+                    &["--counts", "1,4,16,64,256"],
+                ),
+                strs(&["--runs", "1", "--docs"]),
                 vec![docs.clone()],
             ]
             .concat(),
-        ));
-        steps.push((
+        ),
+        (
             "Capture of real photos (durlach)",
             [
-                strs(&["capture", "--size", "128", "--frames"]),
+                strs(&["capture", "--size"]),
+                pick(&["16"], &["128"]),
                 vec![
+                    "--frames".into(),
                     text(&durlach),
                     "--poses".into(),
                     text(&durlach.join("poses_from_hugin.csv")),
@@ -237,24 +194,45 @@ pub fn run(args: ReportArgs) -> Result<()> {
                 ],
             ]
             .concat(),
-        ));
-        steps.push((
+        ),
+        (
             "Benchmarks",
-            [strs(&["bench", "all", "--docs"]), vec![docs.clone()]].concat(),
-        ));
-        steps.push((
+            [
+                strs(&["bench", "all"]),
+                pick(&["--quick"], &[]),
+                vec!["--docs".into(), docs.clone()],
+            ]
+            .concat(),
+        ),
+        (
             "Profile",
             [
-                strs(&["profile", "--trace"]),
+                strs(&["profile"]),
+                pick(
+                    &[
+                        "--frames",
+                        "3",
+                        "--width",
+                        "96",
+                        "--height",
+                        "72",
+                        "--cube",
+                        "16",
+                        "--spheres",
+                        "4",
+                    ],
+                    &[],
+                ),
                 vec![
+                    "--trace".into(),
                     text(&sub.join("profile_trace.json")),
                     "--csv".into(),
                     text(&sub.join("profile.csv")),
                 ],
             ]
             .concat(),
-        ));
-    }
+        ),
+    ];
     let exe = std::env::current_exe().context("finding the arlight binary")?;
     let t0 = Instant::now();
     let mut md = String::from("# arlight: speed against error, every stage\n\n");

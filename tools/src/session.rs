@@ -13,11 +13,12 @@ use renderer::convolve::{Ibl, IblDesc};
 use renderer::environment::Environment;
 use renderer::envmap::Equirect;
 use renderer::forward::{Camera, OutputFormat};
+use renderer::frame::{self, FrameWork};
 use renderer::gpu::Timestamps;
 use renderer::model::Model;
 use renderer::render::{self, FrameSettings, Lighting};
 use renderer::shadows::LuminanceBound;
-use renderer::virtual_phone::{self, PhoneFormat, PhoneSettings};
+use renderer::virtual_phone::{self, PhoneSettings};
 use std::time::Instant;
 
 /// The render camera of an AR frame: at `eye`, looking where the phone `cam` looks, with its
@@ -88,13 +89,7 @@ fn session(
     cap: &mut Capture,
     t0: Instant,
 ) -> Result<()> {
-    let phone = PhoneSettings {
-        width: args.width,
-        height: args.height,
-        format: PhoneFormat::Nv21 { padding: 64 },
-        noise: 0.5,
-        ..Default::default()
-    };
+    let phone = PhoneSettings::session(args.width, args.height);
     // The scan, then the view: yaw 0, 30 degrees down, the object 1.2 m ahead on the ground.
     let view_pose = capture::world_from_panotools(0.0, -30.0, 0.0);
     // Exactly `session` frames: the scan path (cycled when it is shorter), then the view.
@@ -133,11 +128,13 @@ fn session(
         let mut ts = Timestamps::new(ctx, 4)?;
         let run = ctx.run_commands(|cmd| {
             ts.reset(ctx, cmd);
-            let mut changed = renderer::environment::Faces::NONE;
-            ts.pass(ctx, cmd, "capture", || {
-                changed = capture::record_capture(ctx, cmd, cap, &lighting.env)
-            });
-            render::record_lighting_update(ctx, cmd, lighting, changed, &mut ts);
+            let work = FrameWork {
+                capture: Some(&mut *cap),
+                lighting,
+                forward: None,
+                readback: None,
+            };
+            frame::record_frame(ctx, cmd, &mut ts, work, &mut |_| {})?;
             Ok(())
         });
         let times = run.and_then(|_| ts.read(ctx));
@@ -193,12 +190,6 @@ fn session(
     );
     println!("final frame GPU time per pass:");
     print_times(&times);
-    println!(
-        "wrote {} ({}x{}) in {:.2} s",
-        args.out.display(),
-        frame.width,
-        frame.height,
-        t0.elapsed().as_secs_f64()
-    );
+    crate::print_wrote(&args.out, &frame, t0);
     Ok(())
 }

@@ -75,16 +75,8 @@ const AUTO_COUNTS: [usize; 9] = [1, 2, 4, 8, 16, 32, 64, 128, 256];
 const AUTO_GRID: usize = 16;
 
 pub fn run(args: SpheresArgs) -> Result<()> {
-    let model_path = args
-        .model
-        .clone()
-        .unwrap_or_else(renderer::default_model_path);
-    let model = model::load_model(&model_path)?;
-    println!(
-        "model: {} ({} triangles)",
-        model_path.display(),
-        model.triangle_count
-    );
+    let model = crate::assets::model(args.model.as_deref())?;
+    println!("model: {} ({} triangles)", model.name, model.triangle_count);
     let decomposition = match args.count {
         Count::Fixed(count) => {
             ensure!(
@@ -155,12 +147,12 @@ fn render_overlay(
     spheres: &[spheres::Sphere],
     path: &std::path::Path,
 ) -> Result<()> {
-    use renderer::context::{Context, ContextDesc};
+    use renderer::context::Context;
     use renderer::convolve::IblDesc;
     use renderer::render::{self, FrameSettings};
     let scene = with_spheres(model, spheres);
-    let eq = renderer::envmap::load_equirect(&renderer::default_environment_path())?;
-    let ctx = Context::new(&ContextDesc::default())?;
+    let eq = crate::assets::environment(None)?;
+    let ctx = Context::new(&crate::context_desc())?;
     let (lighting, _) = render::prepare_lighting(&ctx, &eq, Some(128), IblDesc::default())?;
     let settings = FrameSettings {
         width: 800,

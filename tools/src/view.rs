@@ -22,13 +22,14 @@ use renderer::ash;
 use renderer::capture::{self, Capture, CaptureSettings};
 use renderer::context::{Context, ContextDesc};
 use renderer::convolve::{Diffuse, Ibl, IblDesc, Quality};
-use renderer::environment::{Environment, Faces};
-use renderer::forward::{self, Camera, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
-use renderer::gpu::{self, Timestamps};
+use renderer::environment::Environment;
+use renderer::forward::{Camera, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
+use renderer::frame::{self, ForwardDraw, FrameSlot, FrameWork};
+use renderer::gpu;
 use renderer::model::Model;
-use renderer::render::{self, Lighting};
+use renderer::render::Lighting;
 use renderer::shadows::{LuminanceBound, ShadowGpu};
-use renderer::virtual_phone::{self, PhoneFormat, PhoneSettings};
+use renderer::virtual_phone::{self, PhoneSettings};
 use std::path::PathBuf;
 use std::time::Instant;
 use winit::application::ApplicationHandler;
@@ -36,6 +37,9 @@ use winit::event::{ElementState, MouseButton, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::{Key, NamedKey};
 use winit::window::{Window, WindowId};
+
+mod swapchain;
+use swapchain::{create_swapchain, drop_swapchain, record_screenshot};
 
 #[derive(clap::Args)]
 pub struct ViewArgs {
@@ -45,8 +49,10 @@ pub struct ViewArgs {
     /// glTF model [default: the shipped bunny].
     #[arg(long)]
     model: Option<PathBuf>,
+    /// Window width in pixels.
     #[arg(long, default_value_t = 960)]
     width: u32,
+    /// Window height in pixels.
     #[arg(long, default_value_t = 540)]
     height: u32,
     /// Face size of the captured cube map.
@@ -67,10 +73,6 @@ pub struct ViewArgs {
     /// Keep the phone still (no mouse): every frame at the start pose.
     #[arg(long)]
     still: bool,
-    #[arg(long)]
-    device: Option<String>,
-    #[arg(long)]
-    validation: bool,
 }
 
 /// The phone's start pose: yaw 0, 30° down, the object 1.2 m ahead on the ground.
@@ -95,12 +97,9 @@ struct Gpu {
     scene: Option<SceneGpu>,
     shadow: Option<ShadowGpu>,
     swapchain: Option<Swapchain>,
-    cmd: vk::CommandBuffer,
-    fence: vk::Fence,
+    slot: FrameSlot,
     acquired: vk::Semaphore,
     rendered: vk::Semaphore,
-    ts: Timestamps,
-    in_flight: bool,
     scene_spheres: Vec<renderer::spheres::Sphere>,
     /// The capture's decoded-frame generation the forward pass binds.
     bound_generation: u64,
@@ -146,21 +145,15 @@ fn ibl_desc(diffuse: usize) -> IblDesc {
 }
 
 pub fn run(args: ViewArgs) -> Result<()> {
-    let env_paths = if args.env.is_empty() {
-        vec![renderer::default_environment_path()]
+    let maps = if args.env.is_empty() {
+        vec![crate::assets::environment(None)?]
     } else {
-        args.env.clone()
+        args.env
+            .iter()
+            .map(|p| crate::assets::environment(Some(p)))
+            .collect::<Result<Vec<_>>>()?
     };
-    let maps = env_paths
-        .iter()
-        .map(|p| renderer::envmap::load_equirect(p))
-        .collect::<Result<Vec<_>>>()?;
-    let model = renderer::model::load_model(
-        &args
-            .model
-            .clone()
-            .unwrap_or_else(renderer::default_model_path),
-    )?;
+    let model = crate::assets::model(args.model.as_deref())?;
     let event_loop = EventLoop::new().context("opening the window system (is DISPLAY set?)")?;
     event_loop.set_control_flow(ControlFlow::Poll);
     let spheres = args.spheres;
@@ -282,42 +275,17 @@ impl App {
         let Some(g) = self.gpu.as_mut() else {
             return Ok(());
         };
+        // The keys that change the spheres rebuild the scene once, below.
+        let (spheres, show_spheres) = (self.spheres, self.show_spheres);
         match key.as_ref() {
             Key::Named(NamedKey::Escape) => event_loop.exit(),
             Key::Character(c) => match c {
                 "f" | "F" => self.frozen = !self.frozen,
                 "c" | "C" => self.show_cube = !self.show_cube,
                 "p" | "P" => self.screenshot_now = true,
-                "s" | "S" => {
-                    self.show_spheres = !self.show_spheres;
-                    rebuild_scene(
-                        g,
-                        &self.model,
-                        self.spheres,
-                        self.show_spheres,
-                        &self.maps[self.map],
-                    )?;
-                }
-                "+" | "=" => {
-                    self.spheres = (self.spheres * 2).clamp(1, 256);
-                    rebuild_scene(
-                        g,
-                        &self.model,
-                        self.spheres,
-                        self.show_spheres,
-                        &self.maps[self.map],
-                    )?;
-                }
-                "-" => {
-                    self.spheres /= 2;
-                    rebuild_scene(
-                        g,
-                        &self.model,
-                        self.spheres,
-                        self.show_spheres,
-                        &self.maps[self.map],
-                    )?;
-                }
+                "s" | "S" => self.show_spheres = !self.show_spheres,
+                "+" | "=" => self.spheres = (self.spheres * 2).clamp(1, 256),
+                "-" => self.spheres /= 2,
                 "m" | "M" => {
                     self.diffuse = (self.diffuse + 1) % DIFFUSE.len();
                     wait_idle(g)?;
@@ -343,6 +311,15 @@ impl App {
             },
             _ => {}
         }
+        if (spheres, show_spheres) != (self.spheres, self.show_spheres) {
+            rebuild_scene(
+                g,
+                &self.model,
+                self.spheres,
+                self.show_spheres,
+                &self.maps[self.map],
+            )?;
+        }
         Ok(())
     }
 
@@ -357,10 +334,8 @@ impl App {
         let g = self.gpu.as_mut().expect("gpu with the window");
         // The previous frame: its fence (needed anyway before reusing the upload buffers), then its
         // timestamps, with no further stall.
-        if g.in_flight {
-            wait_fence(g)?;
-            g.in_flight = false;
-            let times = g.ts.read(&g.ctx)?;
+        if g.slot.wait(&g.ctx, FRAME_TIMEOUT_NS)? {
+            let times = g.slot.ts.read(&g.ctx)?;
             let gpu_ms: f64 = times.iter().map(|t| t.1).sum();
             self.last_times = times
                 .iter()
@@ -393,13 +368,7 @@ impl App {
             (self.yaw, self.pitch)
         };
         let pose = capture::world_from_panotools(yaw, pitch, 0.0);
-        let phone = PhoneSettings {
-            width: extent.width,
-            height: extent.height,
-            format: PhoneFormat::Nv21 { padding: 64 },
-            noise: 0.5,
-            ..Default::default()
-        };
+        let phone = PhoneSettings::session(extent.width, extent.height);
         let f = virtual_phone::capture_frame(&self.maps[self.map], pose, &phone, self.frame_index);
         self.frame_index += 1;
         if !self.frozen {
@@ -441,32 +410,23 @@ impl App {
             g.lighting.ibl.specular_max_lod(),
             OutputFormat::Bgra8Srgb,
         );
-        uniforms.background[0] = if self.show_cube { 0.0 } else { 1.0 };
+        uniforms.camera_background = (!self.show_cube) as u32;
         let sc = g.swapchain.as_ref().unwrap();
-        let cmd = g.cmd;
-        unsafe {
-            g.ctx
-                .device
-                .reset_command_buffer(cmd, vk::CommandBufferResetFlags::empty())?;
-            g.ctx.device.begin_command_buffer(
-                cmd,
-                &vk::CommandBufferBeginInfo::default()
-                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
-            )?;
-        }
         let ctx = &g.ctx;
-        g.ts.reset(ctx, cmd);
-        let mut changed = Faces::NONE;
-        g.ts.pass(ctx, cmd, "capture", || {
-            changed = capture::record_capture(ctx, cmd, &mut g.capture, &g.lighting.env)
-        });
-        render::record_lighting_update(ctx, cmd, &g.lighting, changed, &mut g.ts);
-        let target = &sc.targets[index as usize];
-        let pass = g.pass.as_mut().unwrap();
-        let scene = g.scene.as_ref().unwrap();
-        g.ts.pass(ctx, cmd, "forward", || {
-            forward::record_forward(ctx, cmd, pass, target, scene, g.shadow.as_mut(), &uniforms)
-        })?;
+        let cmd = g.slot.begin(ctx)?;
+        let work = FrameWork {
+            capture: Some(&mut g.capture),
+            lighting: &g.lighting,
+            forward: Some(ForwardDraw {
+                pass: g.pass.as_mut().unwrap(),
+                target: &sc.targets[index as usize],
+                scene: g.scene.as_ref().unwrap(),
+                shadows: g.shadow.as_mut(),
+                uniforms: &uniforms,
+            }),
+            readback: None,
+        };
+        frame::record_frame(ctx, cmd, &mut g.slot.ts, work, &mut |_| {})?;
         let want_screenshot = self.screenshot_now
             || (self.args.screenshot.is_some() && self.args.frames == Some(self.presented + 1));
         let shot = if want_screenshot {
@@ -479,21 +439,9 @@ impl App {
         } else {
             None
         };
-        unsafe {
-            ctx.device.end_command_buffer(cmd)?;
-            ctx.device.reset_fences(&[g.fence])?;
-            let waits = [g.acquired];
-            let stages = [vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT];
-            let cmds = [cmd];
-            let signals = [g.rendered];
-            let submit = [vk::SubmitInfo::default()
-                .wait_semaphores(&waits)
-                .wait_dst_stage_mask(&stages)
-                .command_buffers(&cmds)
-                .signal_semaphores(&signals)];
-            ctx.device.queue_submit(ctx.queue, &submit, g.fence)?;
-        }
-        g.in_flight = true;
+        // The swapchain image is written once it is acquired; `rendered` lets the present go.
+        let acquired = (g.acquired, vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT);
+        g.slot.submit(ctx, &[acquired], &[g.rendered])?;
         let swapchains = [sc.handle];
         let indices = [index];
         let waits = [g.rendered];
@@ -505,16 +453,14 @@ impl App {
         match presented {
             Ok(false) if !suboptimal => {}
             Ok(_) | Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
-                wait_fence(g)?;
-                g.in_flight = false;
+                g.slot.wait(&g.ctx, FRAME_TIMEOUT_NS)?;
                 drop_swapchain(g);
             }
             Err(e) => bail!("presenting failed: {e}"),
         }
         self.presented += 1;
         if let Some(buffer) = shot {
-            wait_fence(g)?;
-            g.in_flight = false;
+            g.slot.wait(&g.ctx, FRAME_TIMEOUT_NS)?;
             let path = if self.screenshot_now {
                 PathBuf::from(format!("arlight_view_{}.png", self.presented))
             } else {
@@ -570,63 +516,6 @@ pub fn view_camera(cam: &capture::FrameCamera) -> Camera {
     crate::session::phone_view(-1.2 * start_fwd, cam)
 }
 
-fn record_screenshot(
-    ctx: &Context,
-    cmd: vk::CommandBuffer,
-    image: vk::Image,
-    extent: vk::Extent2D,
-) -> Result<gpu::Buffer> {
-    let buffer = gpu::create_buffer(
-        ctx,
-        u64::from(4 * extent.width * extent.height),
-        vk::BufferUsageFlags::TRANSFER_DST,
-        gpu::MemoryLocation::GpuToCpu,
-        "screenshot",
-    )?;
-    let range = vk::ImageSubresourceRange {
-        aspect_mask: vk::ImageAspectFlags::COLOR,
-        base_mip_level: 0,
-        level_count: 1,
-        base_array_layer: 0,
-        layer_count: 1,
-    };
-    let present = (
-        vk::ImageLayout::PRESENT_SRC_KHR,
-        vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
-        vk::AccessFlags::COLOR_ATTACHMENT_WRITE,
-    );
-    let back = (
-        vk::ImageLayout::PRESENT_SRC_KHR,
-        vk::PipelineStageFlags::TRANSFER,
-        vk::AccessFlags::empty(),
-    );
-    gpu::image_barrier(ctx, cmd, image, range, present, gpu::state::TRANSFER_SRC);
-    let region = vk::BufferImageCopy::default()
-        .image_subresource(vk::ImageSubresourceLayers {
-            aspect_mask: vk::ImageAspectFlags::COLOR,
-            mip_level: 0,
-            base_array_layer: 0,
-            layer_count: 1,
-        })
-        .image_extent(vk::Extent3D {
-            width: extent.width,
-            height: extent.height,
-            depth: 1,
-        });
-    unsafe {
-        ctx.device.cmd_copy_image_to_buffer(
-            cmd,
-            image,
-            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-            buffer.handle,
-            &[region],
-        )
-    };
-    gpu::image_barrier(ctx, cmd, image, range, gpu::state::TRANSFER_SRC, back);
-    gpu::compute_to_host_barrier(ctx, cmd);
-    Ok(buffer)
-}
-
 fn create_gpu(
     window: &Window,
     args: &ViewArgs,
@@ -649,10 +538,9 @@ fn create_gpu(
         .map(|&p| unsafe { std::ffi::CStr::from_ptr(p) })
         .collect();
     let ctx = Context::new(&ContextDesc {
-        validation: args.validation,
-        device_name: args.device.clone(),
         instance_extensions,
         device_extensions: vec![khr::swapchain::NAME],
+        ..crate::context_desc()
     })?;
     println!("device: {}", ctx.device_description());
     let surface =
@@ -677,18 +565,7 @@ fn create_gpu(
     let ibl = Ibl::new(&ctx, &env, ibl_desc(0))?;
     let lighting = Lighting { env, ibl };
     let capture = Capture::new(&ctx, &lighting.env, CaptureSettings::default())?;
-    let cmd = unsafe {
-        ctx.device.allocate_command_buffers(
-            &vk::CommandBufferAllocateInfo::default()
-                .command_pool(ctx.command_pool)
-                .level(vk::CommandBufferLevel::PRIMARY)
-                .command_buffer_count(1),
-        )?[0]
-    };
-    let fence = unsafe {
-        ctx.device
-            .create_fence(&vk::FenceCreateInfo::default(), None)?
-    };
+    let slot = FrameSlot::new(&ctx, "window frame")?;
     let acquired = unsafe {
         ctx.device
             .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
@@ -697,7 +574,6 @@ fn create_gpu(
         ctx.device
             .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
     };
-    let ts = Timestamps::new(&ctx, 8)?;
     let mut g = Gpu {
         ctx,
         surface_loader,
@@ -708,12 +584,9 @@ fn create_gpu(
         scene: None,
         shadow: None,
         swapchain: None,
-        cmd,
-        fence,
+        slot,
         acquired,
         rendered,
-        ts,
-        in_flight: false,
         scene_spheres: Vec::new(),
         bound_generation: 0,
     };
@@ -721,24 +594,11 @@ fn create_gpu(
     Ok(g)
 }
 
-fn wait_fence(g: &Gpu) -> Result<()> {
-    match unsafe {
-        g.ctx
-            .device
-            .wait_for_fences(&[g.fence], true, 30_000_000_000)
-    } {
-        Ok(()) => Ok(()),
-        Err(vk::Result::TIMEOUT) => bail!("the GPU did not finish a frame within 30 s"),
-        Err(vk::Result::ERROR_DEVICE_LOST) => bail!("the GPU device was lost"),
-        Err(e) => Err(anyhow!("waiting for the GPU failed: {e}")),
-    }
-}
+/// How long a frame may take on the GPU before the window gives up with an error.
+const FRAME_TIMEOUT_NS: u64 = 30_000_000_000;
 
 fn wait_idle(g: &mut Gpu) -> Result<()> {
-    if g.in_flight {
-        wait_fence(g)?;
-        g.in_flight = false;
-    }
+    g.slot.wait(&g.ctx, FRAME_TIMEOUT_NS)?;
     Ok(())
 }
 
@@ -806,113 +666,6 @@ fn rebuild_pass(g: &mut Gpu, model: &Model, show_spheres: bool) -> Result<()> {
     Ok(())
 }
 
-fn create_swapchain(g: &mut Gpu, width: u32, height: u32) -> Result<()> {
-    let pass = g.pass.as_ref().ok_or_else(|| anyhow!("no forward pass"))?;
-    let caps = unsafe {
-        g.surface_loader
-            .get_physical_device_surface_capabilities(g.ctx.physical_device, g.surface)
-    }?;
-    let formats = unsafe {
-        g.surface_loader
-            .get_physical_device_surface_formats(g.ctx.physical_device, g.surface)
-    }?;
-    let format = vk::Format::B8G8R8A8_SRGB;
-    let Some(f) = formats.iter().find(|f| f.format == format) else {
-        bail!("the window offers no B8G8R8A8_SRGB swapchain format ({formats:?})");
-    };
-    let extent = if caps.current_extent.width != u32::MAX {
-        caps.current_extent
-    } else {
-        vk::Extent2D {
-            width: width.clamp(caps.min_image_extent.width, caps.max_image_extent.width),
-            height: height.clamp(caps.min_image_extent.height, caps.max_image_extent.height),
-        }
-    };
-    if extent.width == 0 || extent.height == 0 {
-        return Ok(());
-    }
-    let count = (caps.min_image_count + 1).min(if caps.max_image_count == 0 {
-        u32::MAX
-    } else {
-        caps.max_image_count
-    });
-    let loader = khr::swapchain::Device::new(&g.ctx.instance, &g.ctx.device);
-    // FIFO: vsync, the one present mode every device supports.
-    let info = vk::SwapchainCreateInfoKHR::default()
-        .surface(g.surface)
-        .min_image_count(count)
-        .image_format(format)
-        .image_color_space(f.color_space)
-        .image_extent(extent)
-        .image_array_layers(1)
-        .image_usage(vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC)
-        .image_sharing_mode(vk::SharingMode::EXCLUSIVE)
-        .pre_transform(caps.current_transform)
-        .composite_alpha(vk::CompositeAlphaFlagsKHR::OPAQUE)
-        .present_mode(vk::PresentModeKHR::FIFO)
-        .clipped(true);
-    let handle = unsafe { loader.create_swapchain(&info, None) }
-        .map_err(|e| anyhow!("creating the swapchain: {e}"))?;
-    let images = unsafe { loader.get_swapchain_images(handle)? };
-    let mut views = Vec::new();
-    let mut targets = Vec::new();
-    for &image in &images {
-        let view = unsafe {
-            g.ctx.device.create_image_view(
-                &vk::ImageViewCreateInfo::default()
-                    .image(image)
-                    .view_type(vk::ImageViewType::TYPE_2D)
-                    .format(format)
-                    .subresource_range(vk::ImageSubresourceRange {
-                        aspect_mask: vk::ImageAspectFlags::COLOR,
-                        base_mip_level: 0,
-                        level_count: 1,
-                        base_array_layer: 0,
-                        layer_count: 1,
-                    }),
-                None,
-            )?
-        };
-        views.push(view);
-        targets.push(Target::for_image(
-            &g.ctx,
-            pass,
-            image,
-            view,
-            extent.width,
-            extent.height,
-        )?);
-    }
-    g.swapchain = Some(Swapchain {
-        loader,
-        handle,
-        images,
-        views,
-        targets,
-        extent,
-    });
-    Ok(())
-}
-
-fn drop_swapchain(g: &mut Gpu) {
-    if g.in_flight {
-        let _ = wait_fence(g);
-        g.in_flight = false;
-    }
-    if let Some(sc) = g.swapchain.take() {
-        unsafe {
-            let _ = g.ctx.device.device_wait_idle();
-        }
-        for t in sc.targets {
-            t.destroy(&g.ctx);
-        }
-        for v in sc.views {
-            unsafe { g.ctx.device.destroy_image_view(v, None) };
-        }
-        unsafe { sc.loader.destroy_swapchain(sc.handle, None) };
-    }
-}
-
 fn destroy_gpu(mut g: Gpu) {
     unsafe {
         let _ = g.ctx.device.device_wait_idle();
@@ -933,21 +686,17 @@ fn destroy_gpu(mut g: Gpu) {
         surface,
         lighting,
         capture,
-        cmd,
-        fence,
+        slot,
         acquired,
         rendered,
-        ts,
         ..
     } = g;
-    ts.destroy(&ctx);
+    slot.destroy(&ctx);
     capture.destroy(&ctx);
     lighting.destroy(&ctx);
     unsafe {
         ctx.device.destroy_semaphore(acquired, None);
         ctx.device.destroy_semaphore(rendered, None);
-        ctx.device.destroy_fence(fence, None);
-        ctx.device.free_command_buffers(ctx.command_pool, &[cmd]);
         surface_loader.destroy_surface(surface, None);
     }
 }

@@ -9,6 +9,19 @@ fn arlight() -> Command {
     c
 }
 
+/// Runs `cmd`, asserts that it succeeded without a validation message, and returns its stdout.
+fn run_clean(cmd: &mut Command, what: &str) -> String {
+    let run = cmd.output().unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{what}:\n{stdout}\n{stderr}");
+    assert!(
+        !stderr.contains("vulkan:"),
+        "validation messages:\n{stderr}"
+    );
+    stdout
+}
+
 fn shared(rel: &str) -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../shared/data")
@@ -18,20 +31,11 @@ fn shared(rel: &str) -> std::path::PathBuf {
 #[test]
 fn default_render_writes_a_png_and_prints_pass_times() {
     let out = std::env::temp_dir().join(format!("arlight-cli-{}.png", std::process::id()));
-    let run = arlight()
-        .args(["render", "--width", "160", "--height", "120", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(
-        run.status.success(),
-        "arlight render failed:\n{stdout}\n{stderr}"
-    );
-    assert!(
-        !stderr.contains("vulkan:"),
-        "validation messages:\n{stderr}"
+    let stdout = run_clean(
+        arlight()
+            .args(["render", "--width", "160", "--height", "120", "--out"])
+            .arg(&out),
+        "arlight render failed",
     );
     for pass in [
         "equirect→cube",
@@ -121,26 +125,19 @@ fn number_after(text: &str, label: &str) -> f64 {
 fn durlach_photos_reconstruct_the_authors_stitch() {
     let dir = shared("camera/durlach");
     let out = std::env::temp_dir().join(format!("arlight-durlach-{}.exr", std::process::id()));
-    let run = arlight()
-        .args(["capture", "--size", "32", "--frames"])
-        .arg(&dir)
-        .arg("--poses")
-        .arg(dir.join("poses_from_hugin.csv"))
-        .arg("--reference")
-        .arg(dir.join("stitched_equirect_2048x1024.jpg"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(
-        run.status.success(),
-        "arlight capture failed:\n{stdout}\n{stderr}"
-    );
-    assert!(
-        !stderr.contains("vulkan:"),
-        "validation messages:\n{stderr}"
+    let stdout = run_clean(
+        arlight()
+            .args(["capture", "--size", "32", "--frames"])
+            .arg(&dir)
+            .arg("--poses")
+            .arg(dir.join("poses_from_hugin.csv"))
+            .arg("--reference")
+            .arg(dir.join("stitched_equirect_2048x1024.jpg"))
+            .arg("--out")
+            .arg(&out)
+            .arg("--json")
+            .arg(out.with_extension("json")),
+        "arlight capture failed",
     );
     let coverage = number_after(&stdout, "coverage");
     let rms = number_after(&stdout, "luminance relative RMS");
@@ -152,10 +149,33 @@ fn durlach_photos_reconstruct_the_authors_stitch() {
     assert!(coverage > 80.0, "{coverage}");
     assert!(rms < 0.25, "{rms}");
     assert!((yaw + 28.0).abs() < 2.0, "{yaw}");
+    // The JSON holds the printed numbers (printed rounded).
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.with_extension("json")).unwrap())
+            .unwrap();
+    assert!(
+        (json["coverage"].as_f64().unwrap() * 100.0 - coverage).abs() < 0.06,
+        "{json}"
+    );
+    assert!(
+        (json["lum_rel_rms"].as_f64().unwrap() - rms).abs() < 6e-4,
+        "{json}"
+    );
+    assert!(
+        (json["yaw_deg"].as_f64().unwrap() - yaw).abs() < 0.06,
+        "{json}"
+    );
+    assert!(
+        json["mean_abs_srgb"].as_f64().is_some_and(|v| v > 0.0),
+        "{json}"
+    );
+    assert_eq!(json["frames"], 25);
+    assert_eq!(json["faces"], 32);
     let cross = image::open(out.with_extension("png")).unwrap();
     assert_eq!((cross.width(), cross.height()), (128, 96));
     for p in [
         out.clone(),
+        out.with_extension("json"),
         out.with_extension("png"),
         out.with_extension("vs_reference.png"),
     ] {
@@ -185,32 +205,26 @@ fn capture_names_a_missing_frame() {
 #[test]
 fn a_virtual_phone_session_renders_the_ar_composite() {
     let out = std::env::temp_dir().join(format!("arlight-session-{}.png", std::process::id()));
-    let run = arlight()
-        .args([
-            "render",
-            "--session",
-            "5",
-            "--session-cube",
-            "16",
-            "--quality",
-            "low",
-            "--width",
-            "96",
-            "--height",
-            "72",
-            "--spheres",
-            "4",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "session failed:\n{stdout}\n{stderr}");
-    assert!(
-        !stderr.contains("vulkan:"),
-        "validation messages:\n{stderr}"
+    let stdout = run_clean(
+        arlight()
+            .args([
+                "render",
+                "--session",
+                "5",
+                "--session-cube",
+                "16",
+                "--quality",
+                "low",
+                "--width",
+                "96",
+                "--height",
+                "72",
+                "--spheres",
+                "4",
+                "--out",
+            ])
+            .arg(&out),
+        "session failed",
     );
     let coverage = number_after(&stdout, "coverage");
     assert!(coverage > 20.0 && coverage <= 100.0, "{coverage}\n{stdout}");
@@ -222,49 +236,28 @@ fn a_virtual_phone_session_renders_the_ar_composite() {
 
 #[test]
 fn profile_trace_holds_every_pass_of_every_frame() {
-    use renderer::spheres::json;
     let dir = std::env::temp_dir();
     let trace = dir.join(format!("arlight-trace-{}.json", std::process::id()));
     let csv = dir.join(format!("arlight-profile-{}.csv", std::process::id()));
+    let summary = dir.join(format!("arlight-profile-{}.json", std::process::id()));
     let frames = 5;
-    let run = arlight()
-        .args([
-            "profile", "--frames", "5", "--width", "96", "--height", "72", "--cube", "16",
-        ])
-        .args(["--spheres", "4", "--trace"])
-        .arg(&trace)
-        .arg("--csv")
-        .arg(&csv)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "profile failed:\n{stdout}\n{stderr}");
-    assert!(
-        !stderr.contains("vulkan:"),
-        "validation messages:\n{stderr}"
+    let stdout = run_clean(
+        arlight()
+            .args([
+                "profile", "--frames", "5", "--width", "96", "--height", "72", "--cube", "16",
+            ])
+            .args(["--spheres", "4", "--trace"])
+            .arg(&trace)
+            .arg("--csv")
+            .arg(&csv)
+            .arg("--json")
+            .arg(&summary),
+        "profile failed",
     );
     let text = std::fs::read_to_string(&trace).unwrap();
-    let root = json::parse(&text).unwrap_or_else(|e| panic!("trace is not JSON: {e}"));
-    let events = root
-        .as_object()
-        .unwrap()
-        .iter()
-        .find(|(k, _)| k == "traceEvents")
-        .unwrap()
-        .1
-        .as_array()
-        .unwrap();
-    let field = |e: &json::Value, k: &str| -> Option<String> {
-        e.as_object()?
-            .iter()
-            .find(|(n, _)| n == k)
-            .map(|(_, v)| match v {
-                json::Value::Number(n) => n.clone(),
-                json::Value::String(s) => s.clone(),
-                _ => String::new(),
-            })
-    };
+    let root: serde_json::Value =
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("trace is not JSON: {e}"));
+    let events = root["traceEvents"].as_array().unwrap();
     let passes = [
         "capture",
         "cube MIP update",
@@ -273,24 +266,21 @@ fn profile_trace_holds_every_pass_of_every_frame() {
         "forward",
         "readback",
     ];
-    let mut gpu: Vec<(String, usize, f64, f64)> = Vec::new();
-    for e in events {
-        if field(e, "cat").as_deref() != Some("gpu") {
-            continue;
-        }
-        let frame: usize = e
-            .as_object()
-            .unwrap()
-            .iter()
-            .find(|(k, _)| k == "args")
-            .and_then(|(_, a)| field(a, "frame"))
-            .unwrap()
-            .parse()
-            .unwrap();
-        let ts: f64 = field(e, "ts").unwrap().parse().unwrap();
-        let dur: f64 = field(e, "dur").unwrap().parse().unwrap();
-        gpu.push((field(e, "name").unwrap(), frame, ts, dur));
-    }
+    // (name, frame, start ns, duration ns): the trace's microseconds are exact to the nanosecond.
+    let ns = |v: &serde_json::Value| {
+        let us = v.as_f64().unwrap();
+        assert!(us >= 0.0, "negative time {us}");
+        (us * 1e3).round() as u64
+    };
+    let mut gpu: Vec<(String, usize, u64, u64)> = events
+        .iter()
+        .filter(|e| e["cat"] == "gpu")
+        .map(|e| {
+            let frame = e["args"]["frame"].as_u64().unwrap() as usize;
+            let name = e["name"].as_str().unwrap().to_owned();
+            (name, frame, ns(&e["ts"]), ns(&e["dur"]))
+        })
+        .collect();
     for p in passes {
         for f in 0..frames {
             let n = gpu.iter().filter(|g| g.0 == p && g.1 == f).count();
@@ -300,19 +290,44 @@ fn profile_trace_holds_every_pass_of_every_frame() {
     assert_eq!(gpu.len(), passes.len() * frames);
     for f in 0..frames {
         let mut in_frame: Vec<_> = gpu.iter().filter(|g| g.1 == f).collect();
-        in_frame.sort_by(|a, b| a.2.total_cmp(&b.2));
+        in_frame.sort_by_key(|g| g.2);
         let order: Vec<&str> = in_frame.iter().map(|g| g.0.as_str()).collect();
         assert_eq!(order, passes, "frame {f} out of order");
-        for w in in_frame.windows(2) {
-            assert!(
-                w[0].3 >= 0.0 && w[1].2 + 1e-3 >= w[0].2 + w[0].3,
-                "overlap in frame {f}"
-            );
-        }
     }
-    // The printed medians are the trace's.
+    // No two GPU events overlap, within a frame or across frames, to the nanosecond.
+    gpu.sort_by_key(|g| g.2);
+    for w in gpu.windows(2) {
+        assert!(
+            w[1].2 >= w[0].2 + w[0].3,
+            "{} of frame {} overlaps {} of frame {}",
+            w[1].0,
+            w[1].1,
+            w[0].0,
+            w[0].1
+        );
+    }
+    // The printed medians are the trace's, and the JSON summary's.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(json["frames"], frames);
+    assert!(json["device"].as_str().is_some_and(|d| !d.is_empty()));
+    for key in ["gpu_frame_ms", "cpu_frame_ms"] {
+        let q = &json[key];
+        let (m, p95, p99) = (q["median"].as_f64(), q["p95"].as_f64(), q["p99"].as_f64());
+        assert!(
+            matches!((m, p95, p99), (Some(m), Some(a), Some(b)) if 0.0 < m && m <= a && a <= b),
+            "{key}: {q}"
+        );
+    }
+    let listed = json["passes"].as_array().unwrap();
+    assert_eq!(listed.len(), passes.len());
+    let mut shares = 0.0;
     for p in passes {
-        let mut d: Vec<f64> = gpu.iter().filter(|g| g.0 == p).map(|g| g.3 / 1e3).collect();
+        let mut d: Vec<f64> = gpu
+            .iter()
+            .filter(|g| g.0 == p)
+            .map(|g| g.3 as f64 / 1e6)
+            .collect();
         d.sort_by(f64::total_cmp);
         let median = d[d.len().div_ceil(2) - 1];
         let line = stdout
@@ -329,23 +344,40 @@ fn profile_trace_holds_every_pass_of_every_frame() {
             (printed - median).abs() <= 1e-3 + 1e-3 * median,
             "{p}: printed {printed}, trace {median}"
         );
+        let entry = listed.iter().find(|e| e["name"] == p).unwrap();
+        let stage = match p {
+            "capture" => "capture",
+            "forward" => "forward",
+            "readback" => "other",
+            _ => "lighting",
+        };
+        assert_eq!(entry["stage"], stage, "{p}");
+        let json_median = entry["median_ms"].as_f64().unwrap();
+        assert!(
+            (json_median - median).abs() <= 1e-9 + 1e-9 * median,
+            "{p}: {json_median} against {median}"
+        );
+        assert!(entry["p95_ms"].as_f64().unwrap() >= json_median);
+        assert!(entry["p99_ms"].as_f64().unwrap() >= entry["p95_ms"].as_f64().unwrap());
+        shares += entry["share"].as_f64().unwrap();
     }
+    assert!(
+        shares > 0.5,
+        "shares of the median frame add up to {shares}"
+    );
     assert!(std::fs::read_to_string(&csv).unwrap().lines().count() > passes.len() * frames);
-    let _ = std::fs::remove_file(&trace);
-    let _ = std::fs::remove_file(&csv);
+    for f in [&trace, &csv, &summary] {
+        let _ = std::fs::remove_file(f);
+    }
 }
 
 #[test]
 fn a_quick_report_regenerates_every_section() {
     let docs = std::env::temp_dir().join(format!("arlight-report-{}", std::process::id()));
-    let run = arlight()
-        .args(["report", "--quick", "--docs"])
-        .arg(&docs)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "report failed:\n{stdout}\n{stderr}");
+    run_clean(
+        arlight().args(["report", "--quick", "--docs"]).arg(&docs),
+        "report failed",
+    );
     let report = std::fs::read_to_string(docs.join("REPORT.md")).unwrap();
     for section in [
         "## Image-based lighting",
@@ -424,45 +456,35 @@ fn the_window_presents_what_the_headless_session_renders_and_survives_resizes() 
     let shot = dir.join(format!("arlight-view-{}.png", std::process::id()));
     let headless = dir.join(format!("arlight-still-{}.png", std::process::id()));
     let common = ["--width", "160", "--height", "120", "--spheres", "4"];
-    let run = arlight()
-        .env("DISPLAY", &x.display)
-        .args(["view", "--frames", "4", "--still", "--cube", "16"])
-        .args(common)
-        .arg("--screenshot")
-        .arg(&shot)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "view failed:\n{stdout}\n{stderr}");
-    assert!(
-        !stderr.contains("vulkan:"),
-        "validation messages:\n{stderr}"
+    let stdout = run_clean(
+        arlight()
+            .env("DISPLAY", &x.display)
+            .args(["view", "--frames", "4", "--still", "--cube", "16"])
+            .args(common)
+            .arg("--screenshot")
+            .arg(&shot),
+        "view failed",
     );
     assert!(
         stdout.contains("presented 4 frames, 1 swapchain"),
         "{stdout}"
     );
-    let run = arlight()
-        .args([
-            "render",
-            "--session",
-            "4",
-            "--session-path",
-            "still",
-            "--session-cube",
-            "16",
-        ])
-        .args(["--quality", "low"])
-        .args(common)
-        .arg("--out")
-        .arg(&headless)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    run_clean(
+        arlight()
+            .args([
+                "render",
+                "--session",
+                "4",
+                "--session-path",
+                "still",
+                "--session-cube",
+                "16",
+            ])
+            .args(["--quality", "low"])
+            .args(common)
+            .arg("--out")
+            .arg(&headless),
+        "headless render failed",
     );
     let a = image::open(&shot).unwrap().to_rgb8();
     let b = image::open(&headless).unwrap().to_rgb8();
@@ -480,21 +502,12 @@ fn the_window_presents_what_the_headless_session_renders_and_survives_resizes() 
     // The same pass on the same device: equal up to the swapchain's BGRA vs RGBA attachment.
     assert!(worst <= 1 && mean < 0.05, "worst {worst}, mean {mean}");
     // Resizes every 3 frames (to odd sizes too) keep presenting, validation-clean.
-    let run = arlight()
-        .env("DISPLAY", &x.display)
-        .args(["view", "--frames", "12", "--resize-test", "--cube", "16"])
-        .args(common)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(
-        run.status.success(),
-        "resizing view failed:\n{stdout}\n{stderr}"
-    );
-    assert!(
-        !stderr.contains("vulkan:"),
-        "validation messages:\n{stderr}"
+    let stdout = run_clean(
+        arlight()
+            .env("DISPLAY", &x.display)
+            .args(["view", "--frames", "12", "--resize-test", "--cube", "16"])
+            .args(common),
+        "resizing view failed",
     );
     assert!(stdout.contains("presented 12 frames"), "{stdout}");
     let swapchains = number_after(&stdout, "frames,");
@@ -509,19 +522,13 @@ fn the_window_presents_what_the_headless_session_renders_and_survives_resizes() 
 #[test]
 fn a_short_soak_keeps_memory_flat() {
     // 300 frames here (the 10 000-frame soak is in the README); validation on.
-    let run = arlight()
-        .args([
-            "profile", "--soak", "--frames", "300", "--width", "64", "--height", "48",
-        ])
-        .args(["--cube", "16", "--spheres", "4", "--max-growth-mib", "8"])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "soak failed:\n{stdout}\n{stderr}");
-    assert!(
-        !stderr.contains("vulkan:"),
-        "validation messages:\n{stderr}"
+    let stdout = run_clean(
+        arlight()
+            .args([
+                "profile", "--soak", "--frames", "300", "--width", "64", "--height", "48",
+            ])
+            .args(["--cube", "16", "--spheres", "4", "--max-growth-mib", "8"]),
+        "soak failed",
     );
     assert!(
         number_after(&stdout, "growth after warm-up:") <= 8.0,

@@ -114,19 +114,14 @@ impl Display {
             let images = self.swapchain_fn.get_swapchain_images(self.swapchain)?;
             let (w, h) = (plan.image_extent.width, plan.image_extent.height);
             for &image in &images {
-                let view = ctx.device.create_image_view(
-                    &vk::ImageViewCreateInfo::default()
-                        .image(image)
-                        .view_type(vk::ImageViewType::TYPE_2D)
-                        .format(format.format)
-                        .subresource_range(vk::ImageSubresourceRange {
-                            aspect_mask: vk::ImageAspectFlags::COLOR,
-                            base_mip_level: 0,
-                            level_count: 1,
-                            base_array_layer: 0,
-                            layer_count: 1,
-                        }),
-                    None,
+                let view = renderer::gpu::create_view(
+                    ctx,
+                    image,
+                    format.format,
+                    vk::ImageViewType::TYPE_2D,
+                    0,
+                    1,
+                    1,
                 )?;
                 self.views.push(view);
                 self.targets

@@ -8,15 +8,14 @@ use renderer::ash::{khr, vk};
 use renderer::capture::{self, Capture, CaptureSettings, FrameCamera, FrameDesc};
 use renderer::context::{Context, ContextDesc};
 use renderer::convolve::{IblDesc, Quality};
-use renderer::environment::Faces;
 use renderer::forward::{self, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
-use renderer::gpu::Timestamps;
+use renderer::frame::{self, ForwardDraw, FrameSlot, FrameWork, Stage};
 use renderer::render::{self, Lighting, PassTimes};
 use renderer::shadows::{self, LuminanceBound, ShadowGpu, ShadowSettings};
 use renderer::spheres::{self, SphereRule};
 use renderer::{envmap, model};
 
-use super::systrace::section;
+use super::systrace::Section;
 use crate::profile::{Trace, Track};
 use crate::scene::{ModelFrame, ViewMatrices, OBJECT_HEIGHT_M};
 
@@ -41,12 +40,9 @@ pub struct Gpu {
     /// Created with the first camera frame: it clears the cube to "nothing seen".
     pub capture: Option<Capture>,
     pub shadows: Option<ShadowGpu>,
-    pub cmd: vk::CommandBuffer,
-    pub fence: vk::Fence,
+    /// The frame's command buffer, fence and timestamps.
+    slot: FrameSlot,
     pub acquired: vk::Semaphore,
-    ts: Timestamps,
-    /// Commands submitted and not yet waited for.
-    in_flight: bool,
 }
 
 impl Gpu {
@@ -70,7 +66,7 @@ impl Gpu {
             vk::ImageLayout::PRESENT_SRC_KHR,
             &lighting.env,
             &lighting.ibl,
-            // The environment cube is the background (FrameUniforms::background = 0): the camera
+            // The environment cube is the background (FrameUniforms::camera_background = 0): the camera
             // frame (capture's decoded image) is looked up through view_proj, which here is the
             // display's pre-rotated view, not the sensor's image (see README).
             None,
@@ -90,20 +86,12 @@ impl Gpu {
                 None
             }
         };
-        let d = &ctx.device;
+        let slot = FrameSlot::new(&ctx, "app frame")?;
         // SAFETY: plain object creation on a live device; freed in `destroy`.
-        let (cmd, fence, acquired) = unsafe {
-            let cmd = d.allocate_command_buffers(
-                &vk::CommandBufferAllocateInfo::default()
-                    .command_pool(ctx.command_pool)
-                    .level(vk::CommandBufferLevel::PRIMARY)
-                    .command_buffer_count(1),
-            )?[0];
-            let fence = d.create_fence(&vk::FenceCreateInfo::default(), None)?;
-            let acquired = d.create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?;
-            (cmd, fence, acquired)
+        let acquired = unsafe {
+            ctx.device
+                .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
         };
-        let ts = Timestamps::new(&ctx, 8)?;
         Ok(Gpu {
             ctx,
             lighting,
@@ -112,28 +100,21 @@ impl Gpu {
             model: frame,
             capture: None,
             shadows,
-            cmd,
-            fence,
+            slot,
             acquired,
-            ts,
-            in_flight: false,
         })
     }
 
     /// Waits for the last submitted frame and returns its GPU pass times.
     pub fn wait(&mut self) -> Result<PassTimes> {
-        if !self.in_flight {
+        let waited = self
+            .slot
+            .wait(&self.ctx, 5_000_000_000)
+            .context("waiting for the previous frame")?;
+        if !waited {
             return Ok(Vec::new());
         }
-        let d = &self.ctx.device;
-        // SAFETY: the fence belongs to this device; bounded wait.
-        unsafe {
-            d.wait_for_fences(&[self.fence], true, 5_000_000_000)
-                .context("waiting for the previous frame")?;
-            d.reset_fences(&[self.fence])?;
-        }
-        self.in_flight = false;
-        self.ts.read(&self.ctx)
+        self.slot.ts.read(&self.ctx)
     }
 
     /// Replaces the acquire semaphore, which a frame that failed between acquire and submit may
@@ -168,9 +149,9 @@ impl Gpu {
         c.submit_frame(&self.ctx, name, desc, planes, camera)
     }
 
-    /// Records the frame: capture (when a camera frame was submitted), the lighting update of the
-    /// faces it changed, the forward pass into `target`. Each between GPU timestamps, inside an
-    /// ATrace section, and spanned on the trace's CPU track.
+    /// Records the frame (`renderer::frame::record_frame`): capture (when a camera frame was
+    /// submitted), the lighting update of the faces it changed, the forward pass into `target`.
+    /// Each stage's recording sits in an ATrace section and is spanned on the trace's CPU track.
     pub fn record(
         &mut self,
         target: &Target,
@@ -185,70 +166,46 @@ impl Gpu {
             scene,
             capture,
             shadows,
-            cmd,
-            ts,
+            slot,
             ..
         } = self;
-        let (ctx, lighting, cmd): (&Context, &Lighting, _) = (ctx, lighting, *cmd);
-        // SAFETY: the command buffer is idle (the fence was waited for) and reset here.
-        unsafe {
-            ctx.device
-                .reset_command_buffer(cmd, vk::CommandBufferResetFlags::empty())?;
-            ctx.device.begin_command_buffer(
-                cmd,
-                &vk::CommandBufferBeginInfo::default()
-                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
-            )?;
-        }
-        ts.reset(ctx, cmd);
-        let t0 = super::systrace::monotonic_ns();
-        let faces = match capture.as_mut() {
-            Some(c) => section(c"arlight: record capture", || {
-                ts.pass(ctx, cmd, "capture", || {
-                    capture::record_capture(ctx, cmd, c, &lighting.env)
-                })
+        let cmd = slot.begin(ctx)?;
+        let work = FrameWork {
+            capture: capture.as_mut(),
+            lighting,
+            forward: Some(ForwardDraw {
+                pass,
+                target,
+                scene,
+                shadows: shadows.as_mut(),
+                uniforms,
             }),
-            None => Faces::NONE,
+            readback: None,
         };
-        let t1 = super::systrace::monotonic_ns();
-        section(c"arlight: record lighting update", || {
-            render::record_lighting_update(ctx, cmd, lighting, faces, ts)
-        });
-        let t2 = super::systrace::monotonic_ns();
-        section(c"arlight: record forward", || {
-            ts.pass(ctx, cmd, "forward", || {
-                forward::record_forward(ctx, cmd, pass, target, scene, shadows.as_mut(), uniforms)
-            })
-        })?;
-        let t3 = super::systrace::monotonic_ns();
-        // SAFETY: recording started above.
-        unsafe { ctx.device.end_command_buffer(cmd)? };
-        trace.span("record capture", Track::Cpu, t0, t1, frame);
-        trace.span("record lighting update", Track::Cpu, t1, t2, frame);
-        trace.span("record forward", Track::Cpu, t2, t3, frame);
+        // Each stage's span ends where the next begins; the section guard likewise.
+        let mut open: Option<(Stage, i64, Section)> = None;
+        let mut on_stage = |stage: Stage| {
+            let now = super::systrace::monotonic_ns();
+            if let Some((s, t0, section)) = open.take() {
+                drop(section);
+                trace.span(record_span(s), Track::Cpu, t0, now, frame);
+            }
+            if let Some(name) = record_section(stage) {
+                open = Some((stage, now, Section::begin(name)));
+            }
+        };
+        frame::record_frame(ctx, cmd, &mut slot.ts, work, &mut on_stage)?;
         Ok(())
     }
 
     /// Submits the recorded frame: waits for `acquired` before writing the swapchain image,
-    /// signals `rendered` for the present and the fence for the next frame.
+    /// signals `rendered` for the present and the slot's fence for the next frame.
     pub fn submit(&mut self, rendered: vk::Semaphore) -> Result<()> {
-        let waits = [self.acquired];
-        let stages = [vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT];
-        let cmds = [self.cmd];
-        let signals = [rendered];
-        let submit = [vk::SubmitInfo::default()
-            .wait_semaphores(&waits)
-            .wait_dst_stage_mask(&stages)
-            .command_buffers(&cmds)
-            .signal_semaphores(&signals)];
-        // SAFETY: all handles belong to this device; the fence is unsignalled (reset in `wait`).
-        unsafe {
-            self.ctx
-                .device
-                .queue_submit(self.ctx.queue, &submit, self.fence)?
-        };
-        self.in_flight = true;
-        Ok(())
+        let acquired = (
+            self.acquired,
+            vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT,
+        );
+        self.slot.submit(&self.ctx, &[acquired], &[rendered])
     }
 
     /// The frame uniforms of the view (exposure: the camera's, see `exposure::display_exposure`).
@@ -278,11 +235,8 @@ impl Gpu {
         unsafe {
             let _ = ctx.device.device_wait_idle();
             ctx.device.destroy_semaphore(self.acquired, None);
-            ctx.device.destroy_fence(self.fence, None);
-            ctx.device
-                .free_command_buffers(ctx.command_pool, &[self.cmd]);
         }
-        self.ts.destroy(ctx);
+        self.slot.destroy(ctx);
         if let Some(c) = self.capture.take() {
             c.destroy(ctx);
         }
@@ -292,6 +246,28 @@ impl Gpu {
         self.scene.destroy(ctx);
         self.pass.destroy(ctx);
         self.lighting.destroy(ctx);
+    }
+}
+
+/// The ATrace section of a stage's recording (none after the last).
+fn record_section(stage: Stage) -> Option<&'static std::ffi::CStr> {
+    match stage {
+        Stage::Capture => Some(c"arlight: record capture"),
+        Stage::Lighting => Some(c"arlight: record lighting update"),
+        Stage::Forward => Some(c"arlight: record forward"),
+        Stage::Readback => Some(c"arlight: record readback"),
+        Stage::Done => None,
+    }
+}
+
+/// The trace's CPU span of a stage's recording.
+fn record_span(stage: Stage) -> &'static str {
+    match stage {
+        Stage::Capture => "record capture",
+        Stage::Lighting => "record lighting update",
+        Stage::Forward => "record forward",
+        Stage::Readback => "record readback",
+        Stage::Done => "",
     }
 }
 

@@ -1,0 +1,239 @@
+//! The model on the GPU: vertex and index buffers, textures with their MIP chains, and one
+//! material descriptor set per material.
+
+use super::*;
+
+/// A 1x1 black RGBA8 texture, sampled (SHADER_READ_ONLY_OPTIMAL).
+pub(super) fn create_black_texture(ctx: &Context) -> Result<Image> {
+    let t = Texture {
+        width: 1,
+        height: 1,
+        rgba8: vec![0, 0, 0, 255],
+        srgb: false,
+        name: "no camera frame".into(),
+    };
+    let mut staging = None;
+    let image = ctx.run_commands(|cmd| {
+        let (image, s) = record_texture(ctx, cmd, &t)?;
+        staging = Some(s);
+        Ok(image)
+    });
+    if let Some(s) = staging {
+        gpu::destroy_buffer(ctx, s);
+    }
+    image
+}
+
+fn texture_format(t: &Texture) -> vk::Format {
+    if t.srgb {
+        vk::Format::R8G8B8A8_SRGB
+    } else {
+        vk::Format::R8G8B8A8_UNORM
+    }
+}
+
+/// Records the upload of an RGBA8 texture and its MIP chain (blits; R8G8B8A8 UNORM/SRGB support
+/// BLIT_SRC/DST and linear filtering on every Vulkan device, spec 34.3). Returns the staging buffer.
+fn record_texture(ctx: &Context, cmd: vk::CommandBuffer, t: &Texture) -> Result<(Image, Buffer)> {
+    let levels = 32 - t.width.max(t.height).max(1).leading_zeros();
+    let image = gpu::create_image(
+        ctx,
+        &ImageDesc {
+            name: &t.name,
+            format: texture_format(t),
+            extent: vk::Extent2D {
+                width: t.width,
+                height: t.height,
+            },
+            levels,
+            cube: false,
+            samples: vk::SampleCountFlags::TYPE_1,
+            usage: vk::ImageUsageFlags::SAMPLED
+                | vk::ImageUsageFlags::TRANSFER_DST
+                | vk::ImageUsageFlags::TRANSFER_SRC,
+        },
+    )?;
+    let staging = gpu::record_upload_image(ctx, cmd, &image, &t.rgba8)?;
+    let (mut w, mut h) = (t.width as i32, t.height as i32);
+    for level in 1..levels {
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            image.handle,
+            gpu::level_range(&image, level - 1),
+            state::TRANSFER_DST,
+            state::TRANSFER_SRC,
+        );
+        let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
+        let sub = |mip_level| vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            mip_level,
+            base_array_layer: 0,
+            layer_count: 1,
+        };
+        let blit = vk::ImageBlit::default()
+            .src_subresource(sub(level - 1))
+            .src_offsets([vk::Offset3D::default(), vk::Offset3D { x: w, y: h, z: 1 }])
+            .dst_subresource(sub(level))
+            .dst_offsets([vk::Offset3D::default(), vk::Offset3D { x: nw, y: nh, z: 1 }]);
+        unsafe {
+            ctx.device.cmd_blit_image(
+                cmd,
+                image.handle,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                image.handle,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &[blit],
+                vk::Filter::LINEAR,
+            )
+        };
+        (w, h) = (nw, nh);
+    }
+    for level in 0..levels {
+        let from = if level + 1 == levels {
+            state::TRANSFER_DST
+        } else {
+            state::TRANSFER_SRC
+        };
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            image.handle,
+            gpu::level_range(&image, level),
+            from,
+            state::FRAGMENT_SAMPLED,
+        );
+    }
+    Ok((image, staging))
+}
+
+impl SceneGpu {
+    pub fn upload(ctx: &Context, pass: &ForwardPass, model: &Model) -> Result<SceneGpu> {
+        let vertices = gpu::create_buffer_with_data(
+            ctx,
+            &model.vertices,
+            vk::BufferUsageFlags::VERTEX_BUFFER,
+            "vertices",
+        )?;
+        let indices = gpu::create_buffer_with_data(
+            ctx,
+            &model.indices,
+            vk::BufferUsageFlags::INDEX_BUFFER,
+            "indices",
+        )?;
+        let white = Texture {
+            width: 1,
+            height: 1,
+            rgba8: vec![255; 4],
+            srgb: false,
+            name: "default white".into(),
+        };
+        let flat = Texture {
+            width: 1,
+            height: 1,
+            rgba8: vec![128, 128, 255, 255],
+            srgb: false,
+            name: "default normal".into(),
+        };
+        let (textures, defaults) = ctx
+            .run_commands(|cmd| {
+                let mut staging = Vec::new();
+                let mut images = Vec::new();
+                for t in model.textures.iter().chain([&white, &flat]) {
+                    let (image, s) = record_texture(ctx, cmd, t)?;
+                    images.push(image);
+                    staging.push(s);
+                }
+                Ok((images, staging))
+            })
+            .map(|(mut images, staging)| {
+                for s in staging {
+                    gpu::destroy_buffer(ctx, s);
+                }
+                let flat = images.pop().unwrap();
+                let white = images.pop().unwrap();
+                (images, [white, flat])
+            })?;
+        let sampler = gpu::create_sampler(
+            ctx,
+            vk::SamplerAddressMode::REPEAT,
+            vk::LOD_CLAMP_NONE,
+            "material textures",
+        )?;
+        let view = |index: Option<usize>, fallback: &Image| {
+            index
+                .and_then(|i| textures.get(i))
+                .map_or(fallback.view, |t| t.view)
+        };
+        let mut material_sets = Vec::new();
+        for m in &model.materials {
+            let binds = [
+                Bind::Sampled(view(m.base_color_texture, &defaults[0]), sampler),
+                Bind::Sampled(view(m.metallic_roughness_texture, &defaults[0]), sampler),
+                Bind::Sampled(view(m.normal_texture, &defaults[1]), sampler),
+                Bind::Sampled(view(m.occlusion_texture, &defaults[0]), sampler),
+                Bind::Sampled(view(m.emissive_texture, &defaults[0]), sampler),
+            ];
+            let set = gpu::allocate_set(ctx, pass.material_layout, &binds)?;
+            ctx.name(set, "material");
+            material_sets.push(set);
+        }
+        let draws = model
+            .primitives
+            .iter()
+            .map(|p| {
+                let m = &model.materials[p.material];
+                let cutoff = if m.alpha_mode == AlphaMode::Mask {
+                    m.alpha_cutoff
+                } else {
+                    -1.0
+                };
+                Draw {
+                    first_index: p.first_index,
+                    index_count: p.index_count,
+                    material: p.material,
+                    push: MaterialPush {
+                        base_color: m.base_color_factor,
+                        emissive_normal_scale: [
+                            m.emissive_factor[0],
+                            m.emissive_factor[1],
+                            m.emissive_factor[2],
+                            m.normal_scale,
+                        ],
+                        metal_rough_occ_cutoff: [
+                            m.metallic_factor,
+                            m.roughness_factor,
+                            m.occlusion_strength,
+                            cutoff,
+                        ],
+                        flags: m.normal_texture.is_some() as u32,
+                        _pad: [0; 3],
+                    },
+                    double_sided: m.double_sided,
+                    blend: m.alpha_mode == AlphaMode::Blend,
+                }
+            })
+            .collect();
+        Ok(SceneGpu {
+            vertices,
+            indices,
+            textures,
+            defaults,
+            sampler,
+            material_sets,
+            draws,
+        })
+    }
+
+    pub fn destroy(self, ctx: &Context) {
+        for s in self.material_sets {
+            gpu::free_set(ctx, s);
+        }
+        unsafe { ctx.device.destroy_sampler(self.sampler, None) };
+        for t in self.textures.into_iter().chain(self.defaults) {
+            gpu::destroy_image(ctx, t);
+        }
+        gpu::destroy_buffer(ctx, self.vertices);
+        gpu::destroy_buffer(ctx, self.indices);
+    }
+}

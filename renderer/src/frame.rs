@@ -1,0 +1,230 @@
+//! One frame of the pipeline, recorded the same way by every caller (`arlight render`, `profile`,
+//! `view`, the desktop AR session and the Android app): the capture of a submitted camera frame,
+//! the lighting update of what it changed, the forward pass, a readback. Each stage sits between
+//! GPU timestamps of its name, inside a debug label (`gpu::Timestamps::pass`). A `FrameSlot` is
+//! the per-frame state that goes with it: a command buffer, its fence and its timestamps.
+
+use crate::capture::{self, Capture};
+use crate::context::Context;
+use crate::convolve::{self, Lighting};
+use crate::environment::Faces;
+use crate::forward::{self, ForwardPass, FrameUniforms, SceneGpu, Target};
+use crate::gpu::{Buffer, Timestamps};
+use crate::shadows::ShadowGpu;
+use anyhow::{anyhow, bail, Result};
+use ash::vk;
+
+/// The forward pass's inputs for one frame.
+pub struct ForwardDraw<'a> {
+    pub pass: &'a mut ForwardPass,
+    pub target: &'a Target,
+    pub scene: &'a SceneGpu,
+    pub shadows: Option<&'a mut ShadowGpu>,
+    pub uniforms: &'a FrameUniforms,
+}
+
+/// What one frame records. Stages without their inputs are skipped: no capture without a
+/// `Capture` (or without a submitted camera frame), no lighting work when no face changed, no
+/// forward pass without a `ForwardDraw`, no readback without a buffer.
+pub struct FrameWork<'a> {
+    pub capture: Option<&'a mut Capture>,
+    pub lighting: &'a Lighting,
+    pub forward: Option<ForwardDraw<'a>>,
+    /// The target's output is copied here after the pass (TRANSFER_SRC_OPTIMAL final layout).
+    pub readback: Option<&'a Buffer>,
+}
+
+/// A stage of `record_frame`, as its `on_stage` callback sees it begin.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    Capture,
+    Lighting,
+    Forward,
+    Readback,
+    /// Everything is recorded.
+    Done,
+}
+
+impl Stage {
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Capture => "capture",
+            Stage::Lighting => "lighting update",
+            Stage::Forward => "forward",
+            Stage::Readback => "readback",
+            Stage::Done => "done",
+        }
+    }
+}
+
+/// Records `work` into `cmd` (recording, `ts` reset in it). `on_stage` is called as each stage
+/// begins and once at the end (`Stage::Done`): CPU-side tracing of the recording. Returns the
+/// faces the capture changed (their MIP chains and the convolutions were recorded too).
+pub fn record_frame(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    ts: &mut Timestamps,
+    work: FrameWork,
+    on_stage: &mut dyn FnMut(Stage),
+) -> Result<Faces> {
+    let FrameWork {
+        capture,
+        lighting,
+        forward,
+        readback,
+    } = work;
+    let mut changed = Faces::NONE;
+    if let Some(cap) = capture {
+        on_stage(Stage::Capture);
+        changed = ts.pass(ctx, cmd, "capture", || {
+            capture::record_capture(ctx, cmd, cap, &lighting.env)
+        });
+    }
+    on_stage(Stage::Lighting);
+    convolve::record_lighting_update(ctx, cmd, lighting, changed, ts);
+    if let Some(f) = forward {
+        on_stage(Stage::Forward);
+        ts.pass(ctx, cmd, "forward", || {
+            forward::record_forward(ctx, cmd, f.pass, f.target, f.scene, f.shadows, f.uniforms)
+        })?;
+        if let Some(buffer) = readback {
+            on_stage(Stage::Readback);
+            ts.pass(ctx, cmd, "readback", || {
+                forward::record_readback(ctx, cmd, f.target, buffer)
+            });
+        }
+    }
+    on_stage(Stage::Done);
+    Ok(changed)
+}
+
+/// The per-frame state of a frame in flight: a command buffer, the fence its submission
+/// signals, and the timestamps of its passes (read once the fence is waited for).
+pub struct FrameSlot {
+    pub cmd: vk::CommandBuffer,
+    pub fence: vk::Fence,
+    pub ts: Timestamps,
+    in_flight: bool,
+}
+
+impl FrameSlot {
+    /// A slot whose objects are named `name` (RenderDoc, validation messages).
+    pub fn new(ctx: &Context, name: &str) -> Result<FrameSlot> {
+        let d = &ctx.device;
+        // SAFETY: plain object creation on a live device; each is freed on the error paths
+        // below or in `destroy`.
+        let cmd = unsafe {
+            d.allocate_command_buffers(
+                &vk::CommandBufferAllocateInfo::default()
+                    .command_pool(ctx.command_pool)
+                    .level(vk::CommandBufferLevel::PRIMARY)
+                    .command_buffer_count(1),
+            )?[0]
+        };
+        let fence = match unsafe { d.create_fence(&vk::FenceCreateInfo::default(), None) } {
+            Ok(f) => f,
+            Err(e) => {
+                unsafe { d.free_command_buffers(ctx.command_pool, &[cmd]) };
+                return Err(e.into());
+            }
+        };
+        let ts = match Timestamps::new(ctx, 8) {
+            Ok(t) => t,
+            Err(e) => {
+                unsafe {
+                    d.destroy_fence(fence, None);
+                    d.free_command_buffers(ctx.command_pool, &[cmd]);
+                }
+                return Err(e);
+            }
+        };
+        ctx.name(cmd, name);
+        ctx.name(fence, name);
+        Ok(FrameSlot {
+            cmd,
+            fence,
+            ts,
+            in_flight: false,
+        })
+    }
+
+    /// Resets the command buffer and begins recording it, with the timestamps reset. The slot
+    /// must not be in flight (`wait` first).
+    pub fn begin(&mut self, ctx: &Context) -> Result<vk::CommandBuffer> {
+        if self.in_flight {
+            bail!("a frame slot was begun while its last submission may still run");
+        }
+        // SAFETY: the command buffer is not pending (not in flight, checked above); its pool
+        // allows individual resets (context.rs creates it with RESET_COMMAND_BUFFER).
+        unsafe {
+            ctx.device
+                .reset_command_buffer(self.cmd, vk::CommandBufferResetFlags::empty())?;
+            ctx.device.begin_command_buffer(
+                self.cmd,
+                &vk::CommandBufferBeginInfo::default()
+                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+            )?;
+        }
+        self.ts.reset(ctx, self.cmd);
+        Ok(self.cmd)
+    }
+
+    /// Ends recording and submits, waiting for `waits` (semaphore, stage) and signalling
+    /// `signals` and the slot's fence.
+    pub fn submit(
+        &mut self,
+        ctx: &Context,
+        waits: &[(vk::Semaphore, vk::PipelineStageFlags)],
+        signals: &[vk::Semaphore],
+    ) -> Result<()> {
+        let (wait_semaphores, wait_stages): (Vec<_>, Vec<_>) = waits.iter().copied().unzip();
+        let cmds = [self.cmd];
+        let submit = [vk::SubmitInfo::default()
+            .wait_semaphores(&wait_semaphores)
+            .wait_dst_stage_mask(&wait_stages)
+            .command_buffers(&cmds)
+            .signal_semaphores(signals)];
+        // SAFETY: the buffer is recording (`begin`); the fence is unsignalled (created so, and
+        // reset by `wait` after every signal).
+        unsafe {
+            ctx.device.end_command_buffer(self.cmd)?;
+            ctx.device.queue_submit(ctx.queue, &submit, self.fence)?;
+        }
+        self.in_flight = true;
+        Ok(())
+    }
+
+    /// Waits (at most `timeout_ns`) for the last submission and resets the fence; false when
+    /// nothing was in flight. Its timestamps can be read after a true.
+    pub fn wait(&mut self, ctx: &Context, timeout_ns: u64) -> Result<bool> {
+        if !self.in_flight {
+            return Ok(false);
+        }
+        // SAFETY: the fence belongs to this device; the wait is bounded.
+        match unsafe { ctx.device.wait_for_fences(&[self.fence], true, timeout_ns) } {
+            Ok(()) => {}
+            Err(vk::Result::TIMEOUT) => bail!(
+                "the GPU did not finish a frame within {:.0} s",
+                timeout_ns as f64 * 1e-9
+            ),
+            Err(e) => return Err(anyhow!("waiting for the GPU failed: {e}")),
+        }
+        // SAFETY: signalled and no longer used by a pending submission.
+        unsafe { ctx.device.reset_fences(&[self.fence])? };
+        self.in_flight = false;
+        Ok(true)
+    }
+
+    /// Frees the slot after waiting for its last submission.
+    pub fn destroy(mut self, ctx: &Context) {
+        let _ = self.wait(ctx, 5_000_000_000);
+        // SAFETY: nothing of this slot is pending any more (waited above; on a failed wait the
+        // device is lost and the objects can only be freed).
+        unsafe {
+            ctx.device.destroy_fence(self.fence, None);
+            ctx.device
+                .free_command_buffers(ctx.command_pool, &[self.cmd]);
+        }
+        self.ts.destroy(ctx);
+    }
+}

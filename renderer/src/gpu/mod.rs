@@ -1,0 +1,602 @@
+//! Thin GPU resources (raw ash handles plus their allocation) and the free functions that create,
+//! fill, synchronise and free them. No ownership magic: whoever creates a resource destroys it with
+//! the matching `destroy_*` call. Compute kernels, which describe themselves from their reflected
+//! SPIR-V, are in `kernel`; pass timestamps and labels in `timestamps`.
+
+mod kernel;
+mod timestamps;
+
+pub use kernel::{
+    allocate_set, create_set_layout, free_set, run_queries, sampled, shader_module, Bind, Binding,
+    Kernel, Shader,
+};
+pub use timestamps::{Span, Timestamps};
+
+use crate::context::Context;
+use anyhow::{bail, Context as _, Result};
+use ash::vk;
+use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
+pub use gpu_allocator::MemoryLocation;
+
+pub struct Buffer {
+    pub handle: vk::Buffer,
+    pub allocation: Option<Allocation>,
+    pub size: u64,
+}
+
+pub struct Image {
+    pub handle: vk::Image,
+    /// View of every level and layer (CUBE for cube maps, 2D otherwise).
+    pub view: vk::ImageView,
+    pub memory: ImageMemory,
+    pub format: vk::Format,
+    pub extent: vk::Extent2D,
+    pub levels: u32,
+    pub layers: u32,
+}
+
+pub enum ImageMemory {
+    Allocator(Allocation),
+    /// Lazily allocated memory (tile memory on mobile GPUs) bound by hand: gpu-allocator does not
+    /// place transient attachments in LAZILY_ALLOCATED types.
+    Dedicated(vk::DeviceMemory),
+}
+
+pub fn create_buffer(
+    ctx: &Context,
+    size: u64,
+    usage: vk::BufferUsageFlags,
+    location: MemoryLocation,
+    name: &str,
+) -> Result<Buffer> {
+    let device = &ctx.device;
+    let handle = unsafe {
+        device.create_buffer(
+            &vk::BufferCreateInfo::default()
+                .size(size.max(4))
+                .usage(usage),
+            None,
+        )?
+    };
+    let requirements = unsafe { device.get_buffer_memory_requirements(handle) };
+    let allocation = ctx
+        .allocator
+        .lock()
+        .unwrap()
+        .allocate(&AllocationCreateDesc {
+            name,
+            requirements,
+            location,
+            linear: true,
+            allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+        })
+        .with_context(|| format!("allocating buffer {name} ({size} bytes)"))?;
+    unsafe { device.bind_buffer_memory(handle, allocation.memory(), allocation.offset())? };
+    ctx.name(handle, name);
+    Ok(Buffer {
+        handle,
+        allocation: Some(allocation),
+        size,
+    })
+}
+
+/// A host-visible buffer holding `data` (vertex, index, storage or uniform data read by the GPU).
+pub fn create_buffer_with_data<T: bytemuck::Pod>(
+    ctx: &Context,
+    data: &[T],
+    usage: vk::BufferUsageFlags,
+    name: &str,
+) -> Result<Buffer> {
+    let bytes = std::mem::size_of_val(data) as u64;
+    let mut buffer = create_buffer(ctx, bytes, usage, MemoryLocation::CpuToGpu, name)?;
+    write_buffer(&mut buffer, data)?;
+    Ok(buffer)
+}
+
+pub fn write_buffer<T: bytemuck::Pod>(buffer: &mut Buffer, data: &[T]) -> Result<()> {
+    let src: &[u8] = bytemuck::cast_slice(data);
+    let bytes = src.len();
+    if bytes as u64 > buffer.size {
+        bail!("write of {bytes} bytes into a buffer of {}", buffer.size);
+    }
+    let mapped = buffer
+        .allocation
+        .as_mut()
+        .and_then(|a| a.mapped_slice_mut())
+        .context("buffer is not host visible")?;
+    mapped[..bytes].copy_from_slice(src);
+    Ok(())
+}
+
+/// Reads a host-visible buffer back as `T`s.
+pub fn read_buffer<T: bytemuck::Pod>(buffer: &Buffer, count: usize) -> Result<Vec<T>> {
+    let bytes = count * std::mem::size_of::<T>();
+    let mapped = buffer
+        .allocation
+        .as_ref()
+        .and_then(|a| a.mapped_slice())
+        .context("buffer is not host visible")?;
+    if bytes > mapped.len() {
+        bail!("read of {bytes} bytes from a buffer of {}", mapped.len());
+    }
+    // The mapping's alignment is the allocation's, not T's: copy, do not cast in place.
+    Ok(bytemuck::pod_collect_to_vec(&mapped[..bytes]))
+}
+
+pub fn destroy_buffer(ctx: &Context, buffer: Buffer) {
+    unsafe { ctx.device.destroy_buffer(buffer.handle, None) };
+    if let Some(a) = buffer.allocation {
+        let _ = ctx.allocator.lock().unwrap().free(a);
+    }
+}
+
+#[derive(Clone, Copy)]
+pub struct ImageDesc<'a> {
+    pub name: &'a str,
+    pub format: vk::Format,
+    pub extent: vk::Extent2D,
+    pub levels: u32,
+    pub cube: bool,
+    pub samples: vk::SampleCountFlags,
+    pub usage: vk::ImageUsageFlags,
+}
+
+impl<'a> ImageDesc<'a> {
+    pub fn new_2d(
+        name: &'a str,
+        format: vk::Format,
+        width: u32,
+        height: u32,
+        usage: vk::ImageUsageFlags,
+    ) -> Self {
+        ImageDesc {
+            name,
+            format,
+            extent: vk::Extent2D { width, height },
+            levels: 1,
+            cube: false,
+            samples: vk::SampleCountFlags::TYPE_1,
+            usage,
+        }
+    }
+
+    pub fn new_cube(
+        name: &'a str,
+        format: vk::Format,
+        size: u32,
+        levels: u32,
+        usage: vk::ImageUsageFlags,
+    ) -> Self {
+        ImageDesc {
+            name,
+            format,
+            extent: vk::Extent2D {
+                width: size,
+                height: size,
+            },
+            levels,
+            cube: true,
+            samples: vk::SampleCountFlags::TYPE_1,
+            usage,
+        }
+    }
+}
+
+pub fn aspect_of(format: vk::Format) -> vk::ImageAspectFlags {
+    match format {
+        vk::Format::D16_UNORM | vk::Format::D32_SFLOAT | vk::Format::X8_D24_UNORM_PACK32 => {
+            vk::ImageAspectFlags::DEPTH
+        }
+        vk::Format::D24_UNORM_S8_UINT
+        | vk::Format::D32_SFLOAT_S8_UINT
+        | vk::Format::D16_UNORM_S8_UINT => vk::ImageAspectFlags::DEPTH,
+        _ => vk::ImageAspectFlags::COLOR,
+    }
+}
+
+pub fn create_image(ctx: &Context, desc: &ImageDesc) -> Result<Image> {
+    let device = &ctx.device;
+    let layers = if desc.cube { 6 } else { 1 };
+    let info = vk::ImageCreateInfo::default()
+        .flags(if desc.cube {
+            vk::ImageCreateFlags::CUBE_COMPATIBLE
+        } else {
+            vk::ImageCreateFlags::empty()
+        })
+        .image_type(vk::ImageType::TYPE_2D)
+        .format(desc.format)
+        .extent(vk::Extent3D {
+            width: desc.extent.width,
+            height: desc.extent.height,
+            depth: 1,
+        })
+        .mip_levels(desc.levels)
+        .array_layers(layers)
+        .samples(desc.samples)
+        .tiling(vk::ImageTiling::OPTIMAL)
+        .usage(desc.usage)
+        .initial_layout(vk::ImageLayout::UNDEFINED);
+    let handle = unsafe { device.create_image(&info, None) }
+        .with_context(|| format!("creating image {} ({:?})", desc.name, desc.format))?;
+    let requirements = unsafe { device.get_image_memory_requirements(handle) };
+    // Transient attachments live in lazily allocated memory where the device has it (tile memory on
+    // mobile GPUs: never backed by RAM). Vulkan spec 11.2.1: such memory may only back images with
+    // TRANSIENT_ATTACHMENT usage.
+    let lazy = desc
+        .usage
+        .contains(vk::ImageUsageFlags::TRANSIENT_ATTACHMENT)
+        .then(|| {
+            ctx.find_memory_type(
+                requirements.memory_type_bits,
+                vk::MemoryPropertyFlags::LAZILY_ALLOCATED,
+            )
+        })
+        .flatten();
+    let memory = if let Some(type_index) = lazy {
+        let memory = unsafe {
+            device.allocate_memory(
+                &vk::MemoryAllocateInfo::default()
+                    .allocation_size(requirements.size)
+                    .memory_type_index(type_index),
+                None,
+            )?
+        };
+        unsafe { device.bind_image_memory(handle, memory, 0)? };
+        ImageMemory::Dedicated(memory)
+    } else {
+        let allocation = ctx
+            .allocator
+            .lock()
+            .unwrap()
+            .allocate(&AllocationCreateDesc {
+                name: desc.name,
+                requirements,
+                location: MemoryLocation::GpuOnly,
+                linear: false,
+                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+            })
+            .with_context(|| format!("allocating image {}", desc.name))?;
+        unsafe { device.bind_image_memory(handle, allocation.memory(), allocation.offset())? };
+        ImageMemory::Allocator(allocation)
+    };
+    let view = create_view(
+        ctx,
+        handle,
+        desc.format,
+        if desc.cube {
+            vk::ImageViewType::CUBE
+        } else {
+            vk::ImageViewType::TYPE_2D
+        },
+        0,
+        desc.levels,
+        layers,
+    )?;
+    ctx.name(handle, desc.name);
+    ctx.name(view, desc.name);
+    Ok(Image {
+        handle,
+        view,
+        memory,
+        format: desc.format,
+        extent: desc.extent,
+        levels: desc.levels,
+        layers,
+    })
+}
+
+pub fn create_view(
+    ctx: &Context,
+    image: vk::Image,
+    format: vk::Format,
+    ty: vk::ImageViewType,
+    base_level: u32,
+    levels: u32,
+    layers: u32,
+) -> Result<vk::ImageView> {
+    let info = vk::ImageViewCreateInfo::default()
+        .image(image)
+        .view_type(ty)
+        .format(format)
+        .subresource_range(vk::ImageSubresourceRange {
+            aspect_mask: aspect_of(format),
+            base_mip_level: base_level,
+            level_count: levels,
+            base_array_layer: 0,
+            layer_count: layers,
+        });
+    Ok(unsafe { ctx.device.create_image_view(&info, None)? })
+}
+
+/// A 2D-array view of one level of a cube map: how compute shaders address its six faces.
+pub fn cube_level_view(ctx: &Context, image: &Image, level: u32) -> Result<vk::ImageView> {
+    create_view(
+        ctx,
+        image.handle,
+        image.format,
+        vk::ImageViewType::TYPE_2D_ARRAY,
+        level,
+        1,
+        6,
+    )
+}
+
+pub fn destroy_image(ctx: &Context, image: Image) {
+    unsafe {
+        ctx.device.destroy_image_view(image.view, None);
+        ctx.device.destroy_image(image.handle, None);
+        match image.memory {
+            ImageMemory::Allocator(a) => {
+                let _ = ctx.allocator.lock().unwrap().free(a);
+            }
+            ImageMemory::Dedicated(m) => ctx.device.free_memory(m, None),
+        }
+    }
+}
+
+pub fn full_range(image: &Image) -> vk::ImageSubresourceRange {
+    vk::ImageSubresourceRange {
+        aspect_mask: aspect_of(image.format),
+        base_mip_level: 0,
+        level_count: image.levels,
+        base_array_layer: 0,
+        layer_count: image.layers,
+    }
+}
+
+pub fn level_range(image: &Image, level: u32) -> vk::ImageSubresourceRange {
+    vk::ImageSubresourceRange {
+        base_mip_level: level,
+        level_count: 1,
+        ..full_range(image)
+    }
+}
+
+/// One image layout transition / memory dependency (Vulkan spec 7.6.2, image memory barriers).
+#[allow(clippy::too_many_arguments)]
+pub fn image_barrier(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    image: vk::Image,
+    range: vk::ImageSubresourceRange,
+    (old_layout, src_stage, src_access): (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags),
+    (new_layout, dst_stage, dst_access): (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags),
+) {
+    let barrier = vk::ImageMemoryBarrier::default()
+        .src_access_mask(src_access)
+        .dst_access_mask(dst_access)
+        .old_layout(old_layout)
+        .new_layout(new_layout)
+        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .image(image)
+        .subresource_range(range);
+    unsafe {
+        ctx.device.cmd_pipeline_barrier(
+            cmd,
+            src_stage,
+            dst_stage,
+            vk::DependencyFlags::empty(),
+            &[],
+            &[],
+            &[barrier],
+        )
+    };
+}
+
+/// Common (layout, stage, access) triples for `image_barrier`.
+pub mod state {
+    use ash::vk::{AccessFlags as A, ImageLayout as L, PipelineStageFlags as S};
+    pub const UNDEFINED: (L, S, A) = (L::UNDEFINED, S::TOP_OF_PIPE, A::empty());
+    pub const COMPUTE_WRITE: (L, S, A) = (L::GENERAL, S::COMPUTE_SHADER, A::SHADER_WRITE);
+    pub const COMPUTE_READ: (L, S, A) = (L::GENERAL, S::COMPUTE_SHADER, A::SHADER_READ);
+    pub const COMPUTE_SAMPLED: (L, S, A) = (
+        L::SHADER_READ_ONLY_OPTIMAL,
+        S::COMPUTE_SHADER,
+        A::SHADER_READ,
+    );
+    pub const FRAGMENT_SAMPLED: (L, S, A) = (
+        L::SHADER_READ_ONLY_OPTIMAL,
+        S::FRAGMENT_SHADER,
+        A::SHADER_READ,
+    );
+    /// Sampled by compute and fragment shaders alike (the cube maps).
+    pub const SAMPLED: (L, S, A) = (
+        L::SHADER_READ_ONLY_OPTIMAL,
+        S::from_raw(S::COMPUTE_SHADER.as_raw() | S::FRAGMENT_SHADER.as_raw()),
+        A::SHADER_READ,
+    );
+    pub const TRANSFER_DST: (L, S, A) = (L::TRANSFER_DST_OPTIMAL, S::TRANSFER, A::TRANSFER_WRITE);
+    pub const TRANSFER_SRC: (L, S, A) = (L::TRANSFER_SRC_OPTIMAL, S::TRANSFER, A::TRANSFER_READ);
+}
+
+/// Orders compute dispatches that write and then read the same buffers or storage images.
+pub fn compute_barrier(ctx: &Context, cmd: vk::CommandBuffer) {
+    let barrier = vk::MemoryBarrier::default()
+        .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::SHADER_READ)
+        .dst_access_mask(vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE);
+    unsafe {
+        ctx.device.cmd_pipeline_barrier(
+            cmd,
+            vk::PipelineStageFlags::COMPUTE_SHADER,
+            vk::PipelineStageFlags::COMPUTE_SHADER,
+            vk::DependencyFlags::empty(),
+            &[barrier],
+            &[],
+            &[],
+        )
+    };
+}
+
+/// Makes earlier compute writes to buffers visible to later compute reads and to the host.
+pub fn compute_to_host_barrier(ctx: &Context, cmd: vk::CommandBuffer) {
+    let barrier = vk::MemoryBarrier::default()
+        .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::TRANSFER_WRITE)
+        .dst_access_mask(vk::AccessFlags::HOST_READ);
+    unsafe {
+        ctx.device.cmd_pipeline_barrier(
+            cmd,
+            vk::PipelineStageFlags::COMPUTE_SHADER | vk::PipelineStageFlags::TRANSFER,
+            vk::PipelineStageFlags::HOST,
+            vk::DependencyFlags::empty(),
+            &[barrier],
+            &[],
+            &[],
+        )
+    };
+}
+
+/// Copies `bytes` into a 2D image (level 0, layer 0) through a staging buffer and leaves the image
+/// in TRANSFER_DST_OPTIMAL. The staging buffer is returned: free it once the commands ran.
+pub fn record_upload_image(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    image: &Image,
+    bytes: &[u8],
+) -> Result<Buffer> {
+    let staging =
+        create_buffer_with_data(ctx, bytes, vk::BufferUsageFlags::TRANSFER_SRC, "staging")?;
+    image_barrier(
+        ctx,
+        cmd,
+        image.handle,
+        full_range(image),
+        state::UNDEFINED,
+        state::TRANSFER_DST,
+    );
+    let region = layers_copy(image.extent, 0, (0, 1), 0);
+    record_copy_to_image(ctx, cmd, &staging, image.handle, region);
+    Ok(staging)
+}
+
+/// The copy of `layers` (first, count) of one `level` of a colour image whose level 0 is
+/// `extent`, packed tightly in a buffer from byte `offset`.
+pub fn layers_copy(
+    extent: vk::Extent2D,
+    level: u32,
+    (base_array_layer, layer_count): (u32, u32),
+    offset: u64,
+) -> vk::BufferImageCopy {
+    vk::BufferImageCopy::default()
+        .buffer_offset(offset)
+        .image_subresource(vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            mip_level: level,
+            base_array_layer,
+            layer_count,
+        })
+        .image_extent(vk::Extent3D {
+            width: (extent.width >> level).max(1),
+            height: (extent.height >> level).max(1),
+            depth: 1,
+        })
+}
+
+/// Records `region` of `image` (TRANSFER_SRC_OPTIMAL) into `buffer`.
+pub fn record_copy_to_buffer(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    image: vk::Image,
+    region: vk::BufferImageCopy,
+    buffer: &Buffer,
+) {
+    // SAFETY: `cmd` is recording; the caller has the image in TRANSFER_SRC_OPTIMAL (Vulkan spec
+    // 20.4 "Copying Data Between Buffers and Images": srcImageLayout must be its layout).
+    unsafe {
+        ctx.device.cmd_copy_image_to_buffer(
+            cmd,
+            image,
+            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            buffer.handle,
+            &[region],
+        )
+    };
+}
+
+/// Records `region` of `buffer` into `image` (TRANSFER_DST_OPTIMAL).
+pub fn record_copy_to_image(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    buffer: &Buffer,
+    image: vk::Image,
+    region: vk::BufferImageCopy,
+) {
+    // SAFETY: as `record_copy_to_buffer`, with the image in TRANSFER_DST_OPTIMAL.
+    unsafe {
+        ctx.device.cmd_copy_buffer_to_image(
+            cmd,
+            buffer.handle,
+            image,
+            vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+            &[region],
+        )
+    };
+}
+
+/// Copies `layers` of one `level` of `image` to the host as `T` texels (one `T` per texel, as the
+/// image's format stores it), waiting for the GPU. The image is in `state_now` and is left there.
+pub fn read_image_level<T: bytemuck::Pod>(
+    ctx: &Context,
+    image: &Image,
+    level: u32,
+    layers: u32,
+    state_now: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags),
+) -> Result<Vec<T>> {
+    let region = layers_copy(image.extent, level, (0, layers), 0);
+    let count = (region.image_extent.width * region.image_extent.height * layers) as usize;
+    let buffer = create_buffer(
+        ctx,
+        (count * std::mem::size_of::<T>()) as u64,
+        vk::BufferUsageFlags::TRANSFER_DST,
+        MemoryLocation::GpuToCpu,
+        "readback",
+    )?;
+    let range = vk::ImageSubresourceRange {
+        layer_count: layers,
+        ..level_range(image, level)
+    };
+    let run = ctx.run_commands(|cmd| {
+        image_barrier(
+            ctx,
+            cmd,
+            image.handle,
+            range,
+            state_now,
+            state::TRANSFER_SRC,
+        );
+        record_copy_to_buffer(ctx, cmd, image.handle, region, &buffer);
+        image_barrier(
+            ctx,
+            cmd,
+            image.handle,
+            range,
+            state::TRANSFER_SRC,
+            state_now,
+        );
+        compute_to_host_barrier(ctx, cmd);
+        Ok(())
+    });
+    let texels = run.and_then(|_| read_buffer::<T>(&buffer, count));
+    destroy_buffer(ctx, buffer);
+    texels
+}
+
+pub fn create_sampler(
+    ctx: &Context,
+    address: vk::SamplerAddressMode,
+    max_lod: f32,
+    name: &str,
+) -> Result<vk::Sampler> {
+    let info = vk::SamplerCreateInfo::default()
+        .mag_filter(vk::Filter::LINEAR)
+        .min_filter(vk::Filter::LINEAR)
+        .mipmap_mode(vk::SamplerMipmapMode::LINEAR)
+        .address_mode_u(address)
+        .address_mode_v(address)
+        .address_mode_w(address)
+        .min_lod(0.0)
+        .max_lod(max_lod);
+    let s = unsafe { ctx.device.create_sampler(&info, None)? };
+    ctx.name(s, name);
+    Ok(s)
+}
