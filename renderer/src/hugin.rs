@@ -91,6 +91,37 @@ fn camera_from(values: &HashMap<String, f64>, name: &str) -> Result<FrameCamera>
     Ok(camera)
 }
 
+/// The whitespace-separated tokens of a `.pto` line; a double-quoted part keeps its spaces
+/// (`n"my photo.jpg"` is one token). An unclosed quote is an error.
+fn pto_tokens(line: &str) -> Result<Vec<&str>, String> {
+    let mut tokens = Vec::new();
+    let mut start = None;
+    let mut quoted = false;
+    for (i, c) in line.char_indices() {
+        match c {
+            '"' => {
+                quoted = !quoted;
+                start.get_or_insert(i);
+            }
+            c if c.is_whitespace() && !quoted => {
+                if let Some(s) = start.take() {
+                    tokens.push(&line[s..i]);
+                }
+            }
+            _ => {
+                start.get_or_insert(i);
+            }
+        }
+    }
+    if quoted {
+        return Err("an unclosed quote".into());
+    }
+    if let Some(s) = start {
+        tokens.push(&line[s..]);
+    }
+    Ok(tokens)
+}
+
 /// Parses the `i` lines of a PanoTools project.
 pub fn parse_pto(text: &str, name: &str) -> Result<Vec<PoseEntry>> {
     let mut images: Vec<ImageParams> = Vec::new();
@@ -102,7 +133,8 @@ pub fn parse_pto(text: &str, name: &str) -> Result<Vec<PoseEntry>> {
         let at = format!("{name} line {}", line_no + 1);
         let mut params = ImageParams::default();
         let mut line_links = Vec::new();
-        for token in rest.split_whitespace() {
+        let tokens = pto_tokens(rest).map_err(|e| anyhow!("{at}: {e}"))?;
+        for token in tokens {
             let Some(key) = KEYS.iter().find(|k| token.starts_with(**k)) else {
                 continue;
             };
@@ -160,18 +192,26 @@ pub fn parse_pto(text: &str, name: &str) -> Result<Vec<PoseEntry>> {
         .collect()
 }
 
-/// Parses `poses_from_hugin.csv`: `#` comments, a header, one row per (solution, image); keeps
-/// the rows of `solution` (the `pto_solution` column).
+/// Parses `poses_from_hugin.csv`: `#` comments, a header, one row per (solution, image), fields
+/// as RFC 4180 writes them (quoted where they hold commas or quotes); keeps the rows of `solution`
+/// (the `pto_solution` column).
 pub fn parse_pose_csv(text: &str, name: &str, solution: &str) -> Result<Vec<PoseEntry>> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.starts_with('#') && !l.trim().is_empty());
-    let (_, header) = lines.next().ok_or_else(|| anyhow!("{name}: empty CSV"))?;
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let mut reader = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let cols: Vec<String> = reader
+        .headers()
+        .map_err(|e| anyhow!("{name}: {e}"))?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    if cols.iter().all(|c| c.is_empty()) {
+        bail!("{name}: empty CSV");
+    }
     let col = |k: &str| {
         cols.iter()
-            .position(|c| *c == k)
+            .position(|c| c == k)
             .ok_or_else(|| anyhow!("{name}: no `{k}` column"))
     };
     let map = [
@@ -197,30 +237,32 @@ pub fn parse_pose_csv(text: &str, name: &str, solution: &str) -> Result<Vec<Pose
         .collect::<Result<_>>()?;
     let (sol_col, file_col) = (col("pto_solution")?, col("file")?);
     let mut out = Vec::new();
-    for (line_no, line) in lines {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let at = format!("{name} line {}", line_no + 1);
-        if fields.len() < cols.len() {
+    for record in reader.records() {
+        let record = record.map_err(|e| anyhow!("{name}: {e}"))?;
+        let line = record.position().map_or(0, |p| p.line());
+        let at = format!("{name} line {line}");
+        if record.len() < cols.len() {
             bail!(
                 "{at}: {} fields, the header has {}",
-                fields.len(),
+                record.len(),
                 cols.len()
             );
         }
-        if fields[sol_col] != solution {
+        if &record[sol_col] != solution {
             continue;
         }
         let mut values = HashMap::new();
         for (k, i) in &indices {
-            let v: f64 = fields[*i]
+            let field = &record[*i];
+            let v: f64 = field
                 .parse()
-                .map_err(|_| anyhow!("{at}: `{}` is not a number", fields[*i]))?;
+                .map_err(|_| anyhow!("{at}: `{field}` is not a number"))?;
             if !v.is_finite() {
-                bail!("{at}: `{}` is not finite", fields[*i]);
+                bail!("{at}: `{field}` is not finite");
             }
             values.insert(k.to_string(), v);
         }
-        let file = fields[file_col].to_string();
+        let file = record[file_col].to_string();
         out.push(PoseEntry {
             camera: camera_from(&values, &format!("{at}: {file}"))?,
             file,
@@ -296,6 +338,37 @@ mod tests {
         let s = scaled_camera(&poses[0], 640, 480).unwrap();
         assert!((s.intrinsics.cx - (1280.0 + 28.7) / 4.0).abs() < 1e-9);
         assert!(scaled_camera(&poses[0], 640, 400).is_err());
+    }
+
+    #[test]
+    fn quoted_names_keep_their_spaces_and_commas() {
+        let line = "i w2560 h1920 f0 v69.4 r0 p0 y10 n\"my photo.jpg\"\n";
+        let poses = parse_pto(line, "t.pto").unwrap();
+        assert_eq!(poses[0].file, "my photo.jpg");
+        assert!(
+            (poses[0].camera.intrinsics.fx - 1280.0 / (34.7f64).to_radians().tan()).abs() < 1e-9
+        );
+        let e = parse_pto("i w10 h10 f0 v50 y0 p0 r0 n\"a b\n", "x.pto").unwrap_err();
+        assert!(
+            e.to_string().contains("x.pto line 1: an unclosed quote"),
+            "{e}"
+        );
+        let csv = "# poses\n\
+            pto_solution,file,width,height,lens_f,hfov_deg,yaw_deg,pitch_deg,roll_deg,a,b,c,d_px,e_px,Eev,Er,Eb\n\
+            B,\"holiday, day 1.jpg\",2560,1920,0,69.4,10,0,0,0,0,0,0,0,10,1,1\n\
+            A,other.jpg,2560,1920,0,69.4,10,0,0,0,0,0,0,0,10,1,1\n";
+        let poses = parse_pose_csv(csv, "p.csv", "B").unwrap();
+        assert_eq!(poses.len(), 1);
+        assert_eq!(poses[0].file, "holiday, day 1.jpg");
+        let bad = csv.replace(
+            ",69.4,10,0,0,0,0,0,0,0,10,1,1\nA",
+            ",69.4,x,0,0,0,0,0,0,0,10,1,1\nA",
+        );
+        let e = parse_pose_csv(&bad, "p.csv", "B").unwrap_err();
+        assert!(
+            e.to_string().contains("p.csv line 3: `x` is not a number"),
+            "{e}"
+        );
     }
 
     #[test]
