@@ -3,6 +3,7 @@
 //! (`shaders-glsl/bench_copy.comp`). Virtual-phone NV21 frames of the shipped courtyard map along
 //! the scan path; the median over the frames after a warm-up.
 
+use crate::stats::median;
 use anyhow::Result;
 use ash::vk;
 use renderer::ash;
@@ -26,11 +27,6 @@ pub struct BenchCaptureArgs {
     /// copy_ms, ratio, texels}]} (frame "640x480", faces the cube's face size).
     #[arg(long)]
     json: Option<PathBuf>,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 pub fn run(args: BenchCaptureArgs) -> Result<()> {

@@ -8,6 +8,7 @@
 //! same pairs is printed beside it).
 
 use crate::plot::{self, Series};
+use crate::stats::median;
 use anyhow::{Context as _, Result};
 use glam::DVec3;
 use renderer::context::Context;
@@ -55,11 +56,6 @@ struct Record {
     rel_rms: f64,
     max_rel: f64,
     seam: Option<f64>,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn rgb(v: [f32; 4]) -> DVec3 {
@@ -116,11 +112,7 @@ fn time_pass(
         }
     }
     ts.destroy(ctx);
-    Ok(if times.is_empty() {
-        f64::NAN
-    } else {
-        median(times)
-    })
+    Ok(median(times))
 }
 
 /// The environment cube of `eq` with its MIP chain.

@@ -10,6 +10,7 @@
 //! comparison (the same object under different maps) go to `--docs`.
 
 use crate::plot::{self, Series};
+use crate::stats::median;
 use anyhow::{Context as _, Result};
 use glam::{DVec3, Vec3};
 use renderer::context::Context;
@@ -95,11 +96,6 @@ fn mean_max(a: &[f64], b: &[f64]) -> (f64, f64) {
 fn ground_points(model: &Model, n: usize) -> Vec<DVec3> {
     let (lo, hi) = (Vec3::from(model.bounds_min), Vec3::from(model.bounds_max));
     sref::ground_grid(f64::from((hi.x - lo.x).max(hi.z - lo.z)), n)
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 /// The forward pass's GPU time with and without the catcher, median of `runs` each.

@@ -24,6 +24,7 @@ mod profile;
 mod report;
 mod session;
 mod spheres_cmd;
+mod stats;
 mod view;
 
 #[derive(Parser)]

@@ -13,6 +13,7 @@
 //! clock is not calibrated against the host's). Every time is integer nanoseconds until it is
 //! written, so touching events never overlap. A CSV holds the same events; `--json` the summary.
 
+use crate::stats::quantile;
 use crate::{shadow_setup, CombineArg};
 use anyhow::{bail, Context as _, Result};
 use ash::vk;
@@ -114,17 +115,6 @@ pub fn stage_of(pass: &str) -> &'static str {
 /// Nanoseconds as trace-event microseconds: exact decimals, so a reader's ts + dur is the end.
 fn micros(ns: u64) -> serde_json::Value {
     serde_json::Value::from(ns as f64 / 1000.0)
-}
-
-/// The q-quantile (nearest rank) of `v`.
-pub fn quantile(v: &[f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let rank = ((q * s.len() as f64).ceil() as usize).clamp(1, s.len());
-    s[rank - 1]
 }
 
 struct InFlight {

@@ -4,6 +4,7 @@
 //! frame — the phone looking down at the object on the ground — is the background of the render,
 //! with the object lit by what was captured and its shadow on the real ground.
 
+use crate::stats::median;
 use crate::{print_times, shadow_setup, RenderArgs, SessionPath};
 use anyhow::{bail, Result};
 use glam::{DVec3, Vec3};
@@ -37,14 +38,6 @@ pub fn phone_view(eye: DVec3, cam: &capture::FrameCamera) -> Camera {
         near: 0.05,
         far: 50.0,
     }
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 pub fn run(
