@@ -24,17 +24,6 @@ mod frame;
 pub use camera::*;
 pub use frame::*;
 
-/// Copies level 0 (`layers` layers) of an RGBA32F image to the host, and leaves it in
-/// `state_now`, the state it is in.
-fn read_image(
-    ctx: &Context,
-    image: &Image,
-    layers: u32,
-    state_now: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags),
-) -> Result<Vec<[f32; 4]>> {
-    gpu::read_image_level(ctx, image, 0, layers, state_now)
-}
-
 // ---------------------------------------------------------------------------------------------
 // On the GPU
 
@@ -468,14 +457,14 @@ impl Capture {
     /// Which texels have been seen (face-major, rows top to bottom), read from the accumulation
     /// cube after the last capture completed. Waits for the GPU.
     pub fn read_seen(&self, ctx: &Context) -> Result<Vec<bool>> {
-        let texels = read_image(ctx, &self.accum, 6, GENERAL_RW)?;
+        let texels = gpu::read_image_level::<[f32; 4]>(ctx, &self.accum, 0, 6, GENERAL_RW)?;
         Ok(texels.iter().map(|t| t[3] != 0.0).collect())
     }
 
     /// Reads the decoded frame back (RGBA per pixel, rows top to bottom) after a `record_capture`
     /// run has completed. For tests; waits for the GPU.
     pub fn read_decoded(&self, ctx: &Context) -> Result<Vec<[f32; 4]>> {
-        read_image(ctx, &self.decoded, 1, state::SAMPLED)
+        gpu::read_image_level(ctx, &self.decoded, 0, 1, state::SAMPLED)
     }
 
     /// Counts the decoded images made (one per frame size): a forward pass that binds `decoded`

@@ -35,6 +35,16 @@ pub struct ProbeResult {
     pub mcguire_glossy: [f32; 4],
 }
 
+/// `probe_ibl.comp`'s push constants.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct ProbePush {
+    count: u32,
+    specular_max_lod: f32,
+    env_size: f32,
+    env_max_lod: f32,
+}
+
 /// Evaluates the IBL lookups of the forward pass at arbitrary probes on the GPU (test harness).
 pub fn probe(
     ctx: &Context,
@@ -42,25 +52,19 @@ pub fn probe(
     ibl: &Ibl,
     probes: &[Probe],
 ) -> Result<Vec<ProbeResult>> {
-    let push: [u32; 4] = [
-        probes.len() as u32,
-        ibl.specular_max_lod().to_bits(),
-        (env.size as f32).to_bits(),
-        ((env.levels() - 1) as f32).to_bits(),
-    ];
+    let push = ProbePush {
+        count: probes.len() as u32,
+        specular_max_lod: ibl.specular_max_lod(),
+        env_size: env.size as f32,
+        env_max_lod: (env.levels() - 1) as f32,
+    };
     let samplers = [
-        (ibl.irradiance.view, ibl.sampler),
-        (ibl.specular.view, ibl.sampler),
-        (ibl.dfg.view, ibl.sampler),
-        (env.cube.view, env.sampler),
+        Bind::Sampled(ibl.irradiance.view, ibl.sampler),
+        Bind::Sampled(ibl.specular.view, ibl.sampler),
+        Bind::Sampled(ibl.dfg.view, ibl.sampler),
+        Bind::Sampled(env.cube.view, env.sampler),
     ];
-    gpu::run_queries(
-        ctx,
-        &shaders::PROBE_IBL_COMP,
-        &gpu::sampled(&samplers),
-        probes,
-        &push,
-    )
+    gpu::run_queries(ctx, &shaders::PROBE_IBL_COMP, &samplers, probes, &push)
 }
 
 /// The all-faces irradiance evaluated directly at each of `dirs` (the per-pixel variant: what a

@@ -393,8 +393,3 @@ pub fn run_queries<Q: Pod, R: Pod, P: Pod>(
     kernel.destroy(ctx);
     result
 }
-
-/// The samplers of a query kernel as binds (`run_queries`' common case).
-pub fn sampled(samplers: &[(vk::ImageView, vk::Sampler)]) -> Vec<Bind> {
-    samplers.iter().map(|&(v, s)| Bind::Sampled(v, s)).collect()
-}

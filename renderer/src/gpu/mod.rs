@@ -7,8 +7,8 @@ mod kernel;
 mod timestamps;
 
 pub use kernel::{
-    allocate_set, create_set_layout, free_set, run_queries, sampled, shader_module, Bind, Binding,
-    Kernel, Shader,
+    allocate_set, create_set_layout, free_set, run_queries, shader_module, Bind, Binding, Kernel,
+    Shader,
 };
 pub use timestamps::{Span, Timestamps};
 
