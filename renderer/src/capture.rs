@@ -11,7 +11,7 @@
 
 use crate::context::Context;
 use crate::environment::{self, Environment, Faces};
-use crate::gpu::{self, state, Bind, Buffer, Image, ImageDesc, Kernel};
+use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
 use crate::shaders;
 use anyhow::{bail, Result};
 use ash::vk;
@@ -219,6 +219,7 @@ fn face_view(ctx: &Context, image: &Image, face: u32) -> Result<vk::ImageView> {
             base_array_layer: face,
             layer_count: 1,
         });
+    ctx.creating("a cube face view")?;
     Ok(unsafe { ctx.device.create_image_view(&info, None)? })
 }
 
@@ -241,6 +242,27 @@ const GENERAL_RW: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags) = (
     ),
 );
 
+impl Destroy for Capture {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.frame_sets.destroy(ctx);
+        self.fill_sets.destroy(ctx);
+        self.cover_sets.destroy(ctx);
+        self.counters.destroy(ctx);
+        self.env_face_views.destroy(ctx);
+        self.coverage_face_views.destroy(ctx);
+        self.coverage.destroy(ctx);
+        self.accum_view.destroy(ctx);
+        self.accum.destroy(ctx);
+        self.decoded.destroy(ctx);
+        self.frame.destroy(ctx);
+        self.params.destroy(ctx);
+        self.fill.destroy(ctx);
+        self.cover.destroy(ctx);
+        self.project.destroy(ctx);
+        self.decode.destroy(ctx);
+    }
+}
+
 impl Capture {
     /// The capture stage writing into `env` (which must outlive it). Clears `env` to "nothing seen"
     /// (black, coverage 0) and builds its MIP chain, so convolutions can run from the first frame.
@@ -254,10 +276,10 @@ impl Capture {
             bail!("capture settings {settings:?}: max_weight >= 1, border in [0, 0.5), saturation in (0, 1]");
         }
         let size = env.size;
-        let decode = Kernel::new(ctx, &shaders::CAPTURE_DECODE_COMP)?;
-        let project = Kernel::new(ctx, &shaders::CAPTURE_PROJECT_COMP)?;
-        let cover = Kernel::new(ctx, &shaders::CAPTURE_COVER_COMP)?;
-        let fill = Kernel::new(ctx, &shaders::CAPTURE_FILL_COMP)?;
+        let decode = gpu::guard(ctx, Kernel::new(ctx, &shaders::CAPTURE_DECODE_COMP)?);
+        let project = gpu::guard(ctx, Kernel::new(ctx, &shaders::CAPTURE_PROJECT_COMP)?);
+        let cover = gpu::guard(ctx, Kernel::new(ctx, &shaders::CAPTURE_COVER_COMP)?);
+        let fill = gpu::guard(ctx, Kernel::new(ctx, &shaders::CAPTURE_FILL_COMP)?);
         let params = gpu::create_buffer(
             ctx,
             std::mem::size_of::<CaptureParams>() as u64,
@@ -265,6 +287,7 @@ impl Capture {
             MemoryLocation::CpuToGpu,
             "capture params",
         )?;
+        let params = gpu::guard(ctx, params);
         let frame = gpu::create_buffer(
             ctx,
             4,
@@ -272,6 +295,7 @@ impl Capture {
             MemoryLocation::CpuToGpu,
             "camera frame",
         )?;
+        let frame = gpu::guard(ctx, frame);
         let decoded = gpu::create_image(
             ctx,
             &ImageDesc::new_2d(
@@ -284,6 +308,7 @@ impl Capture {
                     | vk::ImageUsageFlags::TRANSFER_SRC,
             ),
         )?;
+        let decoded = gpu::guard(ctx, decoded);
         let accum = gpu::create_image(
             ctx,
             &ImageDesc::new_cube(
@@ -296,34 +321,36 @@ impl Capture {
                     | vk::ImageUsageFlags::TRANSFER_SRC,
             ),
         )?;
-        let accum_view = gpu::cube_level_view(ctx, &accum, 0)?;
-        let coverage = Environment::new(ctx, size)?;
-        let coverage_face_views = (0..6)
-            .map(|f| face_view(ctx, &coverage.cube, f))
-            .collect::<Result<Vec<_>>>()?;
-        let env_face_views = (0..6)
-            .map(|f| face_view(ctx, &env.cube, f))
-            .collect::<Result<Vec<_>>>()?;
+        let accum = gpu::guard(ctx, accum);
+        let accum_view = gpu::guard(ctx, gpu::cube_level_view(ctx, &accum, 0)?);
+        let coverage = gpu::guard(ctx, Environment::new(ctx, size)?);
+        let mut coverage_face_views = gpu::guard(ctx, Vec::new());
+        let mut env_face_views = gpu::guard(ctx, Vec::new());
+        for f in 0..6 {
+            coverage_face_views.push(face_view(ctx, &coverage.cube, f)?);
+            env_face_views.push(face_view(ctx, &env.cube, f)?);
+        }
         let counters = gpu::create_buffer_with_data(
             ctx,
             &[0u32; 12],
             vk::BufferUsageFlags::STORAGE_BUFFER,
             "capture counters",
         )?;
-        let mut cover_sets = Vec::new();
-        let mut fill_sets = Vec::new();
+        let counters = gpu::guard(ctx, counters);
+        let mut cover_sets = gpu::guard(ctx, Vec::new());
+        let mut fill_sets = gpu::guard(ctx, Vec::new());
         for f in 0..6 {
             cover_sets.push(cover.set(
                 ctx,
                 &[
-                    Bind::StorageImage(accum_view),
+                    Bind::StorageImage(*accum_view),
                     Bind::StorageImage(coverage_face_views[f]),
                 ],
             )?);
             fill_sets.push(fill.set(
                 ctx,
                 &[
-                    Bind::StorageImage(accum_view),
+                    Bind::StorageImage(*accum_view),
                     Bind::Sampled(coverage.cube.view, coverage.sampler),
                     Bind::StorageImage(env_face_views[f]),
                 ],
@@ -332,30 +359,31 @@ impl Capture {
         let cap = Capture {
             size,
             settings,
-            params,
-            frame,
-            decoded,
-            accum,
-            accum_view,
-            coverage,
-            coverage_face_views,
-            env_face_views,
-            counters,
-            decode,
-            project,
-            cover,
-            fill,
+            fill_sets: fill_sets.keep(),
+            cover_sets: cover_sets.keep(),
+            counters: counters.keep(),
+            env_face_views: env_face_views.keep(),
+            coverage_face_views: coverage_face_views.keep(),
+            coverage: coverage.keep(),
+            accum_view: accum_view.keep(),
+            accum: accum.keep(),
+            decoded: decoded.keep(),
+            frame: frame.keep(),
+            params: params.keep(),
+            fill: fill.keep(),
+            cover: cover.keep(),
+            project: project.keep(),
+            decode: decode.keep(),
             frame_sets: None,
-            cover_sets,
-            fill_sets,
             pending: None,
             seen: [0; 6],
             seen_sr: [0.0; 6],
             counters_pending: false,
             decoded_generation: 0,
         };
+        let cap = gpu::guard(ctx, cap);
         // Nothing seen: accumulation 0, coverage 0, the environment black, every chain built.
-        let init = ctx.run_commands(|cmd| {
+        ctx.run_commands(|cmd| {
             let range = gpu::full_range(&cap.accum);
             gpu::image_barrier(
                 ctx,
@@ -407,44 +435,8 @@ impl Capture {
             cap.record_fill(ctx, cmd, Faces::ALL);
             environment::record_mip_chain(ctx, cmd, env);
             Ok(())
-        });
-        match init {
-            Ok(()) => Ok(cap),
-            Err(e) => {
-                cap.destroy(ctx);
-                Err(e)
-            }
-        }
-    }
-
-    pub fn destroy(self, ctx: &Context) {
-        let d = &ctx.device;
-        for s in self.frame_sets.into_iter().flatten() {
-            gpu::free_set(ctx, s);
-        }
-        for s in self.cover_sets.into_iter().chain(self.fill_sets) {
-            gpu::free_set(ctx, s);
-        }
-        unsafe {
-            for v in self
-                .coverage_face_views
-                .into_iter()
-                .chain(self.env_face_views)
-            {
-                d.destroy_image_view(v, None);
-            }
-            d.destroy_image_view(self.accum_view, None);
-        }
-        self.decode.destroy(ctx);
-        self.project.destroy(ctx);
-        self.cover.destroy(ctx);
-        self.fill.destroy(ctx);
-        gpu::destroy_image(ctx, self.accum);
-        gpu::destroy_image(ctx, self.decoded);
-        self.coverage.destroy(ctx);
-        for b in [self.params, self.frame, self.counters] {
-            gpu::destroy_buffer(ctx, b);
-        }
+        })?;
+        Ok(cap.keep())
     }
 
     /// The decoded frame of the last `record_capture`: exposure-normalised radiance (RGBA32F,
@@ -553,7 +545,8 @@ impl Capture {
                 "camera frame",
             )?;
             let old = std::mem::replace(&mut self.frame, bigger);
-            gpu::destroy_buffer(ctx, old);
+            // Rare (a bigger frame than any before): waiting for the device is the simple way.
+            gpu::destroy(ctx, old);
             self.drop_frame_sets(ctx);
         }
         let mut bytes = vec![0u8; total as usize];
@@ -581,21 +574,24 @@ impl Capture {
                 ),
             )?;
             let old = std::mem::replace(&mut self.decoded, image);
-            gpu::destroy_image(ctx, old);
+            gpu::destroy(ctx, old);
             self.drop_frame_sets(ctx);
             self.decoded_generation += 1;
         }
         let params = CaptureParams::new(desc, camera, &self.settings, offsets);
         gpu::write_buffer(&mut self.params, std::slice::from_ref(&params))?;
         if self.frame_sets.is_none() {
-            let decode_set = self.decode.set(
+            let decode_set = gpu::guard(
                 ctx,
-                &[
-                    Bind::UniformBuffer(self.params.handle),
-                    Bind::StorageBuffer(self.frame.handle),
-                    Bind::StorageImage(self.decoded.view),
-                ],
-            )?;
+                self.decode.set(
+                    ctx,
+                    &[
+                        Bind::UniformBuffer(self.params.handle),
+                        Bind::StorageBuffer(self.frame.handle),
+                        Bind::StorageImage(self.decoded.view),
+                    ],
+                )?,
+            );
             let project_set = self.project.set(
                 ctx,
                 &[
@@ -606,7 +602,7 @@ impl Capture {
                     Bind::StorageBuffer(self.coverage.solid_angles.handle),
                 ],
             )?;
-            self.frame_sets = Some([decode_set, project_set]);
+            self.frame_sets = Some([decode_set.keep(), project_set]);
         }
         let rects = face_rects(camera, self.size);
         let texels = rects.iter().map(FaceRect::texels).sum();
@@ -624,9 +620,7 @@ impl Capture {
     }
 
     fn drop_frame_sets(&mut self, ctx: &Context) {
-        for s in self.frame_sets.take().into_iter().flatten() {
-            gpu::free_set(ctx, s);
-        }
+        gpu::destroy(ctx, self.frame_sets.take());
     }
 
     fn record_cover(&self, ctx: &Context, cmd: vk::CommandBuffer, faces: Faces) {
@@ -781,7 +775,7 @@ pub fn probe_projection(
         &queries,
         &push,
     );
-    gpu::destroy_buffer(ctx, ubo);
+    gpu::destroy(ctx, ubo);
     r
 }
 

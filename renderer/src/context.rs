@@ -12,6 +12,7 @@ use ash::{ext, khr, vk};
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use std::ffi::{c_void, CStr, CString};
 use std::mem::ManuallyDrop;
+use std::sync::atomic::{AtomicI64, Ordering};
 use std::sync::{Arc, Mutex};
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
@@ -53,6 +54,14 @@ pub struct Context {
     messages: MessageLog,
     // Boxed so its address, handed to the callback as user data, stays put.
     _callback_data: Option<Box<MessageLog>>,
+    /// The device extensions enabled (ContextDesc::device_extensions).
+    device_extensions: Vec<&'static CStr>,
+    /// Object creations left before `creating` fails on purpose; negative: no limit.
+    creations_left: AtomicI64,
+    /// Descriptor sets allocated from `descriptor_pool` and not yet freed: the validation layer
+    /// does not report them at device destruction (destroying the pool frees them), so the
+    /// ownership tests read this count.
+    live_sets: AtomicI64,
 }
 
 unsafe extern "system" fn debug_callback(
@@ -319,6 +328,9 @@ impl Context {
             messenger,
             messages,
             _callback_data: validation.then_some(callback_data),
+            device_extensions: desc.device_extensions.clone(),
+            creations_left: AtomicI64::new(-1),
+            live_sets: AtomicI64::new(0),
         })
     }
 
@@ -391,6 +403,41 @@ impl Context {
         self.messages.lock().map(|m| m.clone()).unwrap_or_default()
     }
 
+    /// Whether the device was created with extension `name`.
+    pub fn has_device_extension(&self, name: &CStr) -> bool {
+        self.device_extensions.contains(&name)
+    }
+
+    /// Fault injection for the error-path tests: after `Some(n)`, the next `n` object creations
+    /// succeed and every one after them fails (`creating` returns an error) until `None`.
+    pub fn fail_creation_after(&self, n: Option<u32>) {
+        let left = n.map_or(-1, i64::from);
+        self.creations_left.store(left, Ordering::Relaxed);
+    }
+
+    /// Called by every function that creates a Vulkan object or allocates memory, before it does:
+    /// an error naming `what` when `fail_creation_after` says this creation fails.
+    pub fn creating(&self, what: &str) -> Result<()> {
+        let left = self.creations_left.load(Ordering::Relaxed);
+        if left == 0 {
+            bail!("creating {what}: failed on purpose (Context::fail_creation_after)");
+        }
+        if left > 0 {
+            self.creations_left.store(left - 1, Ordering::Relaxed);
+        }
+        Ok(())
+    }
+
+    /// Counts descriptor sets in and out of the pool (`gpu::allocate_set`, freeing a set).
+    pub(crate) fn count_sets(&self, delta: i64) {
+        self.live_sets.fetch_add(delta, Ordering::Relaxed);
+    }
+
+    /// Descriptor sets allocated and not freed.
+    pub fn live_descriptor_sets(&self) -> i64 {
+        self.live_sets.load(Ordering::Relaxed)
+    }
+
     /// Names an object for the validation layer's messages and for RenderDoc.
     pub fn name<H: vk::Handle>(&self, handle: H, name: &str) {
         if let Some((_, du)) = &self.debug_utils {
@@ -429,6 +476,7 @@ impl Context {
         &self,
         record: impl FnOnce(vk::CommandBuffer) -> Result<R>,
     ) -> Result<R> {
+        self.creating("a one-time command buffer")?;
         let cmd = unsafe {
             self.device.allocate_command_buffers(
                 &vk::CommandBufferAllocateInfo::default()
@@ -437,9 +485,19 @@ impl Context {
                     .command_buffer_count(1),
             )?[0]
         };
-        let fence = unsafe {
-            self.device
-                .create_fence(&vk::FenceCreateInfo::default(), None)?
+        let fence = self.creating("a one-time fence").and_then(|()| {
+            Ok(unsafe {
+                self.device
+                    .create_fence(&vk::FenceCreateInfo::default(), None)?
+            })
+        });
+        let fence = match fence {
+            Ok(f) => f,
+            Err(e) => {
+                // SAFETY: `cmd` was never submitted.
+                unsafe { self.device.free_command_buffers(self.command_pool, &[cmd]) };
+                return Err(e);
+            }
         };
         self.name(cmd, "one-time commands");
         self.name(fence, "one-time commands");

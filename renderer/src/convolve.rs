@@ -9,7 +9,7 @@
 
 use crate::context::Context;
 use crate::environment::{Environment, CUBE_FORMAT};
-use crate::gpu::{self, state, Bind, Buffer, Image, ImageDesc, Kernel};
+use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
 use crate::{reference, shaders};
 use anyhow::{Context as _, Result};
 use ash::vk;
@@ -135,8 +135,8 @@ pub struct Lighting {
     pub ibl: Ibl,
 }
 
-impl Lighting {
-    pub fn destroy(self, ctx: &Context) {
+impl Destroy for Lighting {
+    unsafe fn destroy(self, ctx: &Context) {
         self.ibl.destroy(ctx);
         self.env.destroy(ctx);
     }
@@ -265,28 +265,15 @@ impl Ibl {
         let usage = vk::ImageUsageFlags::STORAGE
             | vk::ImageUsageFlags::SAMPLED
             | vk::ImageUsageFlags::TRANSFER_SRC;
-        let irradiance = gpu::create_image(
-            ctx,
-            &ImageDesc::new_cube(
-                "irradiance cube",
-                CUBE_FORMAT,
-                desc.irradiance_size,
-                1,
-                usage,
-            ),
-        )?;
-        let specular = gpu::create_image(
-            ctx,
-            &ImageDesc::new_cube(
-                "specular cube",
-                CUBE_FORMAT,
-                desc.specular_size,
-                desc.specular_levels,
-                usage,
-            ),
-        )?;
+        let cube = |name, size, levels| {
+            let desc = ImageDesc::new_cube(name, CUBE_FORMAT, size, levels, usage);
+            Ok::<_, anyhow::Error>(gpu::guard(ctx, gpu::create_image(ctx, &desc)?))
+        };
+        let irradiance = cube("irradiance cube", desc.irradiance_size, 1)?;
+        let specular = cube("specular cube", desc.specular_size, desc.specular_levels)?;
         let sampler = gpu::create_sampler(ctx, vk::SamplerAddressMode::CLAMP_TO_EDGE, 16.0, "ibl")?;
-        let dfg = upload_dfg(ctx, desc.dfg_size, desc.dfg_samples)?;
+        let sampler = gpu::guard(ctx, sampler);
+        let dfg = gpu::guard(ctx, upload_dfg(ctx, desc.dfg_size, desc.dfg_samples)?);
         let levels = desc.specular_levels;
         let roughness_of = |level: u32| {
             if levels > 1 {
@@ -321,14 +308,15 @@ impl Ibl {
             vk::BufferUsageFlags::STORAGE_BUFFER,
             "cube texel tables",
         )?;
-        let convolve_kernel = Kernel::new(ctx, &shaders::CONVOLVE_CUBE_COMP)?;
-        let prefilter_kernel = Kernel::new(ctx, &shaders::PREFILTER_GGX_COMP)?;
+        let table = gpu::guard(ctx, table);
+        let convolve_kernel = gpu::guard(ctx, Kernel::new(ctx, &shaders::CONVOLVE_CUBE_COMP)?);
+        let prefilter_kernel = gpu::guard(ctx, Kernel::new(ctx, &shaders::PREFILTER_GGX_COMP)?);
         let convolution = |src_size: u32,
                            dst_view: vk::ImageView,
                            dst_size: u32,
                            mode: u32,
                            alpha: f32|
-         -> Result<Convolution> {
+         -> Result<gpu::Guard<Convolution>> {
             let src_level = env.level_of_size(src_size).unwrap_or(0);
             let set = convolve_kernel.set(
                 ctx,
@@ -345,31 +333,36 @@ impl Ibl {
                 mode,
                 alpha,
             };
-            Ok(Convolution { set, push })
+            Ok(gpu::guard(ctx, Convolution { set, push }))
         };
-        let irradiance_view = gpu::cube_level_view(ctx, &irradiance, 0)?;
+        let irradiance_view = gpu::guard(ctx, gpu::cube_level_view(ctx, &irradiance, 0)?);
         let allfaces_kernel = Kernel::new(ctx, &shaders::ALLFACES_IRRADIANCE_COMP)?;
+        let allfaces_kernel = gpu::guard(ctx, allfaces_kernel);
         let dummy = gpu::create_buffer_with_data(
             ctx,
             &[[0f32; 4]],
             vk::BufferUsageFlags::STORAGE_BUFFER,
             "dummy",
         )?;
+        let dummy = gpu::guard(ctx, dummy);
         let irradiance_dispatch = match desc.diffuse {
-            Diffuse::BruteForce => IrradianceDispatch::BruteForce(convolution(
-                desc.irradiance_source_size,
-                irradiance_view,
-                desc.irradiance_size,
-                0,
-                0.0,
-            )?),
+            Diffuse::BruteForce => IrradianceDispatch::BruteForce(
+                convolution(
+                    desc.irradiance_source_size,
+                    *irradiance_view,
+                    desc.irradiance_size,
+                    0,
+                    0.0,
+                )?
+                .keep(),
+            ),
             Diffuse::AllFaces { patches } => {
                 let level = allfaces_level.unwrap_or(0);
                 let set = allfaces_kernel.set(
                     ctx,
                     &[
                         Bind::Sampled(env.level_views[level as usize], env.sampler),
-                        Bind::StorageImage(irradiance_view),
+                        Bind::StorageImage(*irradiance_view),
                         Bind::StorageBuffer(dummy.handle),
                         Bind::StorageBuffer(dummy.handle),
                     ],
@@ -385,7 +378,7 @@ impl Ibl {
                 )
             }
             Diffuse::Sh9 { hanning } => {
-                let kernel = Kernel::new(ctx, &shaders::SH_PROJECT_COMP)?;
+                let kernel = gpu::guard(ctx, Kernel::new(ctx, &shaders::SH_PROJECT_COMP)?);
                 let partials = gpu::create_buffer(
                     ctx,
                     (SH_GROUPS * 9 * 16) as u64,
@@ -393,6 +386,7 @@ impl Ibl {
                     gpu_allocator::MemoryLocation::GpuOnly,
                     "sh9 partials",
                 )?;
+                let partials = gpu::guard(ctx, partials);
                 let coefficients = gpu::create_buffer(
                     ctx,
                     9 * 16,
@@ -400,6 +394,7 @@ impl Ibl {
                     gpu_allocator::MemoryLocation::GpuToCpu,
                     "sh9 coefficients",
                 )?;
+                let coefficients = gpu::guard(ctx, coefficients);
                 let level = irradiance_source_level;
                 let set = kernel.set(
                     ctx,
@@ -408,7 +403,7 @@ impl Ibl {
                         Bind::StorageBuffer(env.solid_angles.handle),
                         Bind::StorageBuffer(partials.handle),
                         Bind::StorageBuffer(coefficients.handle),
-                        Bind::StorageImage(irradiance_view),
+                        Bind::StorageImage(*irradiance_view),
                     ],
                 )?;
                 let w = hanning_window(hanning);
@@ -420,30 +415,27 @@ impl Ibl {
                     window: [w[0], w[1], w[2], 0.0],
                 };
                 IrradianceDispatch::Sh9(Box::new(ShPath {
-                    kernel,
-                    partials,
-                    coefficients,
+                    kernel: kernel.keep(),
+                    partials: partials.keep(),
+                    coefficients: coefficients.keep(),
                     set,
                     push,
                 }))
             }
         };
-        let specular_views = (0..levels)
-            .map(|l| gpu::cube_level_view(ctx, &specular, l))
-            .collect::<Result<Vec<_>>>()?;
-        let mut specular_dispatch = Vec::new();
+        let irradiance_dispatch = gpu::guard(ctx, irradiance_dispatch);
+        let mut specular_views = gpu::guard(ctx, Vec::new());
+        for l in 0..levels {
+            specular_views.push(gpu::cube_level_view(ctx, &specular, l)?);
+        }
+        let mut specular_dispatch = gpu::guard(ctx, Vec::new());
         for level in 0..levels {
             let size = desc.specular_size >> level;
             let r = roughness_of(level);
             if level > 0 && r >= BRUTE_FORCE_MIN_ROUGHNESS {
                 let src = ggx_source_size(r * r, desc.irradiance_source_size, env.size);
-                specular_dispatch.push(SpecularLevel::BruteForce(convolution(
-                    src,
-                    specular_views[level as usize],
-                    size,
-                    1,
-                    r * r,
-                )?));
+                let c = convolution(src, specular_views[level as usize], size, 1, r * r)?;
+                specular_dispatch.push(SpecularLevel::BruteForce(c.keep()));
             } else {
                 let set = prefilter_kernel.set(
                     ctx,
@@ -464,20 +456,20 @@ impl Ibl {
         }
         Ok(Ibl {
             desc,
-            irradiance,
-            specular,
-            dfg,
-            sampler,
             irradiance_source_level,
-            table,
-            convolve_kernel,
-            prefilter_kernel,
-            irradiance_dispatch,
-            allfaces_kernel,
-            dummy,
-            irradiance_view,
-            specular_views,
-            specular_dispatch,
+            specular_dispatch: specular_dispatch.keep(),
+            specular_views: specular_views.keep(),
+            irradiance_dispatch: irradiance_dispatch.keep(),
+            dummy: dummy.keep(),
+            allfaces_kernel: allfaces_kernel.keep(),
+            irradiance_view: irradiance_view.keep(),
+            prefilter_kernel: prefilter_kernel.keep(),
+            convolve_kernel: convolve_kernel.keep(),
+            table: table.keep(),
+            dfg: dfg.keep(),
+            sampler: sampler.keep(),
+            specular: specular.keep(),
+            irradiance: irradiance.keep(),
         })
     }
 
@@ -497,39 +489,53 @@ impl Ibl {
     pub fn specular_max_lod(&self) -> f32 {
         (self.desc.specular_levels - 1) as f32
     }
+}
 
-    pub fn destroy(self, ctx: &Context) {
-        match self.irradiance_dispatch {
-            IrradianceDispatch::BruteForce(c) => gpu::free_set(ctx, c.set),
-            IrradianceDispatch::AllFaces(set, _) => gpu::free_set(ctx, set),
+impl Destroy for Convolution {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.set.destroy(ctx);
+    }
+}
+
+impl Destroy for IrradianceDispatch {
+    unsafe fn destroy(self, ctx: &Context) {
+        match self {
+            IrradianceDispatch::BruteForce(c) => c.destroy(ctx),
+            IrradianceDispatch::AllFaces(set, _) => set.destroy(ctx),
             IrradianceDispatch::Sh9(p) => {
-                gpu::free_set(ctx, p.set);
+                p.set.destroy(ctx);
                 p.kernel.destroy(ctx);
-                gpu::destroy_buffer(ctx, p.partials);
-                gpu::destroy_buffer(ctx, p.coefficients);
+                p.partials.destroy(ctx);
+                p.coefficients.destroy(ctx);
             }
         }
+    }
+}
+
+impl Destroy for SpecularLevel {
+    unsafe fn destroy(self, ctx: &Context) {
+        match self {
+            SpecularLevel::Sampled(set, _) => set.destroy(ctx),
+            SpecularLevel::BruteForce(c) => c.destroy(ctx),
+        }
+    }
+}
+
+impl Destroy for Ibl {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.specular_dispatch.destroy(ctx);
+        self.specular_views.destroy(ctx);
+        self.irradiance_dispatch.destroy(ctx);
+        self.dummy.destroy(ctx);
         self.allfaces_kernel.destroy(ctx);
-        gpu::destroy_buffer(ctx, self.dummy);
-        for s in self.specular_dispatch {
-            match s {
-                SpecularLevel::Sampled(set, _) => gpu::free_set(ctx, set),
-                SpecularLevel::BruteForce(c) => gpu::free_set(ctx, c.set),
-            }
-        }
-        unsafe {
-            ctx.device.destroy_image_view(self.irradiance_view, None);
-            for v in self.specular_views {
-                ctx.device.destroy_image_view(v, None);
-            }
-            ctx.device.destroy_sampler(self.sampler, None);
-        }
-        self.convolve_kernel.destroy(ctx);
+        self.irradiance_view.destroy(ctx);
         self.prefilter_kernel.destroy(ctx);
-        gpu::destroy_buffer(ctx, self.table);
-        gpu::destroy_image(ctx, self.irradiance);
-        gpu::destroy_image(ctx, self.specular);
-        gpu::destroy_image(ctx, self.dfg);
+        self.convolve_kernel.destroy(ctx);
+        self.table.destroy(ctx);
+        self.dfg.destroy(ctx);
+        self.sampler.destroy(ctx);
+        self.specular.destroy(ctx);
+        self.irradiance.destroy(ctx);
     }
 }
 
@@ -545,19 +551,24 @@ fn upload_dfg(ctx: &Context, size: u32, samples: u32) -> Result<Image> {
             ]
         })
         .collect();
-    let image = gpu::create_image(
+    let image = gpu::guard(
         ctx,
-        &ImageDesc::new_2d(
-            "dfg table",
-            vk::Format::R16G16_SFLOAT,
-            size,
-            size,
-            vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
-        ),
-    )?;
+        gpu::create_image(
+            ctx,
+            &ImageDesc::new_2d(
+                "dfg table",
+                vk::Format::R16G16_SFLOAT,
+                size,
+                size,
+                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+            ),
+        )?,
+    );
     let bytes: Vec<u8> = halves.iter().flat_map(|h| h.to_le_bytes()).collect();
-    let staging = ctx.run_commands(|cmd| {
-        let staging = gpu::record_upload_image(ctx, cmd, &image, &bytes)?;
+    // Freed when this returns, on every path (run_commands waits for the GPU).
+    let mut staging = gpu::guard(ctx, None);
+    ctx.run_commands(|cmd| {
+        *staging = Some(gpu::record_upload_image(ctx, cmd, &image, &bytes)?);
         gpu::image_barrier(
             ctx,
             cmd,
@@ -566,10 +577,9 @@ fn upload_dfg(ctx: &Context, size: u32, samples: u32) -> Result<Image> {
             state::TRANSFER_DST,
             state::SAMPLED,
         );
-        Ok(staging)
+        Ok(())
     })?;
-    gpu::destroy_buffer(ctx, staging);
-    Ok(image)
+    Ok(image.keep())
 }
 
 /// Records the irradiance convolution. Expects `env` sampled (after `record_mip_chain`); leaves the

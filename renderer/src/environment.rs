@@ -4,7 +4,7 @@
 
 use crate::context::Context;
 use crate::envmap::Equirect;
-use crate::gpu::{self, state, Bind, Buffer, Image, ImageDesc, Kernel};
+use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
 use crate::{reference, shaders};
 use anyhow::{bail, Result};
 use ash::vk;
@@ -71,30 +71,35 @@ impl Environment {
             bail!("cube face size {size} must be a power of two >= 4");
         }
         let levels = size.trailing_zeros() + 1;
-        let cube = gpu::create_image(
+        let cube = gpu::guard(
             ctx,
-            &ImageDesc::new_cube(
-                "environment cube",
-                CUBE_FORMAT,
-                size,
-                levels,
-                vk::ImageUsageFlags::STORAGE
-                    | vk::ImageUsageFlags::SAMPLED
-                    | vk::ImageUsageFlags::TRANSFER_SRC
-                    | vk::ImageUsageFlags::TRANSFER_DST,
-            ),
-        )?;
-        let level_views = (0..levels)
-            .map(|l| gpu::cube_level_view(ctx, &cube, l))
-            .collect::<Result<Vec<_>>>()?;
+            gpu::create_image(
+                ctx,
+                &ImageDesc::new_cube(
+                    "environment cube",
+                    CUBE_FORMAT,
+                    size,
+                    levels,
+                    vk::ImageUsageFlags::STORAGE
+                        | vk::ImageUsageFlags::SAMPLED
+                        | vk::ImageUsageFlags::TRANSFER_SRC
+                        | vk::ImageUsageFlags::TRANSFER_DST,
+                ),
+            )?,
+        );
+        let mut level_views = gpu::guard(ctx, Vec::new());
+        for l in 0..levels {
+            level_views.push(gpu::cube_level_view(ctx, &cube, l)?);
+        }
         let sampler = gpu::create_sampler(
             ctx,
             vk::SamplerAddressMode::CLAMP_TO_EDGE,
             levels as f32,
             "environment",
         )?;
-        let to_cube = Kernel::new(ctx, &shaders::EQUIRECT_TO_CUBE_COMP)?;
-        let downsample = Kernel::new(ctx, &shaders::CUBE_DOWNSAMPLE_COMP)?;
+        let sampler = gpu::guard(ctx, sampler);
+        let to_cube = gpu::guard(ctx, Kernel::new(ctx, &shaders::EQUIRECT_TO_CUBE_COMP)?);
+        let downsample = gpu::guard(ctx, Kernel::new(ctx, &shaders::CUBE_DOWNSAMPLE_COMP)?);
         let mut table = Vec::new();
         let mut solid_angle_offsets = Vec::new();
         for l in 0..levels {
@@ -112,27 +117,27 @@ impl Environment {
             vk::BufferUsageFlags::STORAGE_BUFFER,
             "cube solid angles",
         )?;
-        let downsample_sets = (1..levels as usize)
-            .map(|l| {
-                downsample.set(
-                    ctx,
-                    &[
-                        Bind::StorageImage(level_views[l - 1]),
-                        Bind::StorageImage(level_views[l]),
-                        Bind::StorageBuffer(solid_angles.handle),
-                    ],
-                )
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let solid_angles = gpu::guard(ctx, solid_angles);
+        let mut downsample_sets = gpu::guard(ctx, Vec::new());
+        for l in 1..levels as usize {
+            downsample_sets.push(downsample.set(
+                ctx,
+                &[
+                    Bind::StorageImage(level_views[l - 1]),
+                    Bind::StorageImage(level_views[l]),
+                    Bind::StorageBuffer(solid_angles.handle),
+                ],
+            )?);
+        }
         Ok(Environment {
-            cube,
             size,
-            level_views,
-            sampler,
-            to_cube,
-            downsample,
-            downsample_sets,
-            solid_angles,
+            downsample_sets: downsample_sets.keep(),
+            solid_angles: solid_angles.keep(),
+            downsample: downsample.keep(),
+            to_cube: to_cube.keep(),
+            sampler: sampler.keep(),
+            level_views: level_views.keep(),
+            cube: cube.keep(),
             solid_angle_offsets,
         })
     }
@@ -145,21 +150,17 @@ impl Environment {
     pub fn level_of_size(&self, size: u32) -> Option<u32> {
         (0..self.levels()).find(|&l| self.size >> l == size)
     }
+}
 
-    pub fn destroy(self, ctx: &Context) {
-        for s in self.downsample_sets {
-            gpu::free_set(ctx, s);
-        }
-        gpu::destroy_buffer(ctx, self.solid_angles);
+impl Destroy for Environment {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.downsample_sets.destroy(ctx);
+        self.solid_angles.destroy(ctx);
         self.to_cube.destroy(ctx);
         self.downsample.destroy(ctx);
-        unsafe {
-            ctx.device.destroy_sampler(self.sampler, None);
-            for v in self.level_views {
-                ctx.device.destroy_image_view(v, None);
-            }
-        }
-        gpu::destroy_image(ctx, self.cube);
+        self.sampler.destroy(ctx);
+        self.level_views.destroy(ctx);
+        self.cube.destroy(ctx);
     }
 }
 
@@ -181,6 +182,7 @@ pub fn upload_equirect(ctx: &Context, env: &Environment, eq: &Equirect) -> Resul
         vk::BufferUsageFlags::STORAGE_BUFFER,
         "equirect texels",
     )?;
+    let buffer = gpu::guard(ctx, buffer);
     let set = env.to_cube.set(
         ctx,
         &[
@@ -189,16 +191,18 @@ pub fn upload_equirect(ctx: &Context, env: &Environment, eq: &Equirect) -> Resul
         ],
     )?;
     Ok(EquirectGpu {
-        buffer,
+        buffer: buffer.keep(),
         width: eq.width as u32,
         height: eq.height as u32,
         set,
     })
 }
 
-pub fn destroy_equirect(ctx: &Context, e: EquirectGpu) {
-    gpu::free_set(ctx, e.set);
-    gpu::destroy_buffer(ctx, e.buffer);
+impl Destroy for EquirectGpu {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.set.destroy(ctx);
+        self.buffer.destroy(ctx);
+    }
 }
 
 /// Records the resampling of `src` into level 0 of `env.cube`; leaves level 0 in GENERAL, written.

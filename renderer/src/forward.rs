@@ -10,7 +10,7 @@
 use crate::context::Context;
 use crate::convolve::Ibl;
 use crate::environment::Environment;
-use crate::gpu::{self, state, Bind, Buffer, Image, ImageDesc};
+use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc};
 use crate::model::{AlphaMode, Model, Texture};
 use crate::shaders;
 use crate::shadows::ShadowGpu;
@@ -240,10 +240,15 @@ impl ForwardPass {
         let depth_format = choose_depth_format(ctx);
         let render_pass =
             create_render_pass(ctx, format.vk_format(), depth_format, samples, final_layout)?;
+        let render_pass = gpu::guard(ctx, render_pass);
         use vk::DescriptorType as D;
         let fs = vk::ShaderStageFlags::FRAGMENT;
-        let frame_layout = gpu::create_set_layout(
-            ctx,
+        let vs_fs = vk::ShaderStageFlags::VERTEX | fs;
+        let layout = |bindings: &[D], stages| {
+            let l = gpu::create_set_layout(ctx, bindings, stages)?;
+            Ok::<_, anyhow::Error>(gpu::guard(ctx, l))
+        };
+        let frame_layout = layout(
             &[
                 D::UNIFORM_BUFFER,
                 D::COMBINED_IMAGE_SAMPLER,
@@ -252,20 +257,17 @@ impl ForwardPass {
                 D::COMBINED_IMAGE_SAMPLER,
                 D::COMBINED_IMAGE_SAMPLER,
             ],
-            vk::ShaderStageFlags::VERTEX | fs,
+            vs_fs,
         )?;
-        let material_layout = gpu::create_set_layout(ctx, &[D::COMBINED_IMAGE_SAMPLER; 5], fs)?;
-        let shadow_layout = gpu::create_set_layout(
-            ctx,
-            &[D::STORAGE_BUFFER; 2],
-            vk::ShaderStageFlags::VERTEX | fs,
-        )?;
-        let set_layouts = [frame_layout, material_layout, shadow_layout];
+        let material_layout = layout(&[D::COMBINED_IMAGE_SAMPLER; 5], fs)?;
+        let shadow_layout = layout(&[D::STORAGE_BUFFER; 2], vs_fs)?;
+        let set_layouts = [*frame_layout, *material_layout, *shadow_layout];
         let ranges = [vk::PushConstantRange {
             stage_flags: fs,
             offset: 0,
             size: std::mem::size_of::<MaterialPush>() as u32,
         }];
+        ctx.creating("the forward pipeline layout")?;
         let pipeline_layout = unsafe {
             d.create_pipeline_layout(
                 &vk::PipelineLayoutCreateInfo::default()
@@ -274,16 +276,25 @@ impl ForwardPass {
                 None,
             )?
         };
-        let modules = [
-            gpu::shader_module(ctx, &shaders::FORWARD_VERT)?,
-            gpu::shader_module(ctx, &shaders::FORWARD_FRAG)?,
-            gpu::shader_module(ctx, &shaders::BACKGROUND_VERT)?,
-            gpu::shader_module(ctx, &shaders::BACKGROUND_FRAG)?,
-            gpu::shader_module(ctx, &shaders::GROUND_VERT)?,
-            gpu::shader_module(ctx, &shaders::GROUND_FRAG)?,
-        ];
-        let mut object_pipelines = [vk::Pipeline::null(); 4];
-        for (i, p) in object_pipelines.iter_mut().enumerate() {
+        let pipeline_layout = gpu::guard(ctx, pipeline_layout);
+        // Only needed while the pipelines are created: the guard frees them on every path.
+        let mut modules = gpu::guard(ctx, Vec::new());
+        for shader in [
+            &shaders::FORWARD_VERT,
+            &shaders::FORWARD_FRAG,
+            &shaders::BACKGROUND_VERT,
+            &shaders::BACKGROUND_FRAG,
+            &shaders::GROUND_VERT,
+            &shaders::GROUND_FRAG,
+        ] {
+            modules.push(gpu::shader_module(ctx, shader)?);
+        }
+        let pipeline = |spec: &PipelineSpec| {
+            let p = create_pipeline(ctx, *render_pass, *pipeline_layout, samples, spec)?;
+            Ok::<_, anyhow::Error>(gpu::guard(ctx, p))
+        };
+        let mut object_pipelines = gpu::guard(ctx, [vk::Pipeline::null(); 4]);
+        for i in 0..4 {
             let spec = PipelineSpec {
                 vert: modules[0],
                 frag: modules[1],
@@ -300,43 +311,29 @@ impl ForwardPass {
                 depth_write: true,
                 depth_compare: vk::CompareOp::LESS,
             };
-            *p = create_pipeline(ctx, render_pass, pipeline_layout, samples, &spec)?;
+            object_pipelines[i] = pipeline(&spec)?.keep();
         }
-        let background_pipeline = create_pipeline(
-            ctx,
-            render_pass,
-            pipeline_layout,
-            samples,
-            &PipelineSpec {
-                vert: modules[2],
-                frag: modules[3],
-                vertex_input: false,
-                cull: vk::CullModeFlags::NONE,
-                blend: false,
-                depth_write: false,
-                depth_compare: vk::CompareOp::LESS_OR_EQUAL,
-            },
-        )?;
+        let background_pipeline = pipeline(&PipelineSpec {
+            vert: modules[2],
+            frag: modules[3],
+            vertex_input: false,
+            cull: vk::CullModeFlags::NONE,
+            blend: false,
+            depth_write: false,
+            depth_compare: vk::CompareOp::LESS_OR_EQUAL,
+        })?;
         // The shadow catcher: real depth (the object occludes it, it occludes the background),
         // back faces culled (a camera under the ground sees no catcher).
-        let ground_pipeline = create_pipeline(
-            ctx,
-            render_pass,
-            pipeline_layout,
-            samples,
-            &PipelineSpec {
-                vert: modules[4],
-                frag: modules[5],
-                vertex_input: false,
-                cull: vk::CullModeFlags::BACK,
-                blend: false,
-                depth_write: true,
-                depth_compare: vk::CompareOp::LESS,
-            },
-        )?;
-        for m in modules {
-            unsafe { d.destroy_shader_module(m, None) };
-        }
+        let ground_pipeline = pipeline(&PipelineSpec {
+            vert: modules[4],
+            frag: modules[5],
+            vertex_input: false,
+            cull: vk::CullModeFlags::BACK,
+            blend: false,
+            depth_write: true,
+            depth_compare: vk::CompareOp::LESS,
+        })?;
+        drop(modules);
         let frame_buffer = gpu::create_buffer(
             ctx,
             std::mem::size_of::<FrameUniforms>() as u64,
@@ -344,11 +341,13 @@ impl ForwardPass {
             gpu_allocator::MemoryLocation::CpuToGpu,
             "frame uniforms",
         )?;
+        let frame_buffer = gpu::guard(ctx, frame_buffer);
         // Without a camera frame the binding still needs an image: 1x1 black.
         let no_camera = match camera_frame {
             Some(_) => None,
             None => Some(create_black_texture(ctx)?),
         };
+        let no_camera = gpu::guard(ctx, no_camera);
         let camera_view = camera_frame.unwrap_or_else(|| no_camera.as_ref().unwrap().view);
         let camera_sampler = gpu::create_sampler(
             ctx,
@@ -356,23 +355,24 @@ impl ForwardPass {
             0.0,
             "camera frame",
         )?;
+        let camera_sampler = gpu::guard(ctx, camera_sampler);
         let frame_set = gpu::allocate_set(
             ctx,
-            frame_layout,
+            *frame_layout,
             &[
                 Bind::UniformBuffer(frame_buffer.handle),
                 Bind::Sampled(env.cube.view, env.sampler),
                 Bind::Sampled(ibl.irradiance.view, ibl.sampler),
                 Bind::Sampled(ibl.specular.view, ibl.sampler),
                 Bind::Sampled(ibl.dfg.view, ibl.sampler),
-                Bind::Sampled(camera_view, camera_sampler),
+                Bind::Sampled(camera_view, *camera_sampler),
             ],
         )?;
-        ctx.name(render_pass, "forward pass");
-        ctx.name(pipeline_layout, "forward pass");
-        ctx.name(frame_layout, "forward frame (set 0)");
-        ctx.name(material_layout, "forward material (set 1)");
-        ctx.name(shadow_layout, "forward shadow (set 2)");
+        ctx.name(*render_pass, "forward pass");
+        ctx.name(*pipeline_layout, "forward pass");
+        ctx.name(*frame_layout, "forward frame (set 0)");
+        ctx.name(*material_layout, "forward material (set 1)");
+        ctx.name(*shadow_layout, "forward shadow (set 2)");
         ctx.name(frame_set, "forward frame");
         for (i, &p) in object_pipelines.iter().enumerate() {
             let name = [
@@ -383,47 +383,42 @@ impl ForwardPass {
             ][i];
             ctx.name(p, name);
         }
-        ctx.name(background_pipeline, "background");
-        ctx.name(ground_pipeline, "shadow catcher");
+        ctx.name(*background_pipeline, "background");
+        ctx.name(*ground_pipeline, "shadow catcher");
         Ok(ForwardPass {
-            render_pass,
             samples,
             format,
             depth_format,
-            frame_layout,
-            material_layout,
-            shadow_layout,
-            pipeline_layout,
-            object_pipelines,
-            background_pipeline,
-            ground_pipeline,
-            frame_buffer,
             frame_set,
-            no_camera,
-            camera_sampler,
+            camera_sampler: camera_sampler.keep(),
+            no_camera: no_camera.keep(),
+            frame_buffer: frame_buffer.keep(),
+            ground_pipeline: ground_pipeline.keep(),
+            background_pipeline: background_pipeline.keep(),
+            object_pipelines: object_pipelines.keep(),
+            pipeline_layout: pipeline_layout.keep(),
+            shadow_layout: shadow_layout.keep(),
+            material_layout: material_layout.keep(),
+            frame_layout: frame_layout.keep(),
+            render_pass: render_pass.keep(),
         })
     }
+}
 
-    pub fn destroy(self, ctx: &Context) {
-        let d = &ctx.device;
-        gpu::free_set(ctx, self.frame_set);
-        gpu::destroy_buffer(ctx, self.frame_buffer);
-        if let Some(i) = self.no_camera {
-            gpu::destroy_image(ctx, i);
-        }
-        unsafe { d.destroy_sampler(self.camera_sampler, None) };
-        unsafe {
-            for p in self.object_pipelines {
-                d.destroy_pipeline(p, None);
-            }
-            d.destroy_pipeline(self.background_pipeline, None);
-            d.destroy_pipeline(self.ground_pipeline, None);
-            d.destroy_descriptor_set_layout(self.shadow_layout, None);
-            d.destroy_pipeline_layout(self.pipeline_layout, None);
-            d.destroy_descriptor_set_layout(self.frame_layout, None);
-            d.destroy_descriptor_set_layout(self.material_layout, None);
-            d.destroy_render_pass(self.render_pass, None);
-        }
+impl Destroy for ForwardPass {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.frame_set.destroy(ctx);
+        self.camera_sampler.destroy(ctx);
+        self.no_camera.destroy(ctx);
+        self.frame_buffer.destroy(ctx);
+        self.ground_pipeline.destroy(ctx);
+        self.background_pipeline.destroy(ctx);
+        self.object_pipelines.destroy(ctx);
+        self.pipeline_layout.destroy(ctx);
+        self.shadow_layout.destroy(ctx);
+        self.material_layout.destroy(ctx);
+        self.frame_layout.destroy(ctx);
+        self.render_pass.destroy(ctx);
     }
 }
 
@@ -440,17 +435,10 @@ impl Target {
                 vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
             ),
         )?;
-        let (handle, view) = (output.handle, output.view);
-        match Self::with_output(ctx, pass, handle, view, width, height) {
-            Ok(mut t) => {
-                t.output = Some(output);
-                Ok(t)
-            }
-            Err(e) => {
-                gpu::destroy_image(ctx, output);
-                Err(e)
-            }
-        }
+        let output = gpu::guard(ctx, output);
+        let mut t = Self::with_output(ctx, pass, output.handle, output.view, width, height)?;
+        t.output = Some(output.keep());
+        Ok(t)
     }
 
     /// Attachments for `pass` resolving into an image the caller owns (a swapchain image, of the
@@ -489,6 +477,7 @@ impl Target {
         } else {
             None
         };
+        let msaa = gpu::guard(ctx, msaa);
         let mut depth_desc = ImageDesc::new_2d(
             "forward depth",
             pass.depth_format,
@@ -497,19 +486,12 @@ impl Target {
             vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | transient,
         );
         depth_desc.samples = pass.samples;
-        let depth = match gpu::create_image(ctx, &depth_desc) {
-            Ok(d) => d,
-            Err(e) => {
-                if let Some(m) = msaa {
-                    gpu::destroy_image(ctx, m);
-                }
-                return Err(e);
-            }
-        };
-        let views: Vec<vk::ImageView> = match &msaa {
+        let depth = gpu::guard(ctx, gpu::create_image(ctx, &depth_desc)?);
+        let views: Vec<vk::ImageView> = match &*msaa {
             Some(m) => vec![m.view, depth.view, output_view],
             None => vec![output_view, depth.view],
         };
+        ctx.creating("forward target")?;
         let framebuffer = unsafe {
             ctx.device.create_framebuffer(
                 &vk::FramebufferCreateInfo::default()
@@ -519,44 +501,32 @@ impl Target {
                     .height(height)
                     .layers(1),
                 None,
-            )
+            )?
         };
-        let framebuffer = match framebuffer {
-            Ok(f) => {
-                ctx.name(f, "forward target");
-                f
-            }
-            Err(e) => {
-                if let Some(m) = msaa {
-                    gpu::destroy_image(ctx, m);
-                }
-                gpu::destroy_image(ctx, depth);
-                return Err(e.into());
-            }
-        };
+        ctx.name(framebuffer, "forward target");
         Ok(Target {
             format: pass.format,
             extent,
             samples: pass.samples,
             output: None,
             output_handle,
-            msaa,
-            depth,
+            msaa: msaa.keep(),
+            depth: depth.keep(),
             framebuffer,
         })
     }
+}
 
-    pub fn destroy(self, ctx: &Context) {
-        unsafe { ctx.device.destroy_framebuffer(self.framebuffer, None) };
-        if let Some(o) = self.output {
-            gpu::destroy_image(ctx, o);
-        }
-        if let Some(m) = self.msaa {
-            gpu::destroy_image(ctx, m);
-        }
-        gpu::destroy_image(ctx, self.depth);
+impl Destroy for Target {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.framebuffer.destroy(ctx);
+        self.output.destroy(ctx);
+        self.msaa.destroy(ctx);
+        self.depth.destroy(ctx);
     }
+}
 
+impl Target {
     pub fn aspect(&self) -> f32 {
         self.extent.width as f32 / self.extent.height.max(1) as f32
     }

@@ -9,7 +9,7 @@ use crate::context::Context;
 use crate::convolve::{self, Lighting};
 use crate::environment::Faces;
 use crate::forward::{self, ForwardPass, FrameUniforms, SceneGpu, Target};
-use crate::gpu::{Buffer, Timestamps};
+use crate::gpu::{self, Buffer, Destroy, Timestamps};
 use crate::shadows::ShadowGpu;
 use anyhow::{anyhow, bail, Result};
 use ash::vk;
@@ -110,39 +110,30 @@ pub struct FrameSlot {
 impl FrameSlot {
     /// A slot whose objects are named `name` (RenderDoc, validation messages).
     pub fn new(ctx: &Context, name: &str) -> Result<FrameSlot> {
-        let d = &ctx.device;
-        // SAFETY: plain object creation on a live device; each is freed on the error paths
-        // below or in `destroy`.
+        ctx.creating(name)?;
+        // SAFETY: plain object creation on a live device; the guards free what was made on an
+        // error path.
         let cmd = unsafe {
-            d.allocate_command_buffers(
+            ctx.device.allocate_command_buffers(
                 &vk::CommandBufferAllocateInfo::default()
                     .command_pool(ctx.command_pool)
                     .level(vk::CommandBufferLevel::PRIMARY)
                     .command_buffer_count(1),
             )?[0]
         };
-        let fence = match unsafe { d.create_fence(&vk::FenceCreateInfo::default(), None) } {
-            Ok(f) => f,
-            Err(e) => {
-                unsafe { d.free_command_buffers(ctx.command_pool, &[cmd]) };
-                return Err(e.into());
-            }
+        let cmd = gpu::guard(ctx, cmd);
+        ctx.creating(name)?;
+        let fence = unsafe {
+            ctx.device
+                .create_fence(&vk::FenceCreateInfo::default(), None)?
         };
-        let ts = match Timestamps::new(ctx, 8) {
-            Ok(t) => t,
-            Err(e) => {
-                unsafe {
-                    d.destroy_fence(fence, None);
-                    d.free_command_buffers(ctx.command_pool, &[cmd]);
-                }
-                return Err(e);
-            }
-        };
-        ctx.name(cmd, name);
-        ctx.name(fence, name);
+        let fence = gpu::guard(ctx, fence);
+        let ts = Timestamps::new(ctx, 8)?;
+        ctx.name(*cmd, name);
+        ctx.name(*fence, name);
         Ok(FrameSlot {
-            cmd,
-            fence,
+            cmd: cmd.keep(),
+            fence: fence.keep(),
             ts,
             in_flight: false,
         })
@@ -214,17 +205,16 @@ impl FrameSlot {
         self.in_flight = false;
         Ok(true)
     }
+}
 
-    /// Frees the slot after waiting for its last submission.
-    pub fn destroy(mut self, ctx: &Context) {
+impl Destroy for FrameSlot {
+    /// Waits for the slot's last submission first, so only the caller's other uses of its
+    /// objects matter.
+    unsafe fn destroy(mut self, ctx: &Context) {
+        // On a failed wait the device is lost and the objects can only be freed.
         let _ = self.wait(ctx, 5_000_000_000);
-        // SAFETY: nothing of this slot is pending any more (waited above; on a failed wait the
-        // device is lost and the objects can only be freed).
-        unsafe {
-            ctx.device.destroy_fence(self.fence, None);
-            ctx.device
-                .free_command_buffers(ctx.command_pool, &[self.cmd]);
-        }
+        self.fence.destroy(ctx);
+        self.cmd.destroy(ctx);
         self.ts.destroy(ctx);
     }
 }

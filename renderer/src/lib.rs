@@ -29,6 +29,7 @@ pub mod sh;
 pub mod shadow_reference;
 pub mod shadows;
 pub mod spheres;
+pub mod swapchain;
 pub mod virtual_phone;
 
 /// Every stage in `shaders-glsl/`, compiled and reflected by build.rs: a `gpu::Shader` each (its

@@ -52,69 +52,55 @@ pub fn prepare_lighting_from(
         EnvSource::Equirect(eq) => face_size.unwrap_or_else(|| environment::face_size_for(eq)),
         EnvSource::Cube { size, .. } => size,
     };
-    let env = Environment::new(ctx, size)?;
-    let ibl = match Ibl::new(ctx, &env, desc) {
-        Ok(ibl) => ibl,
-        Err(e) => {
-            env.destroy(ctx);
-            return Err(e);
-        }
+    let env = gpu::guard(ctx, Environment::new(ctx, size)?);
+    let ibl = Ibl::new(ctx, &env, desc)?;
+    let lighting = gpu::guard(
+        ctx,
+        Lighting {
+            env: env.keep(),
+            ibl,
+        },
+    );
+    // Freed when this returns, on every path.
+    let src = match source {
+        EnvSource::Equirect(eq) => Some(environment::upload_equirect(ctx, &lighting.env, eq)?),
+        EnvSource::Cube { .. } => None,
     };
-    let lighting = Lighting { env, ibl };
-    let result = (|| {
-        let src = match source {
-            EnvSource::Equirect(eq) => Some(environment::upload_equirect(ctx, &lighting.env, eq)?),
-            EnvSource::Cube { .. } => None,
-        };
-        let mut ts = Timestamps::new(ctx, 8)?;
-        let mut staging = None;
-        let run = ctx.run_commands(|cmd| {
-            ts.reset(ctx, cmd);
-            let (env, ibl) = (&lighting.env, &lighting.ibl);
-            match (&src, source) {
-                (Some(src), _) => ts.pass(ctx, cmd, "equirect→cube", || {
-                    environment::record_equirect_to_cube(ctx, cmd, src, env)
-                }),
-                (None, EnvSource::Cube { texels, .. }) => {
-                    staging = Some(environment::record_cube_from_texels(
-                        ctx,
-                        cmd,
-                        env,
-                        texels,
-                        environment::Faces::ALL,
-                        true,
-                    )?)
-                }
-                (None, EnvSource::Equirect(_)) => unreachable!("equirect sources are uploaded"),
+    let src = gpu::guard(ctx, src);
+    let mut ts = gpu::guard(ctx, Timestamps::new(ctx, 8)?);
+    let mut staging = gpu::guard(ctx, None);
+    ctx.run_commands(|cmd| {
+        ts.reset(ctx, cmd);
+        let (env, ibl) = (&lighting.env, &lighting.ibl);
+        match (&*src, source) {
+            (Some(src), _) => ts.pass(ctx, cmd, "equirect→cube", || {
+                environment::record_equirect_to_cube(ctx, cmd, src, env)
+            }),
+            (None, EnvSource::Cube { texels, .. }) => {
+                *staging = Some(environment::record_cube_from_texels(
+                    ctx,
+                    cmd,
+                    env,
+                    texels,
+                    environment::Faces::ALL,
+                    true,
+                )?)
             }
-            ts.pass(ctx, cmd, "cube MIP chain", || {
-                environment::record_mip_chain(ctx, cmd, env)
-            });
-            ts.pass(ctx, cmd, "irradiance", || {
-                convolve::record_irradiance(ctx, cmd, ibl)
-            });
-            ts.pass(ctx, cmd, "GGX prefilter", || {
-                convolve::record_prefilter(ctx, cmd, ibl)
-            });
-            Ok(())
+            (None, EnvSource::Equirect(_)) => unreachable!("equirect sources are uploaded"),
+        }
+        ts.pass(ctx, cmd, "cube MIP chain", || {
+            environment::record_mip_chain(ctx, cmd, env)
         });
-        let times = run.and_then(|_| ts.read(ctx));
-        ts.destroy(ctx);
-        if let Some(src) = src {
-            environment::destroy_equirect(ctx, src);
-        }
-        if let Some(s) = staging {
-            gpu::destroy_buffer(ctx, s);
-        }
-        times
-    })();
-    match result {
-        Ok(times) => Ok((lighting, times)),
-        Err(e) => {
-            lighting.destroy(ctx);
-            Err(e)
-        }
-    }
+        ts.pass(ctx, cmd, "irradiance", || {
+            convolve::record_irradiance(ctx, cmd, ibl)
+        });
+        ts.pass(ctx, cmd, "GGX prefilter", || {
+            convolve::record_prefilter(ctx, cmd, ibl)
+        });
+        Ok(())
+    })?;
+    let times = ts.read(ctx)?;
+    Ok((lighting.keep(), times))
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -233,31 +219,24 @@ pub fn render_frame_with(
             settings.height
         );
     }
-    let mut pass = ForwardPass::new(
+    // Everything below is this call's own, freed when it returns (run_commands waits).
+    let mut pass = gpu::guard(
         ctx,
-        settings.format,
-        vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-        &lighting.env,
-        &lighting.ibl,
-        settings.camera_frame,
-    )?;
-    let cleanup_pass = |pass: ForwardPass| pass.destroy(ctx);
-    let scene = match SceneGpu::upload(ctx, &pass, model) {
-        Ok(s) => s,
-        Err(e) => {
-            cleanup_pass(pass);
-            return Err(e);
-        }
-    };
-    let target = match Target::new(ctx, &pass, settings.width, settings.height) {
-        Ok(t) => t,
-        Err(e) => {
-            scene.destroy(ctx);
-            cleanup_pass(pass);
-            return Err(e);
-        }
-    };
-    let mut shadow_gpu = match shadows
+        ForwardPass::new(
+            ctx,
+            settings.format,
+            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            &lighting.env,
+            &lighting.ibl,
+            settings.camera_frame,
+        )?,
+    );
+    let scene = gpu::guard(ctx, SceneGpu::upload(ctx, &pass, model)?);
+    let target = gpu::guard(
+        ctx,
+        Target::new(ctx, &pass, settings.width, settings.height)?,
+    );
+    let shadow_gpu = shadows
         .map(|s| {
             ShadowGpu::new(
                 ctx,
@@ -267,103 +246,82 @@ pub fn render_frame_with(
                 &s.settings,
             )
         })
-        .transpose()
-    {
-        Ok(s) => s,
-        Err(e) => {
-            target.destroy(ctx);
-            scene.destroy(ctx);
-            cleanup_pass(pass);
-            return Err(e);
+        .transpose()?;
+    let mut shadow_gpu = gpu::guard(ctx, shadow_gpu);
+    let bytes = settings.width as u64
+        * settings.height as u64
+        * forward::output_pixel_bytes(settings.format);
+    let readback = gpu::create_buffer(
+        ctx,
+        bytes,
+        vk::BufferUsageFlags::TRANSFER_DST,
+        gpu_allocator::MemoryLocation::GpuToCpu,
+        "frame readback",
+    )?;
+    let readback = gpu::guard(ctx, readback);
+    let camera = settings.camera.unwrap_or_else(|| {
+        Camera::framing(Vec3::from(model.bounds_min), Vec3::from(model.bounds_max))
+    });
+    let mut uniforms = FrameUniforms::new(
+        &camera,
+        target.aspect(),
+        settings.exposure,
+        lighting.ibl.specular_max_lod(),
+        settings.format,
+    );
+    if settings.mcguire_diffuse {
+        uniforms.mcguire_diffuse = 1;
+        uniforms.mcguire_lod = (lighting.env.levels() - 1) as f32;
+    }
+    if settings.camera_frame.is_some() {
+        uniforms.camera_background = 1;
+    }
+    if settings.unlit {
+        uniforms.unlit = 1;
+    }
+    let mut ts = gpu::guard(ctx, Timestamps::new(ctx, 4)?);
+    ctx.run_commands(|cmd| {
+        ts.reset(ctx, cmd);
+        let work = FrameWork {
+            capture: None,
+            lighting,
+            forward: Some(ForwardDraw {
+                pass: &mut pass,
+                target: &target,
+                scene: &scene,
+                shadows: shadow_gpu.as_mut(),
+                uniforms: &uniforms,
+            }),
+            readback: Some(&readback),
+        };
+        frame::record_frame(ctx, cmd, &mut ts, work, &mut |_| {})?;
+        Ok(())
+    })?;
+    let times = ts.read(ctx)?;
+    let n = (settings.width * settings.height) as usize;
+    let (rgba8, linear) = match settings.format {
+        OutputFormat::Srgb8 | OutputFormat::Bgra8Srgb => {
+            (gpu::read_buffer::<u8>(&readback, 4 * n)?, Vec::new())
+        }
+        OutputFormat::LinearHdr => {
+            let h = gpu::read_buffer::<[u16; 4]>(&readback, n)?;
+            (
+                Vec::new(),
+                h.into_iter()
+                    .map(|p| p.map(|b| half::f16::from_bits(b).to_f32()))
+                    .collect(),
+            )
         }
     };
-    let result = (|| {
-        let bytes = settings.width as u64
-            * settings.height as u64
-            * forward::output_pixel_bytes(settings.format);
-        let readback = gpu::create_buffer(
-            ctx,
-            bytes,
-            vk::BufferUsageFlags::TRANSFER_DST,
-            gpu_allocator::MemoryLocation::GpuToCpu,
-            "frame readback",
-        )?;
-        let camera = settings.camera.unwrap_or_else(|| {
-            Camera::framing(Vec3::from(model.bounds_min), Vec3::from(model.bounds_max))
-        });
-        let mut uniforms = FrameUniforms::new(
-            &camera,
-            target.aspect(),
-            settings.exposure,
-            lighting.ibl.specular_max_lod(),
-            settings.format,
-        );
-        if settings.mcguire_diffuse {
-            uniforms.mcguire_diffuse = 1;
-            uniforms.mcguire_lod = (lighting.env.levels() - 1) as f32;
-        }
-        if settings.camera_frame.is_some() {
-            uniforms.camera_background = 1;
-        }
-        if settings.unlit {
-            uniforms.unlit = 1;
-        }
-        let mut ts = Timestamps::new(ctx, 4)?;
-        let run = ctx.run_commands(|cmd| {
-            ts.reset(ctx, cmd);
-            let work = FrameWork {
-                capture: None,
-                lighting,
-                forward: Some(ForwardDraw {
-                    pass: &mut pass,
-                    target: &target,
-                    scene: &scene,
-                    shadows: shadow_gpu.as_mut(),
-                    uniforms: &uniforms,
-                }),
-                readback: Some(&readback),
-            };
-            frame::record_frame(ctx, cmd, &mut ts, work, &mut |_| {})?;
-            Ok(())
-        });
-        let times = run.and_then(|_| ts.read(ctx));
-        ts.destroy(ctx);
-        let n = (settings.width * settings.height) as usize;
-        let frame = times.and_then(|times| {
-            let (rgba8, linear) = match settings.format {
-                OutputFormat::Srgb8 | OutputFormat::Bgra8Srgb => {
-                    (gpu::read_buffer::<u8>(&readback, 4 * n)?, Vec::new())
-                }
-                OutputFormat::LinearHdr => {
-                    let h = gpu::read_buffer::<[u16; 4]>(&readback, n)?;
-                    (
-                        Vec::new(),
-                        h.into_iter()
-                            .map(|p| p.map(|b| half::f16::from_bits(b).to_f32()))
-                            .collect(),
-                    )
-                }
-            };
-            Ok((
-                Frame {
-                    width: settings.width,
-                    height: settings.height,
-                    format: settings.format,
-                    rgba8,
-                    linear,
-                    camera,
-                },
-                times,
-            ))
-        });
-        gpu::destroy_buffer(ctx, readback);
-        frame
-    })();
-    if let Some(s) = shadow_gpu {
-        s.destroy(ctx);
-    }
-    target.destroy(ctx);
-    scene.destroy(ctx);
-    cleanup_pass(pass);
-    result
+    Ok((
+        Frame {
+            width: settings.width,
+            height: settings.height,
+            format: settings.format,
+            rgba8,
+            linear,
+            camera,
+        },
+        times,
+    ))
 }

@@ -19,7 +19,7 @@
 
 use crate::context::Context;
 use crate::envmap::Equirect;
-use crate::gpu::{self, Bind, Buffer};
+use crate::gpu::{self, Bind, Buffer, Destroy};
 use crate::shaders;
 use crate::spheres::Sphere;
 use anyhow::{bail, Result};
@@ -430,26 +430,12 @@ impl ShadowGpu {
             cells[2 * i + 1] = list.len() as u32;
             cells.extend_from_slice(list);
         }
-        let spheres = gpu::create_buffer_with_data(
-            ctx,
-            &words,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            "shadow spheres",
-        )?;
-        let cells = match gpu::create_buffer_with_data(
-            ctx,
-            &cells,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            "shadow cells",
-        ) {
-            Ok(c) => c,
-            Err(e) => {
-                gpu::destroy_buffer(ctx, spheres);
-                return Err(e);
-            }
-        };
+        let usage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let spheres = gpu::create_buffer_with_data(ctx, &words, usage, "shadow spheres")?;
+        let spheres = gpu::guard(ctx, spheres);
+        let cells = gpu::create_buffer_with_data(ctx, &cells, usage, "shadow cells")?;
         Ok(ShadowGpu {
-            spheres,
+            spheres: spheres.keep(),
             cells,
             cell_count,
             active: layout.active_cells() > 0,
@@ -477,13 +463,13 @@ impl ShadowGpu {
         self.set = Some(s);
         Ok(s)
     }
+}
 
-    pub fn destroy(self, ctx: &Context) {
-        if let Some(s) = self.set {
-            gpu::free_set(ctx, s);
-        }
-        gpu::destroy_buffer(ctx, self.spheres);
-        gpu::destroy_buffer(ctx, self.cells);
+impl Destroy for ShadowGpu {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.set.destroy(ctx);
+        self.spheres.destroy(ctx);
+        self.cells.destroy(ctx);
     }
 }
 
@@ -537,6 +523,6 @@ pub fn ground_factors(
     )?;
     let pts: Vec<[f32; 3]> = points.iter().map(|p| p.as_vec3().into()).collect();
     let r = probe_ground(ctx, lighting, &g, &pts);
-    g.destroy(ctx);
+    gpu::destroy(ctx, g);
     Ok(r?.iter().map(|r| f64::from(r.f)).collect())
 }

@@ -28,10 +28,15 @@ static GPU: Mutex<()> = Mutex::new(());
 /// on), one test at a time (lavapipe already uses every core). Fails the test on any validation
 /// message, including those emitted while the context is destroyed (leaked objects).
 pub fn with_gpu<R>(f: impl FnOnce(&Context) -> anyhow::Result<R>) -> R {
+    with_gpu_desc(ContextDesc::default(), f)
+}
+
+/// `with_gpu` with extensions or a device named in `desc` (validation is always on).
+pub fn with_gpu_desc<R>(desc: ContextDesc, f: impl FnOnce(&Context) -> anyhow::Result<R>) -> R {
     let _guard = GPU.lock().unwrap_or_else(|e| e.into_inner());
     let ctx = Context::new(&ContextDesc {
         validation: true,
-        ..Default::default()
+        ..desc
     })
     .unwrap_or_else(|e| panic!("creating a validated Vulkan context: {e:#}"));
     let log = ctx.message_log();
@@ -65,7 +70,7 @@ pub fn gpu_irradiance(eq: &Equirect, face_size: Option<u32>, normals: &[DVec3]) 
     let got = with_gpu(|ctx| {
         let (lighting, _) = render::prepare_lighting(ctx, eq, face_size, IblDesc::default())?;
         let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes(normals));
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, lighting);
         r
     });
     got.iter().map(|g| rgb(g.irradiance)).collect()

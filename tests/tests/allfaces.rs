@@ -49,7 +49,7 @@ fn six_colour_ibl(ctx: &Context, diffuse: Diffuse) -> anyhow::Result<(Environmen
         convolve::record_prefilter(ctx, cmd, &ibl);
         Ok(staging)
     })?;
-    renderer::gpu::destroy_buffer(ctx, staging);
+    renderer::gpu::destroy(ctx, staging);
     Ok((env, ibl))
 }
 
@@ -69,8 +69,8 @@ fn allfaces_is_exact_on_the_six_colour_cube() {
         let (env, ibl) = six_colour_ibl(ctx, Diffuse::AllFaces { patches: 1 })?;
         let direct = convolve::allfaces_at(ctx, &env, 1, &dir4);
         let cube = convolve::probe(ctx, &env, &ibl, &probes(&dirs));
-        ibl.destroy(ctx);
-        env.destroy(ctx);
+        renderer::gpu::destroy(ctx, ibl);
+        renderer::gpu::destroy(ctx, env);
         Ok((direct?.0, cube?))
     });
     let mut worst_direct = 0.0f64;
@@ -120,8 +120,8 @@ fn allfaces_is_seamless_where_mcguire_is_not() {
     let direct = with_gpu(|ctx| {
         let (env, ibl) = six_colour_ibl(ctx, Diffuse::AllFaces { patches: 1 })?;
         let direct = convolve::allfaces_at(ctx, &env, 1, &dir4);
-        ibl.destroy(ctx);
-        env.destroy(ctx);
+        renderer::gpu::destroy(ctx, ibl);
+        renderer::gpu::destroy(ctx, env);
         Ok(direct?.0)
     });
     let allfaces_jump = jumps(&direct);

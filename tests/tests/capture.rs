@@ -114,8 +114,8 @@ fn decode_on_gpu(
         })?;
         cap.read_decoded(ctx)
     })();
-    cap.destroy(ctx);
-    env.destroy(ctx);
+    renderer::gpu::destroy(ctx, cap);
+    renderer::gpu::destroy(ctx, env);
     result
 }
 
@@ -213,8 +213,8 @@ fn virtual_phone_sweep_reconstructs_a_real_map() {
                 cameras,
             ))
         })();
-        cap.destroy(ctx);
-        env.destroy(ctx);
+        renderer::gpu::destroy(ctx, cap);
+        renderer::gpu::destroy(ctx, env);
         result
     });
     let n = size as usize;
@@ -378,8 +378,8 @@ fn bad_frames_leave_the_cube_bit_identical() {
             assert!(same, "the cube changed");
             Ok(())
         })();
-        cap.destroy(ctx);
-        env.destroy(ctx);
+        renderer::gpu::destroy(ctx, cap);
+        renderer::gpu::destroy(ctx, env);
         result
     });
 }
@@ -466,7 +466,7 @@ fn ar_background_is_the_camera_frame() {
                 renderer::render::record_lighting_update(ctx, cmd, &lighting, changed, &mut ts);
                 Ok(())
             });
-            ts.destroy(ctx);
+            renderer::gpu::destroy(ctx, ts);
             run?;
             let fwd = q * DVec3::Z;
             let camera = Camera {
@@ -487,8 +487,8 @@ fn ar_background_is_the_camera_frame() {
             let (frame, _) = renderer::render::render_frame(ctx, &lighting, &speck, &settings)?;
             Ok((cap.read_decoded(ctx)?, frame.linear))
         })();
-        cap.destroy(ctx);
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, cap);
+        renderer::gpu::destroy(ctx, lighting);
         result
     });
     let mut worst = 0.0f64;

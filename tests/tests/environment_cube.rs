@@ -22,9 +22,9 @@ fn gpu_cube(eq: &Equirect, size: u32) -> Vec<Vec<[f32; 4]>> {
         let levels = (0..env.levels())
             .map(|l| environment::read_cube_level(ctx, &env.cube, l))
             .collect();
-        ts.destroy(ctx);
-        environment::destroy_equirect(ctx, src);
-        env.destroy(ctx);
+        renderer::gpu::destroy(ctx, ts);
+        renderer::gpu::destroy(ctx, src);
+        renderer::gpu::destroy(ctx, env);
         levels
     })
 }

@@ -48,12 +48,12 @@ fn sphere_and_background_match_the_float64_shading() {
             match render::render_frame(ctx, &lighting, &model, &settings) {
                 Ok(f) => out.push(f.0),
                 Err(e) => {
-                    lighting.destroy(ctx);
+                    renderer::gpu::destroy(ctx, lighting);
                     return Err(e);
                 }
             }
         }
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, lighting);
         Ok(out)
     });
     for ((name, base, metallic, roughness), frame) in cases.iter().zip(&frames) {

@@ -39,12 +39,12 @@ fn render_spheres(eq: &Equirect, materials: &[Material], size: u32) -> Vec<Vec<[
             match render::render_frame(ctx, &lighting, &model, &settings) {
                 Ok((f, _)) => frames.push(f.linear),
                 Err(e) => {
-                    lighting.destroy(ctx);
+                    renderer::gpu::destroy(ctx, lighting);
                     return Err(e);
                 }
             }
         }
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, lighting);
         Ok(frames)
     })
 }

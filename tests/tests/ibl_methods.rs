@@ -70,7 +70,7 @@ fn diffuse_methods_on_a_real_map_stay_within_their_measured_errors() {
                 Ok(())
             })?;
             let p = convolve::probe(ctx, &lighting.env, &ibl, &probes);
-            ibl.destroy(ctx);
+            renderer::gpu::destroy(ctx, ibl);
             let p = p?;
             mcguire = p.iter().map(|v| rgb(v.mcguire_diffuse)).collect();
             results.push(p.iter().map(|v| rgb(v.irradiance)).collect::<Vec<_>>());
@@ -81,7 +81,7 @@ fn diffuse_methods_on_a_real_map_stay_within_their_measured_errors() {
             let (v, _) = convolve::allfaces_at(ctx, &lighting.env, k, &d4)?;
             direct.push(v.iter().map(|x| rgb(*x)).collect::<Vec<_>>());
         }
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, lighting);
         Ok((results, mcguire, direct))
     });
     for ((name, _, rms_bound, max_bound), got) in cases.iter().zip(&results) {

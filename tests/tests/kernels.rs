@@ -94,8 +94,8 @@ fn mismatches_are_errors_at_creation_and_leak_nothing() {
                 Bind::StorageBuffer(buffer.handle),
             ],
         );
-        gpu::destroy_buffer(ctx, buffer);
-        k.destroy(ctx);
+        gpu::destroy(ctx, buffer);
+        gpu::destroy(ctx, k);
         let msg = format!("{:#}", too_few.err().unwrap());
         assert!(
             msg.contains("1 descriptors given, the shader declares 2"),

@@ -83,10 +83,10 @@ fn one_changed_face_updates_like_a_full_rebuild_and_none_records_nothing() {
             render::record_lighting_update(ctx, cmd, &lighting, Faces(1 << 2), &mut ts);
             Ok(s)
         })?;
-        gpu::destroy_buffer(ctx, staging);
-        ts.destroy(ctx);
+        gpu::destroy(ctx, staging);
+        gpu::destroy(ctx, ts);
         let updated = levels(ctx, &lighting)?;
-        lighting.destroy(ctx);
+        gpu::destroy(ctx, lighting);
         let (fresh, _) = render::prepare_lighting_from(
             ctx,
             EnvSource::Cube {
@@ -97,7 +97,7 @@ fn one_changed_face_updates_like_a_full_rebuild_and_none_records_nothing() {
             desc,
         )?;
         let rebuilt = levels(ctx, &fresh)?;
-        fresh.destroy(ctx);
+        gpu::destroy(ctx, fresh);
         Ok((updated, rebuilt))
     });
     for (i, (u, r)) in updated.iter().zip(&rebuilt).enumerate() {

@@ -36,7 +36,7 @@ fn textured_models_render_validation_clean() {
                 ..Default::default()
             };
             let r = render::render_frame(ctx, &lighting, &model, &settings);
-            lighting.destroy(ctx);
+            renderer::gpu::destroy(ctx, lighting);
             r
         })
         .0;

@@ -24,7 +24,7 @@ fn gpu_sh9_matches_the_float64_projection() {
                 lighting.ibl.irradiance_source_level,
             );
             let n = lighting.env.size >> lighting.ibl.irradiance_source_level;
-            lighting.destroy(ctx);
+            renderer::gpu::destroy(ctx, lighting);
             Ok((coeffs?.expect("SH9 coefficients"), (level?, n as usize)))
         });
         let window = if hanning > 0.0 {

@@ -65,7 +65,7 @@ fn bunny_shadow_against_ray_traced_truth() {
                 ctx, &lighting, &layout, &settings, &points,
             )?);
         }
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, lighting);
         Ok(out)
     });
     let (sm, sx) = stats(&truth_spheres, &truth_mesh);
@@ -119,7 +119,7 @@ fn culling_changes_f_by_at_most_epsilon() {
         let lb = shadows::layout_shadows(&spheres, 0.0, &bound, &everything)?;
         let a = shadows::ground_factors(ctx, &lighting, &la, &culled, &points)?;
         let b = shadows::ground_factors(ctx, &lighting, &lb, &everything, &points)?;
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, lighting);
         Ok((a, b, la, lb))
     });
     assert_eq!(
@@ -182,10 +182,10 @@ fn hard_cases_of_the_scene() {
     let (f_white, f_black, black_layout) = with_gpu(|ctx| {
         let (lw, _) = render::prepare_lighting(ctx, &white, Some(32), small_ibl())?;
         let fw = shadows::ground_factors(ctx, &lw, &layout, &settings, &points)?;
-        lw.destroy(ctx);
+        renderer::gpu::destroy(ctx, lw);
         let (lb, _) = render::prepare_lighting(ctx, &black, Some(32), small_ibl())?;
         let fb = shadows::ground_factors(ctx, &lb, &layout, &settings, &points)?;
-        lb.destroy(ctx);
+        renderer::gpu::destroy(ctx, lb);
         let black_layout = shadows::layout_shadows(
             &spheres,
             0.0,
@@ -272,7 +272,7 @@ fn ground_pixels_equal_the_harness() {
         }
         let pts: Vec<DVec3> = hits.iter().map(|h| h.1).collect();
         let harness = shadows::ground_factors(ctx, &lighting, &layout, &settings, &pts)?;
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, lighting);
         Ok((lit, plain, harness, hits))
     });
     let mut worst = 0.0f64;

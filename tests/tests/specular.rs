@@ -33,7 +33,7 @@ fn prefiltered_levels_match_float64() {
     let got = with_gpu(|ctx| {
         let (lighting, _) = render::prepare_lighting(ctx, &eq, None, IblDesc::default())?;
         let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, lighting);
         r
     });
     let (mut worst_on, mut worst_between, mut sum2_on, mut n_on) = (0.0f64, 0.0f64, 0.0, 0);
@@ -114,7 +114,7 @@ fn dfg_table_matches_float64() {
             },
         )?;
         let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, lighting);
         r
     });
     for (g, &(nv, r)) in got.iter().zip(&checks) {
@@ -184,7 +184,7 @@ fn split_sum_against_the_full_ggx_lobe() {
         let (lighting, _) = render::prepare_lighting(ctx, &eq, None, IblDesc::default())?;
         let a = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
         let b = convolve::probe(ctx, &lighting.env, &lighting.ibl, &dfg_probes);
-        lighting.destroy(ctx);
+        renderer::gpu::destroy(ctx, lighting);
         Ok((a?, b?))
     });
     let (mut sum2, mut worst) = (0.0, 0.0f64);

@@ -153,10 +153,10 @@ fn measure(
                 Ok(())
             });
             let t = run.and_then(|_| ts.read(ctx));
-            ts.destroy(ctx);
-            gpu::free_set(ctx, set);
-            gpu::destroy_buffer(ctx, src);
-            gpu::destroy_buffer(ctx, dst);
+            gpu::destroy(ctx, ts);
+            gpu::destroy(ctx, set);
+            gpu::destroy(ctx, src);
+            gpu::destroy(ctx, dst);
             let t = t?;
             if i >= 2 {
                 cap_ms.push(t[0].1);
@@ -166,9 +166,9 @@ fn measure(
         }
         Ok((median(cap_ms), median(copy_ms), median(texels)))
     })();
-    kernel.destroy(ctx);
-    cap.destroy(ctx);
-    env.destroy(ctx);
+    gpu::destroy(ctx, kernel);
+    gpu::destroy(ctx, cap);
+    gpu::destroy(ctx, env);
     result
 }
 
@@ -339,14 +339,14 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
         for _ in 0..runs {
             let (l, t) =
                 renderer::render::prepare_lighting(&ctx, &eq, Some(size), IblDesc::default())?;
-            l.destroy(&ctx);
+            gpu::destroy(&ctx, l);
             brute.push(t);
             let desc = IblDesc {
                 diffuse: Diffuse::Sh9 { hanning: 0.0 },
                 ..IblDesc::default()
             };
             let (l, t) = renderer::render::prepare_lighting(&ctx, &eq, Some(size), desc)?;
-            l.destroy(&ctx);
+            gpu::destroy(&ctx, l);
             sh.push(t);
         }
         let m = |v: &[Vec<(&'static str, f64)>], n: &str| {
@@ -493,7 +493,7 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
         )?;
         Ok(())
     })();
-    lighting.destroy(&ctx);
+    gpu::destroy(&ctx, lighting);
     result?;
     println!(
         "\nwrote the bench_*.csv and bench_*.svg files in {} ({device})",

@@ -256,10 +256,10 @@ pub fn run(args: CaptureArgs) -> Result<()> {
     let result = (|| {
         let mut cap = Capture::new(&ctx, &env, CaptureSettings::default())?;
         let r = capture_all(&ctx, &env, &mut cap, &poses, &args, reference.as_ref());
-        cap.destroy(&ctx);
+        renderer::gpu::destroy(&ctx, cap);
         r
     })();
-    env.destroy(&ctx);
+    renderer::gpu::destroy(&ctx, env);
     result
 }
 
@@ -296,7 +296,7 @@ fn capture_all(
             Ok(())
         });
         let t = run.and_then(|_| ts.read(ctx));
-        ts.destroy(ctx);
+        renderer::gpu::destroy(ctx, ts);
         let t = t?;
         times.push(t.first().map(|x| x.1).unwrap_or(0.0));
         println!(

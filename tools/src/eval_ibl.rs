@@ -111,7 +111,7 @@ fn time_pass(
             times.extend(ts.read(ctx)?.into_iter().map(|t| t.1));
         }
     }
-    ts.destroy(ctx);
+    renderer::gpu::destroy(ctx, ts);
     Ok(median(times))
 }
 
@@ -124,7 +124,7 @@ fn environment_of(ctx: &Context, eq: &Equirect) -> Result<Environment> {
         environment::record_mip_chain(ctx, cmd, &env);
         Ok(())
     });
-    environment::destroy_equirect(ctx, src);
+    renderer::gpu::destroy(ctx, src);
     r.map(|_| env)
 }
 
@@ -159,7 +159,7 @@ fn run_ibl(
             values: convolve::probe(ctx, env, &ibl, probes)?,
         })
     })();
-    ibl.destroy(ctx);
+    renderer::gpu::destroy(ctx, ibl);
     result
 }
 
@@ -381,7 +381,7 @@ fn evaluate_map(
         }
         Ok(())
     })();
-    env.destroy(ctx);
+    renderer::gpu::destroy(ctx, env);
     result
 }
 
@@ -511,7 +511,7 @@ fn fig4(ctx: &Context, docs: &Path) -> Result<(f64, f64)> {
         ));
         Ok((seams[0], seams[1]))
     })();
-    lighting.destroy(ctx);
+    renderer::gpu::destroy(ctx, lighting);
     result
 }
 

@@ -302,7 +302,7 @@ pub fn run(args: EvalShadowsArgs) -> Result<()> {
                 }
                 Ok(())
             })();
-            lighting.destroy(&ctx);
+            renderer::gpu::destroy(&ctx, lighting);
             result?;
         }
         if fig3.len() > 1 {

@@ -221,7 +221,7 @@ fn render(args: RenderArgs) -> Result<()> {
         None,
     )?;
     let result = render::render_frame_with(&ctx, &lighting, &model, shadows.as_ref(), &settings);
-    lighting.destroy(&ctx);
+    renderer::gpu::destroy(&ctx, lighting);
     let (frame, frame_times) = result?;
     times.extend(frame_times);
     frame.save_png(&args.out)?;

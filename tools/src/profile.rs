@@ -143,8 +143,8 @@ pub fn run(args: ProfileArgs) -> Result<()> {
     let mut lighting = Lighting { env, ibl };
     let mut cap = Capture::new(&ctx, &lighting.env, CaptureSettings::default())?;
     let result = session(&ctx, &args, &eq, &model, &mut lighting, &mut cap, &device);
-    cap.destroy(&ctx);
-    lighting.destroy(&ctx);
+    gpu::destroy(&ctx, cap);
+    gpu::destroy(&ctx, lighting);
     result
 }
 
@@ -319,15 +319,15 @@ fn session(
         let _ = ctx.device.device_wait_idle();
     }
     for s in slots {
-        s.slot.destroy(ctx);
+        gpu::destroy(ctx, s.slot);
     }
     if let Some(s) = shadow_gpu {
-        s.destroy(ctx);
+        gpu::destroy(ctx, s);
     }
-    gpu::destroy_buffer(ctx, readback);
-    target.destroy(ctx);
-    scene.destroy(ctx);
-    pass.destroy(ctx);
+    gpu::destroy(ctx, readback);
+    gpu::destroy(ctx, target);
+    gpu::destroy(ctx, scene);
+    gpu::destroy(ctx, pass);
     result
 }
 

@@ -15,7 +15,7 @@ use renderer::environment::Environment;
 use renderer::envmap::Equirect;
 use renderer::forward::{Camera, OutputFormat};
 use renderer::frame::{self, FrameWork};
-use renderer::gpu::Timestamps;
+use renderer::gpu::{self, Timestamps};
 use renderer::model::Model;
 use renderer::render::{self, FrameSettings, Lighting};
 use renderer::shadows::LuminanceBound;
@@ -54,23 +54,19 @@ pub fn run(
             args.session_cube
         );
     }
-    let env = Environment::new(ctx, args.session_cube)?;
-    let ibl = match Ibl::new(ctx, &env, desc) {
-        Ok(i) => i,
-        Err(e) => {
-            env.destroy(ctx);
-            return Err(e);
-        }
-    };
-    let mut lighting = Lighting { env, ibl };
-    let result = (|| {
-        let mut cap = Capture::new(ctx, &lighting.env, CaptureSettings::default())?;
-        let r = session(ctx, args, eq, model, &mut lighting, &mut cap, t0);
-        cap.destroy(ctx);
-        r
-    })();
-    lighting.destroy(ctx);
-    result
+    // Freed when this returns, on every path.
+    let env = gpu::guard(ctx, Environment::new(ctx, args.session_cube)?);
+    let ibl = Ibl::new(ctx, &env, desc)?;
+    let mut lighting = gpu::guard(
+        ctx,
+        Lighting {
+            env: env.keep(),
+            ibl,
+        },
+    );
+    let cap = Capture::new(ctx, &lighting.env, CaptureSettings::default())?;
+    let mut cap = gpu::guard(ctx, cap);
+    session(ctx, args, eq, model, &mut lighting, &mut cap, t0)
 }
 
 fn session(
@@ -131,7 +127,7 @@ fn session(
             Ok(())
         });
         let times = run.and_then(|_| ts.read(ctx));
-        ts.destroy(ctx);
+        gpu::destroy(ctx, ts);
         let times = times?;
         capture_ms.push(times[0].1);
         update_ms.push(times[1..].iter().map(|t| t.1).sum::<f64>());

@@ -160,7 +160,7 @@ fn render_overlay(
         ..Default::default()
     };
     let r = render::render_frame(&ctx, &lighting, &scene, &settings);
-    lighting.destroy(&ctx);
+    renderer::gpu::destroy(&ctx, lighting);
     r?.0.save_png(path)
 }
 

@@ -23,12 +23,13 @@ use renderer::capture::{self, Capture, CaptureSettings};
 use renderer::context::{Context, ContextDesc};
 use renderer::convolve::{Diffuse, Ibl, IblDesc, Quality};
 use renderer::environment::Environment;
-use renderer::forward::{Camera, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
+use renderer::forward::{Camera, ForwardPass, FrameUniforms, OutputFormat, SceneGpu};
 use renderer::frame::{self, ForwardDraw, FrameSlot, FrameWork};
 use renderer::gpu;
 use renderer::model::Model;
 use renderer::render::Lighting;
 use renderer::shadows::{LuminanceBound, ShadowGpu};
+use renderer::swapchain::Swapchain;
 use renderer::virtual_phone::{self, PhoneSettings};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -77,15 +78,6 @@ pub struct ViewArgs {
 
 /// The phone's start pose: yaw 0, 30° down, the object 1.2 m ahead on the ground.
 pub const START_PITCH: f64 = -30.0;
-
-struct Swapchain {
-    loader: khr::swapchain::Device,
-    handle: vk::SwapchainKHR,
-    images: Vec<vk::Image>,
-    views: Vec<vk::ImageView>,
-    targets: Vec<Target>,
-    extent: vk::Extent2D,
-}
 
 struct Gpu {
     ctx: Context,
@@ -291,7 +283,7 @@ impl App {
                     wait_idle(g)?;
                     let ibl = Ibl::new(&g.ctx, &g.lighting.env, ibl_desc(self.diffuse))?;
                     let old = std::mem::replace(&mut g.lighting.ibl, ibl);
-                    old.destroy(&g.ctx);
+                    gpu::destroy(&g.ctx, old);
                     // The new convolutions of the cube as it is now.
                     let (ctx, l) = (&g.ctx, &g.lighting);
                     ctx.run_commands(|cmd| {
@@ -468,7 +460,7 @@ impl App {
             };
             let bytes =
                 gpu::read_buffer::<u8>(&buffer, (4 * extent.width * extent.height) as usize);
-            gpu::destroy_buffer(&g.ctx, buffer);
+            gpu::destroy(&g.ctx, buffer);
             let rgba: Vec<u8> = bytes?
                 .chunks_exact(4)
                 .flat_map(|p| [p[2], p[1], p[0], 255])
@@ -561,18 +553,45 @@ fn create_gpu(
             ctx.device_name()
         );
     }
-    let env = Environment::new(&ctx, args.cube)?;
-    let ibl = Ibl::new(&ctx, &env, ibl_desc(0))?;
-    let lighting = Lighting { env, ibl };
-    let capture = Capture::new(&ctx, &lighting.env, CaptureSettings::default())?;
-    let slot = FrameSlot::new(&ctx, "window frame")?;
-    let acquired = unsafe {
-        ctx.device
-            .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
-    };
-    let rendered = unsafe {
-        ctx.device
-            .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
+    // Everything the window keeps for its life; on an error, what was made is freed (guards)
+    // and so is the surface.
+    let parts = (|| {
+        let c = &ctx;
+        let env = gpu::guard(c, Environment::new(c, args.cube)?);
+        let ibl = Ibl::new(c, &env, ibl_desc(0))?;
+        let lighting = gpu::guard(
+            c,
+            Lighting {
+                env: env.keep(),
+                ibl,
+            },
+        );
+        let capture = Capture::new(c, &lighting.env, CaptureSettings::default())?;
+        let capture = gpu::guard(c, capture);
+        let slot = gpu::guard(c, FrameSlot::new(c, "window frame")?);
+        let semaphore = || {
+            c.creating("a window semaphore")?;
+            let info = vk::SemaphoreCreateInfo::default();
+            anyhow::Ok(gpu::guard(c, unsafe {
+                c.device.create_semaphore(&info, None)?
+            }))
+        };
+        let acquired = semaphore()?;
+        let rendered = semaphore()?;
+        Ok((
+            lighting.keep(),
+            capture.keep(),
+            slot.keep(),
+            acquired.keep(),
+            rendered.keep(),
+        ))
+    })();
+    let (lighting, capture, slot, acquired, rendered) = match parts {
+        Ok(p) => p,
+        Err(e) => {
+            unsafe { surface_loader.destroy_surface(surface, None) };
+            return Err(e);
+        }
     };
     let mut g = Gpu {
         ctx,
@@ -590,8 +609,13 @@ fn create_gpu(
         scene_spheres: Vec::new(),
         bound_generation: 0,
     };
-    rebuild_scene(&mut g, model, spheres, false, map)?;
-    Ok(g)
+    match rebuild_scene(&mut g, model, spheres, false, map) {
+        Ok(()) => Ok(g),
+        Err(e) => {
+            destroy_gpu(g);
+            Err(e)
+        }
+    }
 }
 
 /// How long a frame may take on the GPU before the window gives up with an error.
@@ -612,7 +636,7 @@ fn rebuild_scene(
 ) -> Result<()> {
     wait_idle(g)?;
     if let Some(s) = g.shadow.take() {
-        s.destroy(&g.ctx);
+        gpu::destroy(&g.ctx, s);
     }
     let setup = shadow_setup(
         &None,
@@ -641,10 +665,10 @@ fn rebuild_scene(
 fn rebuild_pass(g: &mut Gpu, model: &Model, show_spheres: bool) -> Result<()> {
     drop_swapchain(g);
     if let Some(s) = g.scene.take() {
-        s.destroy(&g.ctx);
+        gpu::destroy(&g.ctx, s);
     }
     if let Some(p) = g.pass.take() {
-        p.destroy(&g.ctx);
+        gpu::destroy(&g.ctx, p);
     }
     let camera_frame = (g.capture.decoded_generation() > 0).then(|| g.capture.decoded().view);
     let pass = ForwardPass::new(
@@ -660,8 +684,9 @@ fn rebuild_pass(g: &mut Gpu, model: &Model, show_spheres: bool) -> Result<()> {
     } else {
         model.clone()
     };
-    g.scene = Some(SceneGpu::upload(&g.ctx, &pass, &shown)?);
-    g.pass = Some(pass);
+    // Owned by `g` before the upload: an upload error leaves nothing unowned.
+    let pass = g.pass.insert(pass);
+    g.scene = Some(SceneGpu::upload(&g.ctx, pass, &shown)?);
     g.bound_generation = g.capture.decoded_generation();
     Ok(())
 }
@@ -672,13 +697,13 @@ fn destroy_gpu(mut g: Gpu) {
     }
     drop_swapchain(&mut g);
     if let Some(s) = g.shadow.take() {
-        s.destroy(&g.ctx);
+        gpu::destroy(&g.ctx, s);
     }
     if let Some(s) = g.scene.take() {
-        s.destroy(&g.ctx);
+        gpu::destroy(&g.ctx, s);
     }
     if let Some(p) = g.pass.take() {
-        p.destroy(&g.ctx);
+        gpu::destroy(&g.ctx, p);
     }
     let Gpu {
         ctx,
@@ -691,9 +716,9 @@ fn destroy_gpu(mut g: Gpu) {
         rendered,
         ..
     } = g;
-    slot.destroy(&ctx);
-    capture.destroy(&ctx);
-    lighting.destroy(&ctx);
+    gpu::destroy(&ctx, slot);
+    gpu::destroy(&ctx, capture);
+    gpu::destroy(&ctx, lighting);
     unsafe {
         ctx.device.destroy_semaphore(acquired, None);
         ctx.device.destroy_semaphore(rendered, None);

@@ -62,7 +62,7 @@ impl Display {
             height: window.height().max(1) as u32,
         };
         if let Err(e) = d.recreate(ctx, pass, window_extent) {
-            d.destroy(ctx);
+            renderer::gpu::destroy(ctx, d);
             return Err(e);
         }
         Ok(d)
@@ -178,7 +178,7 @@ impl Display {
 
     fn release_images(&mut self, ctx: &Context) {
         for t in self.targets.drain(..) {
-            t.destroy(ctx);
+            renderer::gpu::destroy(ctx, t);
         }
         // SAFETY: the device is idle; each object is destroyed once.
         unsafe {

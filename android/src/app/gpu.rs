@@ -74,8 +74,8 @@ impl Gpu {
         let scene = match SceneGpu::upload(&ctx, &pass, &model) {
             Ok(s) => s,
             Err(e) => {
-                pass.destroy(&ctx);
-                lighting.destroy(&ctx);
+                renderer::gpu::destroy(&ctx, pass);
+                renderer::gpu::destroy(&ctx, lighting);
                 return Err(e);
             }
         };
@@ -238,10 +238,10 @@ impl Gpu {
         }
         self.slot.destroy(ctx);
         if let Some(c) = self.capture.take() {
-            c.destroy(ctx);
+            renderer::gpu::destroy(ctx, c);
         }
         if let Some(s) = self.shadows.take() {
-            s.destroy(ctx);
+            renderer::gpu::destroy(ctx, s);
         }
         self.scene.destroy(ctx);
         self.pass.destroy(ctx);

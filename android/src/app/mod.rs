@@ -255,7 +255,7 @@ impl App {
             unsafe {
                 let _ = gpu.ctx.device.device_wait_idle();
             }
-            d.destroy(&gpu.ctx);
+            renderer::gpu::destroy(&gpu.ctx, d);
             if let Err(e) = gpu.renew_acquire_semaphore() {
                 log::error!("arlight: {e:#}");
             }

@@ -82,13 +82,16 @@ pub fn allfaces_at(
             env.size
         )
     })?;
+    // Everything below is freed when this returns, on every path (run_commands waits).
     let kernel = Kernel::<AllFacesPush>::new(ctx, &shaders::ALLFACES_IRRADIANCE_COMP)?;
+    let kernel = gpu::guard(ctx, kernel);
     let input = gpu::create_buffer_with_data(
         ctx,
         dirs,
         vk::BufferUsageFlags::STORAGE_BUFFER,
         "allfaces dirs",
     )?;
+    let input = gpu::guard(ctx, input);
     let output = gpu::create_buffer(
         ctx,
         (dirs.len() * 16) as u64,
@@ -96,6 +99,7 @@ pub fn allfaces_at(
         gpu_allocator::MemoryLocation::GpuToCpu,
         "allfaces results",
     )?;
+    let output = gpu::guard(ctx, output);
     // Any 2D-array storage view will do for the unused image binding: mode 1 never writes it.
     let set = kernel.set(
         ctx,
@@ -106,7 +110,8 @@ pub fn allfaces_at(
             Bind::StorageBuffer(output.handle),
         ],
     )?;
-    let mut ts = gpu::Timestamps::new(ctx, 1)?;
+    let set = gpu::guard(ctx, set);
+    let mut ts = gpu::guard(ctx, gpu::Timestamps::new(ctx, 1)?);
     let push = AllFacesPush {
         k: patches,
         dst_size: 0,
@@ -115,7 +120,7 @@ pub fn allfaces_at(
     };
     // Rows of 8 workgroups of 8 x 8 invocations: 64 directions per row of invocations.
     let threads = [64, (dirs.len() as u32).div_ceil(64), 1];
-    let run = ctx.run_commands(|cmd| {
+    ctx.run_commands(|cmd| {
         ts.reset(ctx, cmd);
         // The cube's level 0 is SAMPLED; the storage binding needs GENERAL for the (unused, but
         // declared writeonly, so counted as written by synchronization validation) image.
@@ -127,21 +132,13 @@ pub fn allfaces_at(
         );
         gpu::image_barrier(ctx, cmd, env.cube.handle, range, state::SAMPLED, storage);
         ts.pass(ctx, cmd, "allfaces per pixel", || {
-            kernel.dispatch(ctx, cmd, set, &push, threads)
+            kernel.dispatch(ctx, cmd, *set, &push, threads)
         });
         gpu::image_barrier(ctx, cmd, env.cube.handle, range, storage, state::SAMPLED);
         gpu::compute_to_host_barrier(ctx, cmd);
         Ok(())
-    });
-    let result = run.and_then(|_| {
-        let values = gpu::read_buffer::<[f32; 4]>(&output, dirs.len())?;
-        let ms = ts.read(ctx)?.first().map(|t| t.1);
-        Ok((values, ms))
-    });
-    ts.destroy(ctx);
-    gpu::free_set(ctx, set);
-    gpu::destroy_buffer(ctx, input);
-    gpu::destroy_buffer(ctx, output);
-    kernel.destroy(ctx);
-    result
+    })?;
+    let values = gpu::read_buffer::<[f32; 4]>(&output, dirs.len())?;
+    let ms = ts.read(ctx)?.first().map(|t| t.1);
+    Ok((values, ms))
 }

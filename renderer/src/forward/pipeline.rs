@@ -104,6 +104,7 @@ pub(super) fn create_render_pass(
         .attachments(&attachments[..count])
         .subpasses(&subpasses)
         .dependencies(&dependencies);
+    ctx.creating("the forward render pass")?;
     Ok(unsafe { ctx.device.create_render_pass(&info, None)? })
 }
 
@@ -201,6 +202,7 @@ pub(super) fn create_pipeline(
         .layout(layout)
         .render_pass(render_pass)
         .subpass(0)];
+    ctx.creating("a forward pipeline")?;
     let pipelines = unsafe {
         ctx.device
             .create_graphics_pipelines(vk::PipelineCache::null(), &info, None)

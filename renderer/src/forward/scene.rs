@@ -12,16 +12,14 @@ pub(super) fn create_black_texture(ctx: &Context) -> Result<Image> {
         srgb: false,
         name: "no camera frame".into(),
     };
-    let mut staging = None;
-    let image = ctx.run_commands(|cmd| {
-        let (image, s) = record_texture(ctx, cmd, &t)?;
-        staging = Some(s);
-        Ok(image)
-    });
-    if let Some(s) = staging {
-        gpu::destroy_buffer(ctx, s);
-    }
-    image
+    let mut upload = gpu::guard(ctx, None);
+    ctx.run_commands(|cmd| {
+        *upload = Some(record_texture(ctx, cmd, &t)?);
+        Ok(())
+    })?;
+    let (image, staging) = upload.keep().expect("recorded above");
+    gpu::destroy(ctx, staging);
+    Ok(image)
 }
 
 fn texture_format(t: &Texture) -> vk::Format {
@@ -53,6 +51,7 @@ fn record_texture(ctx: &Context, cmd: vk::CommandBuffer, t: &Texture) -> Result<
                 | vk::ImageUsageFlags::TRANSFER_SRC,
         },
     )?;
+    let image = gpu::guard(ctx, image);
     let staging = gpu::record_upload_image(ctx, cmd, &image, &t.rgba8)?;
     let (mut w, mut h) = (t.width as i32, t.height as i32);
     for level in 1..levels {
@@ -104,20 +103,24 @@ fn record_texture(ctx: &Context, cmd: vk::CommandBuffer, t: &Texture) -> Result<
             state::FRAGMENT_SAMPLED,
         );
     }
-    Ok((image, staging))
+    Ok((image.keep(), staging))
 }
 
 impl SceneGpu {
     pub fn upload(ctx: &Context, pass: &ForwardPass, model: &Model) -> Result<SceneGpu> {
-        let vertices = gpu::create_buffer_with_data(
-            ctx,
-            &model.vertices,
+        let buffer = |data: &[u8], usage, name| {
+            Ok::<_, anyhow::Error>(gpu::guard(
+                ctx,
+                gpu::create_buffer_with_data(ctx, data, usage, name)?,
+            ))
+        };
+        let vertices = buffer(
+            bytemuck::cast_slice(&model.vertices),
             vk::BufferUsageFlags::VERTEX_BUFFER,
             "vertices",
         )?;
-        let indices = gpu::create_buffer_with_data(
-            ctx,
-            &model.indices,
+        let indices = buffer(
+            bytemuck::cast_slice(&model.indices),
             vk::BufferUsageFlags::INDEX_BUFFER,
             "indices",
         )?;
@@ -135,44 +138,44 @@ impl SceneGpu {
             srgb: false,
             name: "default normal".into(),
         };
-        let (textures, defaults) = ctx
-            .run_commands(|cmd| {
-                let mut staging = Vec::new();
-                let mut images = Vec::new();
-                for t in model.textures.iter().chain([&white, &flat]) {
-                    let (image, s) = record_texture(ctx, cmd, t)?;
-                    images.push(image);
-                    staging.push(s);
-                }
-                Ok((images, staging))
-            })
-            .map(|(mut images, staging)| {
-                for s in staging {
-                    gpu::destroy_buffer(ctx, s);
-                }
-                let flat = images.pop().unwrap();
-                let white = images.pop().unwrap();
-                (images, [white, flat])
-            })?;
+        // Each texture with its staging buffer, freed together on an error path.
+        let mut uploads = gpu::guard(ctx, Vec::new());
+        ctx.run_commands(|cmd| {
+            for t in model.textures.iter().chain([&white, &flat]) {
+                uploads.push(record_texture(ctx, cmd, t)?);
+            }
+            Ok(())
+        })?;
+        let (images, staging): (Vec<Image>, Vec<Buffer>) = uploads.keep().into_iter().unzip();
+        gpu::destroy(ctx, staging);
+        let mut textures = gpu::guard(ctx, images);
+        let flat = textures.pop().expect("pushed above");
+        let white = textures.pop().expect("pushed above");
+        let defaults = gpu::guard(ctx, vec![white, flat]);
         let sampler = gpu::create_sampler(
             ctx,
             vk::SamplerAddressMode::REPEAT,
             vk::LOD_CLAMP_NONE,
             "material textures",
         )?;
+        let sampler = gpu::guard(ctx, sampler);
         let view = |index: Option<usize>, fallback: &Image| {
             index
                 .and_then(|i| textures.get(i))
                 .map_or(fallback.view, |t| t.view)
         };
-        let mut material_sets = Vec::new();
+        let mut material_sets = gpu::guard(ctx, Vec::new());
+        let material_sampler = *sampler;
         for m in &model.materials {
             let binds = [
-                Bind::Sampled(view(m.base_color_texture, &defaults[0]), sampler),
-                Bind::Sampled(view(m.metallic_roughness_texture, &defaults[0]), sampler),
-                Bind::Sampled(view(m.normal_texture, &defaults[1]), sampler),
-                Bind::Sampled(view(m.occlusion_texture, &defaults[0]), sampler),
-                Bind::Sampled(view(m.emissive_texture, &defaults[0]), sampler),
+                Bind::Sampled(view(m.base_color_texture, &defaults[0]), material_sampler),
+                Bind::Sampled(
+                    view(m.metallic_roughness_texture, &defaults[0]),
+                    material_sampler,
+                ),
+                Bind::Sampled(view(m.normal_texture, &defaults[1]), material_sampler),
+                Bind::Sampled(view(m.occlusion_texture, &defaults[0]), material_sampler),
+                Bind::Sampled(view(m.emissive_texture, &defaults[0]), material_sampler),
             ];
             let set = gpu::allocate_set(ctx, pass.material_layout, &binds)?;
             ctx.name(set, "material");
@@ -214,26 +217,28 @@ impl SceneGpu {
                 }
             })
             .collect();
+        let defaults = defaults.keep().try_into();
+        let defaults: [Image; 2] = defaults.unwrap_or_else(|_| unreachable!("two defaults"));
         Ok(SceneGpu {
-            vertices,
-            indices,
-            textures,
+            material_sets: material_sets.keep(),
+            sampler: sampler.keep(),
             defaults,
-            sampler,
-            material_sets,
+            textures: textures.keep(),
+            indices: indices.keep(),
+            vertices: vertices.keep(),
             draws,
         })
     }
+}
 
-    pub fn destroy(self, ctx: &Context) {
-        for s in self.material_sets {
-            gpu::free_set(ctx, s);
-        }
-        unsafe { ctx.device.destroy_sampler(self.sampler, None) };
-        for t in self.textures.into_iter().chain(self.defaults) {
-            gpu::destroy_image(ctx, t);
-        }
-        gpu::destroy_buffer(ctx, self.vertices);
-        gpu::destroy_buffer(ctx, self.indices);
+impl Destroy for SceneGpu {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.material_sets.destroy(ctx);
+        self.sampler.destroy(ctx);
+        let [white, flat] = self.defaults;
+        vec![white, flat].destroy(ctx);
+        self.textures.destroy(ctx);
+        self.indices.destroy(ctx);
+        self.vertices.destroy(ctx);
     }
 }

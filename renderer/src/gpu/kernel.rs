@@ -4,7 +4,9 @@
 //! declares, and a dispatch takes a thread count. Adding a pass is its push struct, one
 //! `Kernel::new`, one `set` and one `dispatch`.
 
-use super::{compute_to_host_barrier, create_buffer, create_buffer_with_data, read_buffer, Buffer};
+use super::{
+    compute_to_host_barrier, create_buffer, create_buffer_with_data, guard, read_buffer, Destroy,
+};
 use crate::context::Context;
 use anyhow::{bail, Context as _, Result};
 use ash::vk;
@@ -97,58 +99,46 @@ impl<P: Pod> Kernel<P> {
             .iter()
             .map(|b| (b.binding, b.descriptor_type()))
             .collect();
-        let set_layout = create_set_layout_at(ctx, &bindings, vk::ShaderStageFlags::COMPUTE)?;
+        let set_layout = guard(
+            ctx,
+            create_set_layout_at(ctx, &bindings, vk::ShaderStageFlags::COMPUTE)?,
+        );
         let d = &ctx.device;
         let ranges = [vk::PushConstantRange {
             stage_flags: vk::ShaderStageFlags::COMPUTE,
             offset: 0,
             size: shader.push_bytes,
         }];
-        let set_layouts = [set_layout];
+        let set_layouts = [*set_layout];
         let mut layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
         if shader.push_bytes > 0 {
             layout_info = layout_info.push_constant_ranges(&ranges);
         }
-        let layout = match unsafe { d.create_pipeline_layout(&layout_info, None) } {
-            Ok(l) => l,
-            Err(e) => {
-                unsafe { d.destroy_descriptor_set_layout(set_layout, None) };
-                return Err(e).with_context(|| format!("creating the pipeline layout of {name}"));
-            }
-        };
-        let pipeline = shader_module(ctx, shader).and_then(|module| {
-            let stage = vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::COMPUTE)
-                .module(module)
-                .name(c"main");
-            let info = [vk::ComputePipelineCreateInfo::default()
-                .stage(stage)
-                .layout(layout)];
-            let pipeline =
-                unsafe { d.create_compute_pipelines(vk::PipelineCache::null(), &info, None) };
-            unsafe { d.destroy_shader_module(module, None) };
-            pipeline
+        ctx.creating(name)?;
+        let layout = unsafe { d.create_pipeline_layout(&layout_info, None) }
+            .with_context(|| format!("creating the pipeline layout of {name}"))?;
+        let layout = guard(ctx, layout);
+        let module = guard(ctx, shader_module(ctx, shader)?);
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(*module)
+            .name(c"main");
+        let info = [vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(*layout)];
+        ctx.creating(name)?;
+        let pipeline =
+            unsafe { d.create_compute_pipelines(vk::PipelineCache::null(), &info, None) }
                 .map(|p| p[0])
                 .map_err(|(_, e)| e)
-                .with_context(|| format!("creating compute pipeline {name}"))
-        });
-        let pipeline = match pipeline {
-            Ok(p) => p,
-            Err(e) => {
-                unsafe {
-                    d.destroy_pipeline_layout(layout, None);
-                    d.destroy_descriptor_set_layout(set_layout, None);
-                }
-                return Err(e);
-            }
-        };
+                .with_context(|| format!("creating compute pipeline {name}"))?;
         ctx.name(pipeline, name);
-        ctx.name(layout, name);
-        ctx.name(set_layout, name);
+        ctx.name(*layout, name);
+        ctx.name(*set_layout, name);
         Ok(Kernel {
             pipeline,
-            layout,
-            set_layout,
+            layout: layout.keep(),
+            set_layout: set_layout.keep(),
             shader,
             push: PhantomData,
         })
@@ -217,14 +207,13 @@ impl<P: Pod> Kernel<P> {
             d.cmd_dispatch(cmd, groups[0], groups[1], groups[2]);
         }
     }
+}
 
-    pub fn destroy(self, ctx: &Context) {
-        unsafe {
-            ctx.device.destroy_pipeline(self.pipeline, None);
-            ctx.device.destroy_pipeline_layout(self.layout, None);
-            ctx.device
-                .destroy_descriptor_set_layout(self.set_layout, None);
-        }
+impl<P> Destroy for Kernel<P> {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.pipeline.destroy(ctx);
+        self.layout.destroy(ctx);
+        self.set_layout.destroy(ctx);
     }
 }
 
@@ -233,6 +222,7 @@ pub fn shader_module(ctx: &Context, shader: &Shader) -> Result<vk::ShaderModule>
     let name = shader.name;
     let words = ash::util::read_spv(&mut std::io::Cursor::new(shader.spirv))
         .with_context(|| format!("reading the SPIR-V of {name}"))?;
+    ctx.creating(name)?;
     let module = unsafe {
         ctx.device
             .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)?
@@ -266,6 +256,7 @@ fn create_set_layout_at(
                 .stage_flags(stages)
         })
         .collect();
+    ctx.creating("a descriptor set layout")?;
     Ok(unsafe {
         ctx.device.create_descriptor_set_layout(
             &vk::DescriptorSetLayoutCreateInfo::default().bindings(&b),
@@ -281,6 +272,7 @@ pub fn allocate_set(
     binds: &[Bind],
 ) -> Result<vk::DescriptorSet> {
     let layouts = [layout];
+    ctx.creating("a descriptor set")?;
     let set = unsafe {
         ctx.device.allocate_descriptor_sets(
             &vk::DescriptorSetAllocateInfo::default()
@@ -288,6 +280,7 @@ pub fn allocate_set(
                 .set_layouts(&layouts),
         )?[0]
     };
+    ctx.count_sets(1);
     // One info per bind, kept alive until the update: each write points at its own.
     let buffer_infos: Vec<_> = binds
         .iter()
@@ -336,12 +329,6 @@ pub fn allocate_set(
     Ok(set)
 }
 
-pub fn free_set(ctx: &Context, set: vk::DescriptorSet) {
-    unsafe {
-        let _ = ctx.device.free_descriptor_sets(ctx.descriptor_pool, &[set]);
-    }
-}
-
 /// Runs a query kernel (a test harness or an evaluation): `shader` reads `bound` at bindings
 /// 0..n, its queries at binding n and writes one `R` per query at binding n+1, one invocation per
 /// query, with push constants `push`. Everything it creates is freed, on errors too.
@@ -355,41 +342,25 @@ pub fn run_queries<Q: Pod, R: Pod, P: Pod>(
     if queries.is_empty() {
         return Ok(Vec::new());
     }
-    let kernel = Kernel::<P>::new(ctx, shader)?;
-    let mut input: Option<Buffer> = None;
-    let mut output: Option<Buffer> = None;
-    let mut set = None;
-    let result = (|| {
-        let name = shader.name;
-        let i = input.insert(create_buffer_with_data(
-            ctx,
-            queries,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            name,
-        )?);
-        let o = output.insert(create_buffer(
-            ctx,
-            std::mem::size_of::<R>() as u64 * queries.len() as u64,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            MemoryLocation::GpuToCpu,
-            name,
-        )?);
-        let mut binds: Vec<Bind> = bound.to_vec();
-        binds.extend([Bind::StorageBuffer(i.handle), Bind::StorageBuffer(o.handle)]);
-        let s = *set.insert(kernel.set(ctx, &binds)?);
-        ctx.run_commands(|cmd| {
-            kernel.dispatch(ctx, cmd, s, push, [queries.len() as u32, 1, 1]);
-            compute_to_host_barrier(ctx, cmd);
-            Ok(())
-        })?;
-        read_buffer::<R>(o, queries.len())
-    })();
-    if let Some(s) = set {
-        free_set(ctx, s);
-    }
-    for b in [input, output].into_iter().flatten() {
-        super::destroy_buffer(ctx, b);
-    }
-    kernel.destroy(ctx);
-    result
+    let name = shader.name;
+    let kernel = guard(ctx, Kernel::<P>::new(ctx, shader)?);
+    let usage = vk::BufferUsageFlags::STORAGE_BUFFER;
+    let input = guard(ctx, create_buffer_with_data(ctx, queries, usage, name)?);
+    let bytes = std::mem::size_of::<R>() as u64 * queries.len() as u64;
+    let output = guard(
+        ctx,
+        create_buffer(ctx, bytes, usage, MemoryLocation::GpuToCpu, name)?,
+    );
+    let mut binds: Vec<Bind> = bound.to_vec();
+    binds.extend([
+        Bind::StorageBuffer(input.handle),
+        Bind::StorageBuffer(output.handle),
+    ]);
+    let set = guard(ctx, kernel.set(ctx, &binds)?);
+    ctx.run_commands(|cmd| {
+        kernel.dispatch(ctx, cmd, *set, push, [queries.len() as u32, 1, 1]);
+        compute_to_host_barrier(ctx, cmd);
+        Ok(())
+    })?;
+    read_buffer::<R>(&output, queries.len())
 }

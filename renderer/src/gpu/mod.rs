@@ -1,14 +1,17 @@
 //! Thin GPU resources (raw ash handles plus their allocation) and the free functions that create,
-//! fill, synchronise and free them. No ownership magic: whoever creates a resource destroys it with
-//! the matching `destroy_*` call. Compute kernels, which describe themselves from their reflected
-//! SPIR-V, are in `kernel`; pass timestamps and labels in `timestamps`.
+//! fill and synchronise them. Whoever creates a resource frees it explicitly (`own`: the
+//! `Destroy` trait, the constructors' guards, and `destroy`, which waits for the device first).
+//! Compute kernels, which describe themselves from their reflected SPIR-V, are in `kernel`; pass
+//! timestamps and labels in `timestamps`.
 
 mod kernel;
+mod own;
 mod timestamps;
 
+pub use own::{destroy, guard, Destroy, Guard};
+
 pub use kernel::{
-    allocate_set, create_set_layout, free_set, run_queries, shader_module, Bind, Binding, Kernel,
-    Shader,
+    allocate_set, create_set_layout, run_queries, shader_module, Bind, Binding, Kernel, Shader,
 };
 pub use timestamps::{Span, Timestamps};
 
@@ -50,15 +53,13 @@ pub fn create_buffer(
     name: &str,
 ) -> Result<Buffer> {
     let device = &ctx.device;
-    let handle = unsafe {
-        device.create_buffer(
-            &vk::BufferCreateInfo::default()
-                .size(size.max(4))
-                .usage(usage),
-            None,
-        )?
-    };
-    let requirements = unsafe { device.get_buffer_memory_requirements(handle) };
+    ctx.creating(name)?;
+    let info = vk::BufferCreateInfo::default()
+        .size(size.max(4))
+        .usage(usage);
+    let handle = guard(ctx, unsafe { device.create_buffer(&info, None)? });
+    let requirements = unsafe { device.get_buffer_memory_requirements(*handle) };
+    ctx.creating(name)?;
     let allocation = ctx
         .allocator
         .lock()
@@ -71,13 +72,18 @@ pub fn create_buffer(
             allocation_scheme: AllocationScheme::GpuAllocatorManaged,
         })
         .with_context(|| format!("allocating buffer {name} ({size} bytes)"))?;
-    unsafe { device.bind_buffer_memory(handle, allocation.memory(), allocation.offset())? };
-    ctx.name(handle, name);
-    Ok(Buffer {
-        handle,
-        allocation: Some(allocation),
-        size,
-    })
+    let buffer = guard(
+        ctx,
+        Buffer {
+            handle: handle.keep(),
+            allocation: Some(allocation),
+            size,
+        },
+    );
+    let a = buffer.allocation.as_ref().expect("just allocated");
+    unsafe { device.bind_buffer_memory(buffer.handle, a.memory(), a.offset())? };
+    ctx.name(buffer.handle, name);
+    Ok(buffer.keep())
 }
 
 /// A host-visible buffer holding `data` (vertex, index, storage or uniform data read by the GPU).
@@ -123,10 +129,12 @@ pub fn read_buffer<T: bytemuck::Pod>(buffer: &Buffer, count: usize) -> Result<Ve
     Ok(bytemuck::pod_collect_to_vec(&mapped[..bytes]))
 }
 
-pub fn destroy_buffer(ctx: &Context, buffer: Buffer) {
-    unsafe { ctx.device.destroy_buffer(buffer.handle, None) };
-    if let Some(a) = buffer.allocation {
-        let _ = ctx.allocator.lock().unwrap().free(a);
+impl Destroy for Buffer {
+    unsafe fn destroy(self, ctx: &Context) {
+        ctx.device.destroy_buffer(self.handle, None);
+        if let Some(a) = self.allocation {
+            let _ = ctx.allocator.lock().unwrap().free(a);
+        }
     }
 }
 
@@ -216,9 +224,11 @@ pub fn create_image(ctx: &Context, desc: &ImageDesc) -> Result<Image> {
         .tiling(vk::ImageTiling::OPTIMAL)
         .usage(desc.usage)
         .initial_layout(vk::ImageLayout::UNDEFINED);
+    ctx.creating(desc.name)?;
     let handle = unsafe { device.create_image(&info, None) }
         .with_context(|| format!("creating image {} ({:?})", desc.name, desc.format))?;
-    let requirements = unsafe { device.get_image_memory_requirements(handle) };
+    let handle = guard(ctx, handle);
+    let requirements = unsafe { device.get_image_memory_requirements(*handle) };
     // Transient attachments live in lazily allocated memory where the device has it (tile memory on
     // mobile GPUs: never backed by RAM). Vulkan spec 11.2.1: such memory may only back images with
     // TRANSIENT_ATTACHMENT usage.
@@ -232,17 +242,12 @@ pub fn create_image(ctx: &Context, desc: &ImageDesc) -> Result<Image> {
             )
         })
         .flatten();
+    ctx.creating(desc.name)?;
     let memory = if let Some(type_index) = lazy {
-        let memory = unsafe {
-            device.allocate_memory(
-                &vk::MemoryAllocateInfo::default()
-                    .allocation_size(requirements.size)
-                    .memory_type_index(type_index),
-                None,
-            )?
-        };
-        unsafe { device.bind_image_memory(handle, memory, 0)? };
-        ImageMemory::Dedicated(memory)
+        let info = vk::MemoryAllocateInfo::default()
+            .allocation_size(requirements.size)
+            .memory_type_index(type_index);
+        ImageMemory::Dedicated(unsafe { device.allocate_memory(&info, None)? })
     } else {
         let allocation = ctx
             .allocator
@@ -256,12 +261,28 @@ pub fn create_image(ctx: &Context, desc: &ImageDesc) -> Result<Image> {
                 allocation_scheme: AllocationScheme::GpuAllocatorManaged,
             })
             .with_context(|| format!("allocating image {}", desc.name))?;
-        unsafe { device.bind_image_memory(handle, allocation.memory(), allocation.offset())? };
         ImageMemory::Allocator(allocation)
     };
-    let view = create_view(
+    let mut image = guard(
         ctx,
-        handle,
+        Image {
+            handle: handle.keep(),
+            view: vk::ImageView::null(),
+            memory,
+            format: desc.format,
+            extent: desc.extent,
+            levels: desc.levels,
+            layers,
+        },
+    );
+    let (memory, offset) = match &image.memory {
+        ImageMemory::Allocator(a) => (unsafe { a.memory() }, a.offset()),
+        ImageMemory::Dedicated(m) => (*m, 0),
+    };
+    unsafe { device.bind_image_memory(image.handle, memory, offset)? };
+    image.view = create_view(
+        ctx,
+        image.handle,
         desc.format,
         if desc.cube {
             vk::ImageViewType::CUBE
@@ -272,17 +293,9 @@ pub fn create_image(ctx: &Context, desc: &ImageDesc) -> Result<Image> {
         desc.levels,
         layers,
     )?;
-    ctx.name(handle, desc.name);
-    ctx.name(view, desc.name);
-    Ok(Image {
-        handle,
-        view,
-        memory,
-        format: desc.format,
-        extent: desc.extent,
-        levels: desc.levels,
-        layers,
-    })
+    ctx.name(image.handle, desc.name);
+    ctx.name(image.view, desc.name);
+    Ok(image.keep())
 }
 
 pub fn create_view(
@@ -305,6 +318,7 @@ pub fn create_view(
             base_array_layer: 0,
             layer_count: layers,
         });
+    ctx.creating("an image view")?;
     Ok(unsafe { ctx.device.create_image_view(&info, None)? })
 }
 
@@ -321,11 +335,13 @@ pub fn cube_level_view(ctx: &Context, image: &Image, level: u32) -> Result<vk::I
     )
 }
 
-pub fn destroy_image(ctx: &Context, image: Image) {
-    unsafe {
-        ctx.device.destroy_image_view(image.view, None);
-        ctx.device.destroy_image(image.handle, None);
-        match image.memory {
+impl Destroy for Image {
+    /// Also frees its view (a null view, while `create_image` is still making it, is a no-op:
+    /// Vulkan allows destroying VK_NULL_HANDLE).
+    unsafe fn destroy(self, ctx: &Context) {
+        ctx.device.destroy_image_view(self.view, None);
+        ctx.device.destroy_image(self.handle, None);
+        match self.memory {
             ImageMemory::Allocator(a) => {
                 let _ = ctx.allocator.lock().unwrap().free(a);
             }
@@ -577,7 +593,7 @@ pub fn read_image_level<T: bytemuck::Pod>(
         Ok(())
     });
     let texels = run.and_then(|_| read_buffer::<T>(&buffer, count));
-    destroy_buffer(ctx, buffer);
+    destroy(ctx, buffer);
     texels
 }
 
@@ -596,6 +612,7 @@ pub fn create_sampler(
         .address_mode_w(address)
         .min_lod(0.0)
         .max_lod(max_lod);
+    ctx.creating(name)?;
     let s = unsafe { ctx.device.create_sampler(&info, None)? };
     ctx.name(s, name);
     Ok(s)

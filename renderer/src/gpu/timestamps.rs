@@ -1,6 +1,7 @@
 //! GPU timestamps around named passes, each pass also a debug-utils label (RenderDoc, the
 //! validation layer's messages).
 
+use super::Destroy;
 use crate::context::Context;
 use anyhow::Result;
 use ash::vk;
@@ -29,6 +30,7 @@ impl Span {
 
 impl Timestamps {
     pub fn new(ctx: &Context, max_passes: u32) -> Result<Timestamps> {
+        ctx.creating("pass timestamps")?;
         let pool = unsafe {
             ctx.device.create_query_pool(
                 &vk::QueryPoolCreateInfo::default()
@@ -144,8 +146,10 @@ impl Timestamps {
             })
             .collect())
     }
+}
 
-    pub fn destroy(self, ctx: &Context) {
-        unsafe { ctx.device.destroy_query_pool(self.pool, None) };
+impl Destroy for Timestamps {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.pool.destroy(ctx);
     }
 }
