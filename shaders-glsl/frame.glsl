@@ -15,6 +15,9 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     float mcguire_lod;        // that level
     uint camera_background;   // 1: the camera frame (binding 5) behind the object, 0: the environment
     uint pad0;
+    // Rows of the affine map from the target's uv to the camera frame's uv (background.glsl):
+    // the identity on the desktop, the sensor's image turned and cropped to the display on a phone.
+    vec4 camera_uv[2];
 } frame;
 
 // Output of every fragment of the pass: exposure, then tone mapping when the target is 8-bit sRGB

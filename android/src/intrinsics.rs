@@ -14,8 +14,14 @@ use renderer::capture::Intrinsics;
 use crate::orientation::Quarter;
 
 /// The scale and offset that map sensor-array pixels to the pixels of a `width` x `height`
-/// stream produced from an `array_w` x `array_h` region (full region, centred crop).
-fn array_to_stream(array_w: f64, array_h: f64, width: f64, height: f64) -> (f64, f64, f64) {
+/// stream produced from an `array_w` x `array_h` region (full region, centred crop). The same cover
+/// fit puts the turned frame on the display (`fit_cover`, and its inverse in `background`).
+pub(crate) fn array_to_stream(
+    array_w: f64,
+    array_h: f64,
+    width: f64,
+    height: f64,
+) -> (f64, f64, f64) {
     let s = (width / array_w).max(height / array_h);
     (s, 0.5 * (s * array_w - width), 0.5 * (s * array_h - height))
 }

@@ -4,6 +4,7 @@
 //!
 //! The pure logic behind the device code is in host-testable modules (`cargo test --release -p
 //! arlight-android` on the desktop):
+//! - `background`: the camera frame behind the object, turned and cropped to the display;
 //! - `frame`: `AImage` plane strides → the capture pass's `FrameDesc` (I420/YV12/NV12/NV21);
 //! - `orientation`: rotation vector + sensor orientation + display rotation → `world_from_camera`;
 //! - `intrinsics`: lens calibration or focal length and sensor size → pixels of the frame, turned
@@ -17,6 +18,7 @@
 //! The device code (`app`, compiled for `target_os = "android"` only) holds the raw NDK and Vulkan
 //! handles in thin structs and calls these functions.
 
+pub mod background;
 pub mod exposure;
 pub mod frame;
 pub mod intrinsics;

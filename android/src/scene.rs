@@ -167,24 +167,6 @@ pub fn view_matrices(
     }
 }
 
-/// Model space → clip space of the camera frame as delivered (`width` x `height`, intrinsics
-/// `i`, orientation `world_from_camera`): what the background must look the camera frame up with
-/// (uv = clip.xy / clip.w · 0.5 + 0.5 is the frame's pixel / size). It differs from the view's
-/// `view_proj` whenever the display is turned against the sensor, the swapchain is pre-rotated or
-/// the frame is cropped to the display's aspect, i.e. nearly always on a phone.
-pub fn camera_frame_matrix(
-    world_from_camera: DQuat,
-    i: &Intrinsics,
-    width: u32,
-    height: u32,
-    model: &ModelFrame,
-    object: DVec3,
-) -> DMat4 {
-    projection(i, width, height, 0.05, 200.0)
-        * DMat4::from_quat(world_from_camera.inverse())
-        * model.world_from_model(object)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -288,40 +270,5 @@ mod tests {
             c.z / c.w
         };
         assert!(z(0.05).abs() < 1e-12 && (z(100.0) - 1.0).abs() < 1e-12);
-    }
-
-    /// The camera-frame matrix sends a direction from the eye to the pixel the renderer's camera
-    /// model sees it at, in the delivered frame (sensor orientation 90°, display in portrait).
-    #[test]
-    fn camera_frame_lookup_matches_the_delivered_frame() {
-        let device = DQuat::from_euler(glam::EulerRot::ZXY, 0.4, 1.2, -0.3);
-        let q = crate::orientation::capture_world_from_camera(device, Quarter::R90);
-        let i = Intrinsics {
-            fx: 480.0,
-            fy: 482.0,
-            cx: 321.0,
-            cy: 239.0,
-        };
-        let (w, h) = (640, 480);
-        let model = ModelFrame::new([-1.0, 0.0, -1.0], [1.0, 2.0, 1.0], 0.3);
-        let object = DVec3::new(0.3, -1.4, -1.0);
-        let m = camera_frame_matrix(q, &i, w, h, &model, object);
-        let eye_model = model
-            .world_from_model(object)
-            .inverse()
-            .transform_point3(DVec3::ZERO);
-        let cam = FrameCamera::ideal(w, h, i, q);
-        for (du, dv) in [(0.0, 0.0), (150.0, -100.0), (-300.0, 200.0)] {
-            let dir = (q * DVec3::new(du / i.fx, dv / i.fy, 1.0)).normalize();
-            let clip = m * (eye_model + dir).extend(1.0);
-            let uv = (clip.truncate() / clip.w) * 0.5 + DVec3::splat(0.5);
-            let p = cam.project(dir).unwrap();
-            assert!(
-                (uv.x * w as f64 - p.x).abs() < 1e-6 && (uv.y * h as f64 - p.y).abs() < 1e-6,
-                "({}, {}) vs {p}",
-                uv.x * w as f64,
-                uv.y * h as f64
-            );
-        }
     }
 }

@@ -16,7 +16,7 @@ use crate::shaders;
 use crate::shadows::ShadowGpu;
 use anyhow::Result;
 use ash::vk;
-use glam::{Mat4, Vec3};
+use glam::{DAffine2, DVec2, Mat4, Vec3};
 
 mod pipeline;
 mod scene;
@@ -101,6 +101,11 @@ pub struct FrameUniforms {
     /// 1: the camera frame behind the object (an AR session), 0: the environment cube.
     pub camera_background: u32,
     pub _pad: u32,
+    /// Rows of the affine map from the target's uv (where `view_proj` puts a background
+    /// direction) to the camera frame's uv: `camera_uv_rows`. The identity on the desktop, whose
+    /// camera frame is the target's picture; on a phone, the sensor's image turned and cropped
+    /// to the display.
+    pub camera_uv: [[f32; 4]; 2],
 }
 
 impl FrameUniforms {
@@ -124,8 +129,28 @@ impl FrameUniforms {
             mcguire_lod: 0.0,
             camera_background: 0,
             _pad: 0,
+            camera_uv: camera_uv_rows(&DAffine2::IDENTITY),
         }
     }
+}
+
+/// `FrameUniforms::camera_uv` for the map `m` (target uv → camera-frame uv): row k is
+/// (m's k-th output from u, from v, the offset, unused), as background.glsl applies it.
+pub fn camera_uv_rows(m: &DAffine2) -> [[f32; 4]; 2] {
+    let (a, t) = (m.matrix2, m.translation);
+    [
+        [a.x_axis.x as f32, a.y_axis.x as f32, t.x as f32, 0.0],
+        [a.x_axis.y as f32, a.y_axis.y as f32, t.y as f32, 0.0],
+    ]
+}
+
+/// The camera-frame texel the background shows at target uv `uv`, for a `width` x `height`
+/// camera frame: the float64 twin of background.glsl's lookup (map, then the texel under the uv,
+/// clamped to the frame; the uv of a pixel centre is (x + 0.5) / target width).
+pub fn background_texel(m: &DAffine2, uv: DVec2, width: u32, height: u32) -> (u32, u32) {
+    let c = m.transform_point2(uv) * DVec2::new(width as f64, height as f64);
+    let texel = |v: f64, n: u32| (v.max(0.0) as u32).min(n - 1);
+    (texel(c.x, width), texel(c.y, height))
 }
 
 /// Push constants of forward.frag (`Material`).
@@ -169,7 +194,7 @@ pub struct ForwardPass {
     ground_pipeline: vk::Pipeline,
     frame_buffer: Buffer,
     frame_set: vk::DescriptorSet,
-    no_camera: Option<Image>,
+    no_camera: Image,
     camera_sampler: vk::Sampler,
 }
 
@@ -226,7 +251,8 @@ impl ForwardPass {
     /// `final_layout`: TRANSFER_SRC_OPTIMAL for readback, PRESENT_SRC_KHR for a swapchain.
     /// `camera_frame`: the view of an image (RGBA, SHADER_READ_ONLY_OPTIMAL when the pass runs)
     /// holding the camera frame for AR sessions (`capture::Capture::decoded`), shown behind the
-    /// object when `FrameUniforms::background` asks for it; it must outlive the pass.
+    /// object when `FrameUniforms::camera_background` asks for it; it must outlive the pass (or
+    /// be replaced first, `bind_camera_frame`).
     pub fn new(
         ctx: &Context,
         format: OutputFormat,
@@ -344,12 +370,10 @@ impl ForwardPass {
             gpu_allocator::MemoryLocation::CpuToGpu,
             "frame uniforms",
         )?;
-        // Without a camera frame the binding still needs an image: 1x1 black.
-        let no_camera = match camera_frame {
-            Some(_) => None,
-            None => Some(create_black_texture(ctx)?),
-        };
-        let camera_view = camera_frame.unwrap_or_else(|| no_camera.as_ref().unwrap().view);
+        // Without a camera frame the binding still needs an image: 1x1 black, kept for
+        // `bind_camera_frame(None)`.
+        let no_camera = create_black_texture(ctx)?;
+        let camera_view = camera_frame.unwrap_or(no_camera.view);
         let camera_sampler = gpu::create_sampler(
             ctx,
             vk::SamplerAddressMode::CLAMP_TO_EDGE,
@@ -404,13 +428,30 @@ impl ForwardPass {
         })
     }
 
+    /// Binds another camera frame (same requirements as `new`'s), or the black image for `None`:
+    /// for an app whose capture stage, and so its decoded image, starts or changes size after the
+    /// pass was made. No submitted frame that uses the pass may still be pending.
+    pub fn bind_camera_frame(&mut self, ctx: &Context, camera_frame: Option<vk::ImageView>) {
+        let info = [vk::DescriptorImageInfo {
+            sampler: self.camera_sampler,
+            image_view: camera_frame.unwrap_or(self.no_camera.view),
+            image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+        }];
+        let write = vk::WriteDescriptorSet::default()
+            .dst_set(self.frame_set)
+            .dst_binding(5)
+            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+            .image_info(&info);
+        // SAFETY: binding 5 of the frame set is the camera frame's (see `new`); the caller
+        // guarantees that no pending command buffer uses the set.
+        unsafe { ctx.device.update_descriptor_sets(&[write], &[]) };
+    }
+
     pub fn destroy(self, ctx: &Context) {
         let d = &ctx.device;
         gpu::free_set(ctx, self.frame_set);
         gpu::destroy_buffer(ctx, self.frame_buffer);
-        if let Some(i) = self.no_camera {
-            gpu::destroy_image(ctx, i);
-        }
+        gpu::destroy_image(ctx, self.no_camera);
         unsafe { d.destroy_sampler(self.camera_sampler, None) };
         unsafe {
             for p in self.object_pipelines {

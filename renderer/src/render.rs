@@ -12,7 +12,7 @@ use crate::model::Model;
 use crate::shadows::{ShadowGpu, ShadowLayout, ShadowSettings};
 use anyhow::{bail, Result};
 use ash::vk;
-use glam::Vec3;
+use glam::{DAffine2, Vec3};
 
 /// GPU time of each pass, in milliseconds, in recording order.
 pub type PassTimes = Vec<(&'static str, f64)>;
@@ -133,6 +133,9 @@ pub struct FrameSettings {
     /// An AR session: the camera frame behind the object (`capture::Capture::decoded`'s view,
     /// sampled), instead of the environment. The camera must then be the phone's.
     pub camera_frame: Option<vk::ImageView>,
+    /// Where the camera frame is looked up: target uv → the frame's uv (`FrameUniforms::
+    /// camera_uv`). The identity when the frame is the target's picture, as in the desktop session.
+    pub camera_uv: DAffine2,
 }
 
 impl Default for FrameSettings {
@@ -146,6 +149,7 @@ impl Default for FrameSettings {
             mcguire_diffuse: false,
             unlit: false,
             camera_frame: None,
+            camera_uv: DAffine2::IDENTITY,
         }
     }
 }
@@ -304,6 +308,7 @@ pub fn render_frame_with(
         }
         if settings.camera_frame.is_some() {
             uniforms.camera_background = 1;
+            uniforms.camera_uv = forward::camera_uv_rows(&settings.camera_uv);
         }
         if settings.unlit {
             uniforms.unlit = 1;

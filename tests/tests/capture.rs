@@ -421,11 +421,20 @@ fn a_frame_touches_only_the_faces_it_sees() {
     let _ = IblDesc::default();
 }
 
+/// The AR background is the decoded camera frame: as it is through the desktop's identity map
+/// (same size as the target), and turned a quarter clockwise and cropped to its middle through a
+/// phone-like `camera_uv` on a portrait target twice its size, pixel for pixel where the float64
+/// twin `forward::background_texel` says (its texel coordinates stay 1/8 texel or more from the
+/// texel edges, so f32 rounding cannot pick a neighbour).
 #[test]
 fn ar_background_is_the_camera_frame() {
+    use glam::DAffine2;
     use renderer::convolve::Ibl;
-    use renderer::forward::{Camera, OutputFormat};
+    use renderer::forward::{self, Camera, OutputFormat};
     use renderer::render::{FrameSettings, Lighting};
+    // Target uv (u, v) -> frame uv (0.25 + v / 2, 0.75 - u / 2).
+    let turned = DAffine2::from_cols_array(&[0.0, -0.5, 0.5, 0.0, 0.25, 0.75]);
+    let cases = [(48, 36, DAffine2::IDENTITY), (72, 96, turned)];
     let eq = reference_sky();
     let phone = PhoneSettings {
         width: 48,
@@ -476,26 +485,42 @@ fn ar_background_is_the_camera_frame() {
                 near: 0.05,
                 far: 10.0,
             };
-            let settings = FrameSettings {
-                width: 48,
-                height: 36,
-                format: OutputFormat::LinearHdr,
-                camera: Some(camera),
-                camera_frame: Some(cap.decoded().view),
-                ..Default::default()
-            };
-            let (frame, _) = renderer::render::render_frame(ctx, &lighting, &speck, &settings)?;
-            Ok((cap.read_decoded(ctx)?, frame.linear))
+            let mut renders = Vec::new();
+            for (width, height, camera_uv) in cases {
+                let settings = FrameSettings {
+                    width,
+                    height,
+                    format: OutputFormat::LinearHdr,
+                    camera: Some(camera),
+                    camera_frame: Some(cap.decoded().view),
+                    camera_uv,
+                    ..Default::default()
+                };
+                let (frame, _) = renderer::render::render_frame(ctx, &lighting, &speck, &settings)?;
+                renders.push(frame.linear);
+            }
+            Ok((cap.read_decoded(ctx)?, renders))
         })();
         cap.destroy(ctx);
         lighting.destroy(ctx);
         result
     });
     let mut worst = 0.0f64;
-    for (d, r) in decoded.iter().zip(&rendered) {
-        for c in 0..3 {
-            worst =
-                worst.max((f64::from(d[c]) - f64::from(r[c])).abs() / f64::from(d[c]).max(1e-3));
+    for ((width, height, camera_uv), render) in cases.iter().zip(&rendered) {
+        for y in 0..*height {
+            for x in 0..*width {
+                let uv = glam::DVec2::new(
+                    (x as f64 + 0.5) / *width as f64,
+                    (y as f64 + 0.5) / *height as f64,
+                );
+                let (u, v) = forward::background_texel(camera_uv, uv, 48, 36);
+                let d = decoded[(v * 48 + u) as usize];
+                let r = render[(y * width + x) as usize];
+                for c in 0..3 {
+                    let e = (f64::from(d[c]) - f64::from(r[c])).abs() / f64::from(d[c]).max(1e-3);
+                    worst = worst.max(e);
+                }
+            }
         }
     }
     println!("AR background against the decoded frame: worst relative difference {worst:.2e}");

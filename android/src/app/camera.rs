@@ -15,10 +15,13 @@ use std::ffi::{c_void, CStr, CString};
 use std::ptr::null_mut;
 use std::sync::Mutex;
 
+use crate::background;
 use crate::exposure::ExposureMetadata;
 use crate::frame::choose_stream_size;
-use crate::intrinsics::Optics;
-use crate::orientation::Quarter;
+use crate::intrinsics::{self, Optics};
+use crate::orientation::{self, Quarter};
+use glam::DAffine2;
+use renderer::capture::Intrinsics;
 
 #[link(name = "camera2ndk")]
 extern "C" {}
@@ -44,6 +47,42 @@ pub struct CameraInfo {
     pub timestamp_realtime: bool,
     pub active_array: (i32, i32),
     pub stream: (i32, i32),
+}
+
+impl CameraInfo {
+    /// Intrinsics of the view on a `w` x `h` display at `display_rotation`: the stream's `i`
+    /// turned upright and scaled to cover the display.
+    pub fn view_intrinsics(
+        &self,
+        i: &Intrinsics,
+        display_rotation: Quarter,
+        w: u32,
+        h: u32,
+    ) -> Intrinsics {
+        let turn = orientation::image_to_display(self.sensor_orientation, display_rotation);
+        let (r, rw, rh) = intrinsics::rotate(i, self.stream.0 as u32, self.stream.1 as u32, turn);
+        intrinsics::fit_cover(&r, rw, rh, w, h)
+    }
+
+    /// `FrameUniforms::camera_uv` of the stream's frames behind the view of `view_intrinsics`,
+    /// in a swapchain pre-rotated by `pre_rotation`.
+    pub fn camera_uv(
+        &self,
+        display_rotation: Quarter,
+        w: u32,
+        h: u32,
+        pre_rotation: Quarter,
+    ) -> DAffine2 {
+        background::camera_uv(
+            self.stream.0 as u32,
+            self.stream.1 as u32,
+            self.sensor_orientation,
+            display_rotation,
+            w,
+            h,
+            pre_rotation,
+        )
+    }
 }
 
 /// One capture result's values, kept until its image arrives.

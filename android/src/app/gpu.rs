@@ -4,6 +4,7 @@
 //! from the first window to the end of `android_main`; windows come and go around it.
 
 use anyhow::{Context as _, Result};
+use glam::DAffine2;
 use renderer::ash::{khr, vk};
 use renderer::capture::{self, Capture, CaptureSettings, FrameCamera, FrameDesc};
 use renderer::context::{Context, ContextDesc};
@@ -39,6 +40,9 @@ pub struct Gpu {
     pub model: ModelFrame,
     /// Created with the first camera frame: it clears the cube to "nothing seen".
     pub capture: Option<Capture>,
+    /// The generation (`Capture::decoded_generation`) of the decoded frame the pass binds, once a
+    /// camera frame went into it; `None`: the pass binds its black image.
+    bound_frame: Option<u64>,
     pub shadows: Option<ShadowGpu>,
     /// The frame's command buffer, fence and timestamps.
     slot: FrameSlot,
@@ -66,9 +70,8 @@ impl Gpu {
             vk::ImageLayout::PRESENT_SRC_KHR,
             &lighting.env,
             &lighting.ibl,
-            // The environment cube is the background (FrameUniforms::camera_background = 0): the camera
-            // frame (capture's decoded image) is looked up through view_proj, which here is the
-            // display's pre-rotated view, not the sensor's image (see README).
+            // No camera frame yet: the capture stage, and so its decoded image, starts with the
+            // first one (`submit_camera_frame` binds it).
             None,
         )?;
         let scene = match SceneGpu::upload(&ctx, &pass, &model) {
@@ -99,6 +102,7 @@ impl Gpu {
             scene,
             model: frame,
             capture: None,
+            bound_frame: None,
             shadows,
             slot,
             acquired,
@@ -129,7 +133,9 @@ impl Gpu {
         Ok(())
     }
 
-    /// Hands a camera frame to the capture stage (creating it on the first frame).
+    /// Hands a camera frame to the capture stage (creating it on the first frame), and binds the
+    /// decoded frame as the forward pass's camera frame. Call after `wait` (the pass's frame set
+    /// may be rewritten, and the old decoded image freed).
     pub fn submit_camera_frame(
         &mut self,
         name: &str,
@@ -146,7 +152,22 @@ impl Gpu {
             log::info!("arlight: capture started into a {ENV_FACE}² cube");
         }
         let c = self.capture.as_mut().expect("created above");
-        c.submit_frame(&self.ctx, name, desc, planes, camera)
+        let result = c.submit_frame(&self.ctx, name, desc, planes, camera);
+        let generation = c.decoded_generation();
+        if self.bound_frame != Some(generation) {
+            // A new decoded image (the first frame, a new size): bound once a frame went in (the
+            // capture, recorded before the forward pass, leaves it readable). If that submission
+            // failed it holds nothing and the image the pass bound is gone: the black image.
+            let view = result.is_ok().then(|| c.decoded().view);
+            self.pass.bind_camera_frame(&self.ctx, view);
+            self.bound_frame = view.map(|_| generation);
+        }
+        result
+    }
+
+    /// Whether the forward pass binds a decoded camera frame (`uniforms` can show it).
+    pub fn camera_frame_bound(&self) -> bool {
+        self.bound_frame.is_some()
     }
 
     /// Records the frame (`renderer::frame::record_frame`): capture (when a camera frame was
@@ -209,7 +230,15 @@ impl Gpu {
     }
 
     /// The frame uniforms of the view (exposure: the camera's, see `exposure::display_exposure`).
-    pub fn uniforms(&self, view: &ViewMatrices, exposure: f32, aspect: f32) -> FrameUniforms {
+    /// `camera_uv`: the camera frame is the background, looked up through this map (target uv →
+    /// frame uv, `background::camera_uv`), once one is bound; otherwise the environment cube.
+    pub fn uniforms(
+        &self,
+        view: &ViewMatrices,
+        exposure: f32,
+        aspect: f32,
+        camera_uv: Option<&DAffine2>,
+    ) -> FrameUniforms {
         // `FrameUniforms::new` fills the parameters; the matrices are the AR view's (the look-at
         // camera it takes cannot roll).
         let placeholder = forward::Camera::framing(glam::Vec3::ZERO, glam::Vec3::ONE);
@@ -225,6 +254,10 @@ impl Gpu {
         u.inv_view_proj = vp.inverse().to_cols_array_2d();
         let e = view.eye_model.as_vec3();
         u.camera_pos = [e.x, e.y, e.z, 1.0];
+        if let (Some(m), true) = (camera_uv, self.camera_frame_bound()) {
+            u.camera_background = 1;
+            u.camera_uv = forward::camera_uv_rows(m);
+        }
         u
     }
 

@@ -82,6 +82,9 @@ struct App {
     camera: Option<camera::Camera>,
     /// The capture intrinsics for the camera's stream (computed once per camera).
     camera_intrinsics: Option<Intrinsics>,
+    /// The device's orientation (rotation-vector quaternion) when the last frame the capture
+    /// took was exposed: the frame the background shows.
+    shown_orientation: Option<DQuat>,
     sensors: Option<sensors::Sensors>,
     permission: Permission,
     resumed: bool,
@@ -124,6 +127,7 @@ impl App {
             display_rotation: Quarter::R0,
             camera: None,
             camera_intrinsics: None,
+            shown_orientation: None,
             sensors: None,
             permission: Permission::Unknown,
             resumed: false,
@@ -386,6 +390,7 @@ impl App {
         self.requested_at = None;
         self.camera = None;
         self.camera_intrinsics = None;
+        self.shown_orientation = None;
         if let Some(s) = self.sensors.take() {
             s.stop();
         }
@@ -557,6 +562,7 @@ impl App {
         let name = format!("camera frame {}", self.camera_frames);
         match gpu.submit_camera_frame(&name, &desc, &data, &camera) {
             Ok(_) => {
+                self.shown_orientation = Some(q);
                 self.exposure = Some(exposure::smooth_exposure(
                     self.exposure,
                     exposure::display_exposure(&exposure),
@@ -564,6 +570,10 @@ impl App {
                 ));
             }
             Err(e) => {
+                // The frame shown before stays, unless the pass lost it with this one.
+                if !gpu.camera_frame_bound() {
+                    self.shown_orientation = None;
+                }
                 self.rejected_frames += 1;
                 if self.rejected_frames <= 5 {
                     log::error!("arlight: {e:#}");
@@ -582,13 +592,28 @@ impl App {
         Ok(Some(Some(age_ms)))
     }
 
-    /// The on-screen camera: the newest orientation sample turned for the display.
+    /// The device's orientation when the camera frame behind the object was taken, while the
+    /// camera runs and the pass binds that frame (`None`: the environment cube is the background).
+    fn background_orientation(&self) -> Option<DQuat> {
+        let bound = self.gpu.as_ref().is_some_and(|g| g.camera_frame_bound());
+        self.shown_orientation
+            .filter(|_| bound && self.camera.is_some())
+    }
+
+    /// The on-screen camera, turned for the display: at the orientation of the camera frame
+    /// behind the object when there is one, so that the object sits where that frame shows the
+    /// ground whatever the camera's latency (the newest sample would run ahead of the picture);
+    /// else at the newest orientation sample.
     fn view(&self) -> DQuat {
+        let newest = || {
+            self.sensors
+                .as_ref()
+                .and_then(|s| s.history.lock().ok().and_then(|h| h.newest()))
+                .map(|(_, q)| q)
+        };
         let q = self
-            .sensors
-            .as_ref()
-            .and_then(|s| s.history.lock().ok().and_then(|h| h.newest()))
-            .map(|(_, q)| q)
+            .background_orientation()
+            .or_else(newest)
             // No sensor: upright portrait looking at the horizon.
             .unwrap_or_else(|| DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2));
         orientation::view_world_from_camera(q, self.display_rotation)
@@ -598,19 +623,7 @@ impl App {
     /// default field of view before they are known.
     fn view_intrinsics(&self, w: u32, h: u32) -> Intrinsics {
         match (&self.camera, self.camera_intrinsics) {
-            (Some(cam), Some(i)) => {
-                let turn = orientation::image_to_display(
-                    cam.info.sensor_orientation,
-                    self.display_rotation,
-                );
-                let (r, rw, rh) = intrinsics::rotate(
-                    &i,
-                    cam.info.stream.0 as u32,
-                    cam.info.stream.1 as u32,
-                    turn,
-                );
-                intrinsics::fit_cover(&r, rw, rh, w, h)
-            }
+            (Some(cam), Some(i)) => cam.info.view_intrinsics(&i, self.display_rotation, w, h),
             _ => {
                 let f = 0.5 * h as f64 / (0.5 * DEFAULT_VFOV_DEG.to_radians()).tan();
                 Intrinsics {
@@ -722,12 +735,20 @@ impl App {
             0.05,
             200.0,
         );
+        // The camera frame behind the object, turned and cropped as the view's intrinsics are.
+        let shown = self.background_orientation().and(self.camera.as_ref());
+        let camera_uv = shown.map(|c| c.info.camera_uv(self.display_rotation, w, h, plan.rotation));
         let exposure = self.exposure.unwrap_or(1.0) as f32;
         let (gpu, display) = (
             self.gpu.as_mut().context("no renderer")?,
             self.display.as_ref().context("no display")?,
         );
-        let uniforms = gpu.uniforms(&matrices, exposure, w as f32 / h.max(1) as f32);
+        let uniforms = gpu.uniforms(
+            &matrices,
+            exposure,
+            w as f32 / h.max(1) as f32,
+            camera_uv.as_ref(),
+        );
         gpu.record(
             &display.targets[index as usize],
             &uniforms,
