@@ -7,6 +7,7 @@ use ndk::native_window::NativeWindow;
 use renderer::ash::{khr, vk};
 use renderer::context::Context;
 use renderer::forward::{ForwardPass, Target};
+use renderer::gpu::{self, Destroy};
 
 use crate::swapchain::{self, SwapchainPlan};
 
@@ -62,7 +63,7 @@ impl Display {
             height: window.height().max(1) as u32,
         };
         if let Err(e) = d.recreate(ctx, pass, window_extent) {
-            renderer::gpu::destroy(ctx, d);
+            gpu::destroy(ctx, d);
             return Err(e);
         }
         Ok(d)
@@ -178,7 +179,7 @@ impl Display {
 
     fn release_images(&mut self, ctx: &Context) {
         for t in self.targets.drain(..) {
-            renderer::gpu::destroy(ctx, t);
+            gpu::destroy(ctx, t);
         }
         // SAFETY: the device is idle; each object is destroyed once.
         unsafe {
@@ -190,16 +191,15 @@ impl Display {
             }
         }
     }
+}
 
-    /// Destroys the swapchain and the surface (TerminateWindow). The device must be idle.
-    pub fn destroy(mut self, ctx: &Context) {
+impl Destroy for Display {
+    /// The swapchain and the surface (TerminateWindow), after the device is idle.
+    unsafe fn destroy(mut self, ctx: &Context) {
         self.release_images(ctx);
-        // SAFETY: nothing uses them any more.
-        unsafe {
-            if self.swapchain != vk::SwapchainKHR::null() {
-                self.swapchain_fn.destroy_swapchain(self.swapchain, None);
-            }
-            self.surface_fn.destroy_surface(self.surface, None);
+        if self.swapchain != vk::SwapchainKHR::null() {
+            self.swapchain_fn.destroy_swapchain(self.swapchain, None);
         }
+        self.surface_fn.destroy_surface(self.surface, None);
     }
 }

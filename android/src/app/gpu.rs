@@ -4,12 +4,14 @@
 //! from the first window to the end of `android_main`; windows come and go around it.
 
 use anyhow::{Context as _, Result};
+use glam::DAffine2;
 use renderer::ash::{khr, vk};
 use renderer::capture::{self, Capture, CaptureSettings, FrameCamera, FrameDesc};
 use renderer::context::{Context, ContextDesc};
 use renderer::convolve::{IblDesc, Quality};
 use renderer::forward::{self, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
 use renderer::frame::{self, ForwardDraw, FrameSlot, FrameWork, Stage};
+use renderer::gpu;
 use renderer::render::{self, Lighting, PassTimes};
 use renderer::shadows::{self, LuminanceBound, ShadowGpu, ShadowSettings};
 use renderer::spheres::{self, SphereRule};
@@ -39,6 +41,9 @@ pub struct Gpu {
     pub model: ModelFrame,
     /// Created with the first camera frame: it clears the cube to "nothing seen".
     pub capture: Option<Capture>,
+    /// The generation (`Capture::decoded_generation`) of the decoded frame the pass binds, once a
+    /// camera frame went into it; `None`: the pass binds its black image.
+    bound_frame: Option<u64>,
     pub shadows: Option<ShadowGpu>,
     /// The frame's command buffer, fence and timestamps.
     slot: FrameSlot,
@@ -54,51 +59,63 @@ impl Gpu {
             device_extensions: vec![khr::swapchain::NAME],
         })?;
         log::info!("arlight: {}", ctx.device_description());
-        let eq = envmap::decode_equirect(COURTYARD_HDR, "courtyard.hdr", "hdr")?;
-        let (lighting, times) =
-            render::prepare_lighting(&ctx, &eq, Some(ENV_FACE), IblDesc::for_quality(QUALITY))?;
-        log::info!("arlight: initial lighting {times:?}");
-        let model = model::load_model_from_slice(BUNNY_GLB, "pmndrs_bunny.glb", None)?;
-        let frame = ModelFrame::new(model.bounds_min, model.bounds_max, OBJECT_HEIGHT_M);
-        let pass = ForwardPass::new(
-            &ctx,
-            OutputFormat::Srgb8,
-            vk::ImageLayout::PRESENT_SRC_KHR,
-            &lighting.env,
-            &lighting.ibl,
-            // The environment cube is the background (FrameUniforms::camera_background = 0): the camera
-            // frame (capture's decoded image) is looked up through view_proj, which here is the
-            // display's pre-rotated view, not the sensor's image (see README).
-            None,
-        )?;
-        let scene = match SceneGpu::upload(&ctx, &pass, &model) {
-            Ok(s) => s,
-            Err(e) => {
-                renderer::gpu::destroy(&ctx, pass);
-                renderer::gpu::destroy(&ctx, lighting);
-                return Err(e);
-            }
-        };
-        let shadows = match sphere_shadows(&ctx, &lighting, &model, &frame) {
-            Ok(s) => Some(s),
-            Err(e) => {
-                log::warn!("arlight: no shadows: {e:#}");
-                None
-            }
-        };
-        let slot = FrameSlot::new(&ctx, "app frame")?;
-        // SAFETY: plain object creation on a live device; freed in `destroy`.
-        let acquired = unsafe {
-            ctx.device
-                .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
-        };
+        // What the app keeps for its life, made with guards (nothing leaks on an error) before
+        // the context moves into the `Gpu`.
+        let parts = (|| {
+            let c = &ctx;
+            let eq = envmap::decode_equirect(COURTYARD_HDR, "courtyard.hdr", "hdr")?;
+            let desc = IblDesc::for_quality(QUALITY);
+            let (lighting, times) = render::prepare_lighting(c, &eq, Some(ENV_FACE), desc)?;
+            let lighting = gpu::guard(c, lighting);
+            log::info!("arlight: initial lighting {times:?}");
+            let model = model::load_model_from_slice(BUNNY_GLB, "pmndrs_bunny.glb", None)?;
+            let frame = ModelFrame::new(model.bounds_min, model.bounds_max, OBJECT_HEIGHT_M);
+            let pass = ForwardPass::new(
+                c,
+                OutputFormat::Srgb8,
+                vk::ImageLayout::PRESENT_SRC_KHR,
+                &lighting.env,
+                &lighting.ibl,
+                // No camera frame yet: the capture stage, and so its decoded image, starts with
+                // the first one (`submit_camera_frame` binds it).
+                None,
+            )?;
+            let pass = gpu::guard(c, pass);
+            let scene = gpu::guard(c, SceneGpu::upload(c, &pass, &model)?);
+            let shadows = match sphere_shadows(c, &lighting, &model, &frame) {
+                Ok(s) => Some(s),
+                Err(e) => {
+                    log::warn!("arlight: no shadows: {e:#}");
+                    None
+                }
+            };
+            let shadows = gpu::guard(c, shadows);
+            let slot = gpu::guard(c, FrameSlot::new(c, "app frame")?);
+            c.creating("the acquire semaphore")?;
+            // SAFETY: plain object creation on a live device; freed in `destroy`.
+            let acquired = unsafe {
+                c.device
+                    .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
+            };
+            anyhow::Ok((
+                lighting.keep(),
+                pass.keep(),
+                scene.keep(),
+                frame,
+                shadows.keep(),
+                slot.keep(),
+                acquired,
+            ))
+        })();
+        let (lighting, pass, scene, model, shadows, slot, acquired) = parts?;
         Ok(Gpu {
             ctx,
             lighting,
             pass,
             scene,
-            model: frame,
+            model,
             capture: None,
+            bound_frame: None,
             shadows,
             slot,
             acquired,
@@ -129,7 +146,9 @@ impl Gpu {
         Ok(())
     }
 
-    /// Hands a camera frame to the capture stage (creating it on the first frame).
+    /// Hands a camera frame to the capture stage (creating it on the first frame), and binds the
+    /// decoded frame as the forward pass's camera frame. Call after `wait` (the pass's frame set
+    /// may be rewritten, and the old decoded image freed).
     pub fn submit_camera_frame(
         &mut self,
         name: &str,
@@ -146,7 +165,22 @@ impl Gpu {
             log::info!("arlight: capture started into a {ENV_FACE}² cube");
         }
         let c = self.capture.as_mut().expect("created above");
-        c.submit_frame(&self.ctx, name, desc, planes, camera)
+        let result = c.submit_frame(&self.ctx, name, desc, planes, camera);
+        let generation = c.decoded_generation();
+        if self.bound_frame != Some(generation) {
+            // A new decoded image (the first frame, a new size): bound once a frame went in (the
+            // capture, recorded before the forward pass, leaves it readable). If that submission
+            // failed it holds nothing and the image the pass bound is gone: the black image.
+            let view = result.is_ok().then(|| c.decoded().view);
+            self.pass.bind_camera_frame(&self.ctx, view);
+            self.bound_frame = view.map(|_| generation);
+        }
+        result
+    }
+
+    /// Whether the forward pass binds a decoded camera frame (`uniforms` can show it).
+    pub fn camera_frame_bound(&self) -> bool {
+        self.bound_frame.is_some()
     }
 
     /// Records the frame (`renderer::frame::record_frame`): capture (when a camera frame was
@@ -209,7 +243,15 @@ impl Gpu {
     }
 
     /// The frame uniforms of the view (exposure: the camera's, see `exposure::display_exposure`).
-    pub fn uniforms(&self, view: &ViewMatrices, exposure: f32, aspect: f32) -> FrameUniforms {
+    /// `camera_uv`: the camera frame is the background, looked up through this map (target uv →
+    /// frame uv, `background::camera_uv`), once one is bound; otherwise the environment cube.
+    pub fn uniforms(
+        &self,
+        view: &ViewMatrices,
+        exposure: f32,
+        aspect: f32,
+        camera_uv: Option<&DAffine2>,
+    ) -> FrameUniforms {
         // `FrameUniforms::new` fills the parameters; the matrices are the AR view's (the look-at
         // camera it takes cannot roll).
         let placeholder = forward::Camera::framing(glam::Vec3::ZERO, glam::Vec3::ONE);
@@ -225,27 +267,34 @@ impl Gpu {
         u.inv_view_proj = vp.inverse().to_cols_array_2d();
         let e = view.eye_model.as_vec3();
         u.camera_pos = [e.x, e.y, e.z, 1.0];
+        if let (Some(m), true) = (camera_uv, self.camera_frame_bound()) {
+            u.camera_background = 1;
+            u.camera_uv = forward::camera_uv_rows(m);
+        }
         u
     }
 
     pub fn destroy(mut self) {
         let _ = self.wait();
-        let ctx = &self.ctx;
-        // SAFETY: the device is idle after the wait; each object is freed once.
-        unsafe {
-            let _ = ctx.device.device_wait_idle();
-            ctx.device.destroy_semaphore(self.acquired, None);
-        }
-        self.slot.destroy(ctx);
-        if let Some(c) = self.capture.take() {
-            renderer::gpu::destroy(ctx, c);
-        }
-        if let Some(s) = self.shadows.take() {
-            renderer::gpu::destroy(ctx, s);
-        }
-        self.scene.destroy(ctx);
-        self.pass.destroy(ctx);
-        self.lighting.destroy(ctx);
+        let Gpu {
+            ctx,
+            lighting,
+            pass,
+            scene,
+            capture,
+            shadows,
+            slot,
+            acquired,
+            ..
+        } = self;
+        // Each waits for the device first.
+        gpu::destroy(&ctx, acquired);
+        gpu::destroy(&ctx, slot);
+        gpu::destroy(&ctx, capture);
+        gpu::destroy(&ctx, shadows);
+        gpu::destroy(&ctx, scene);
+        gpu::destroy(&ctx, pass);
+        gpu::destroy(&ctx, lighting);
     }
 }
 
