@@ -15,7 +15,7 @@ use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
 use crate::shaders;
 use anyhow::{bail, Result};
 use ash::vk;
-use glam::{DMat3, DVec3};
+use glam::DMat3;
 use gpu_allocator::MemoryLocation;
 
 mod camera;
@@ -750,10 +750,11 @@ pub fn record_capture(
 
 /// Runs `capture_probe.comp`: camera.glsl's projection of `dirs` for `camera`, as (pixel x, pixel
 /// y, 1 if in front and unfolded else 0).
+#[cfg(feature = "lab")]
 pub fn probe_projection(
     ctx: &Context,
     camera: &FrameCamera,
-    dirs: &[DVec3],
+    dirs: &[glam::DVec3],
 ) -> Result<Vec<[f32; 4]>> {
     let desc = FrameDesc::rgba8(camera.width, camera.height);
     let params = CaptureParams::new(&desc, camera, &CaptureSettings::default(), [0; 3]);
@@ -767,7 +768,7 @@ pub fn probe_projection(
         .iter()
         .map(|d| [d.x as f32, d.y as f32, d.z as f32, 0.0])
         .collect();
-    let push = [queries.len() as u32];
+    let push = gpu::QueryCount::of(&queries);
     let r = gpu::run_queries(
         ctx,
         &shaders::CAPTURE_PROBE_COMP,

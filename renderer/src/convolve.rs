@@ -10,7 +10,7 @@
 use crate::context::Context;
 use crate::environment::{Environment, CUBE_FORMAT};
 use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
-use crate::{reference, shaders};
+use crate::{directions, shaders};
 use anyhow::{Context as _, Result};
 use ash::vk;
 
@@ -232,8 +232,8 @@ pub fn texel_table(n: u32) -> Vec<[f32; 4]> {
     for face in 0..6 {
         for j in 0..n {
             for i in 0..n {
-                let d = reference::cube_texel_dir(face, n, i, j);
-                let omega = reference::cube_texel_solid_angle(n, i, j);
+                let d = directions::cube_texel_dir(face, n, i, j);
+                let omega = directions::cube_texel_solid_angle(n, i, j);
                 table.push([d.x as f32, d.y as f32, d.z as f32, omega as f32]);
             }
         }
@@ -539,9 +539,9 @@ impl Destroy for Ibl {
     }
 }
 
-/// The split-sum table (A, B) as R16G16_SFLOAT, computed in float64 (reference::dfg_lut).
+/// The split-sum table (A, B) as R16G16_SFLOAT, computed in float64 (dfg::dfg_lut).
 fn upload_dfg(ctx: &Context, size: u32, samples: u32) -> Result<Image> {
-    let lut = reference::dfg_lut(size as usize, samples as usize);
+    let lut = dfg::dfg_lut(size as usize, samples as usize);
     let halves: Vec<u16> = lut
         .iter()
         .flat_map(|ab| {
@@ -692,5 +692,10 @@ pub fn record_lighting_update(
     3
 }
 
+pub mod dfg;
+// The GPU harness of the lab: the forward pass's IBL lookup and the all-faces sum at given
+// directions, for the tests and `arlight eval` (not linked by the Android app).
+#[cfg(feature = "lab")]
 mod probe;
+#[cfg(feature = "lab")]
 pub use probe::{allfaces_at, probe, Probe, ProbeResult};

@@ -5,7 +5,7 @@
 use crate::context::Context;
 use crate::envmap::Equirect;
 use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
-use crate::{reference, shaders};
+use crate::{directions, shaders};
 use anyhow::{bail, Result};
 use ash::vk;
 
@@ -107,7 +107,7 @@ impl Environment {
             let n = (size >> l) as usize;
             for j in 0..n {
                 for i in 0..n {
-                    table.push(reference::cube_texel_solid_angle(n, i, j) as f32);
+                    table.push(directions::cube_texel_solid_angle(n, i, j) as f32);
                 }
             }
         }

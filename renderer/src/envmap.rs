@@ -218,6 +218,21 @@ impl Equirect {
     }
 }
 
+/// Calls `f(direction, exact solid angle, radiance)` for every texel of `e`, row by row.
+pub fn for_each_texel(e: &Equirect, mut f: impl FnMut(DVec3, f64, DVec3)) {
+    for row in 0..e.height {
+        let omega = crate::directions::equirect_texel_solid_angle(e.width, e.height, row);
+        for col in 0..e.width {
+            let t = e.texel(row, col);
+            f(
+                e.texel_dir(row, col),
+                omega,
+                DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64),
+            );
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,18 +1,27 @@
 //! arlight: image-based lighting and sphere-occlusion shadows for mobile AR, on Vulkan.
 //!
-//! One module per stage, in pipeline order:
+//! The runtime (what the Android app links), one module per stage, in pipeline order:
+//! - `capture`: camera frames (RGBA or YUV_420_888) projected into the environment cube (compute);
 //! - `environment`: an HDR map becomes the environment cube map and its MIP chain (compute);
 //! - `convolve`: diffuse irradiance and GGX-prefiltered glossy reflection from that cube (compute);
-//! - `forward`: the single tile-friendly render pass (background, object, tone mapping, resolve).
+//! - `shadows`: the sphere decomposition's soft shadow on the ground, binned for the forward pass;
+//! - `forward`: the single tile-friendly render pass (background, object, shadow, tone mapping);
+//! - `frame`: one function that records a frame through those stages, and its per-frame slot.
 //!
-//! Around them: `context` and `gpu` (the Vulkan plumbing), `envmap` and `model` (loading HDR maps
-//! and glTF files), `reference` (the float64 ground truth every GPU stage is tested against) and
-//! `render` (headless runs of the whole pipeline).
+//! Around them: `context`, `gpu` and `swapchain` (the Vulkan plumbing), `envmap`, `model` and
+//! `spheres` (HDR maps, glTF files and their sphere decomposition), `directions` and `color` (the
+//! conventions every stage shares) and `render` (headless runs of the whole pipeline).
+//!
+//! The lab (feature `lab`, which the CLI and the tests turn on; the app does not link it): the
+//! float64 truths the GPU stages are tested against (`reference`, `sh`, `shadow_reference`), the
+//! virtual phone that films a map (`virtual_phone`), Hugin panorama inputs (`hugin`), and the GPU
+//! probe harnesses (`convolve::probe`, `shadows::probe_ground`, `capture::probe_projection`).
 
 /// The ash version the renderer's handles come from, for callers that record commands.
 pub use ash;
 
 pub mod capture;
+pub mod color;
 pub mod context;
 pub mod convolve;
 pub mod directions;
@@ -21,15 +30,21 @@ pub mod envmap;
 pub mod forward;
 pub mod frame;
 pub mod gpu;
-pub mod hugin;
 pub mod model;
-pub mod reference;
 pub mod render;
-pub mod sh;
-pub mod shadow_reference;
 pub mod shadows;
 pub mod spheres;
 pub mod swapchain;
+
+#[cfg(feature = "lab")]
+pub mod hugin;
+#[cfg(feature = "lab")]
+pub mod reference;
+#[cfg(feature = "lab")]
+pub mod sh;
+#[cfg(feature = "lab")]
+pub mod shadow_reference;
+#[cfg(feature = "lab")]
 pub mod virtual_phone;
 
 /// Every stage in `shaders-glsl/`, compiled and reflected by build.rs: a `gpu::Shader` each (its

@@ -22,8 +22,12 @@ use glam::DVec3;
 
 use crate::envmap::Equirect;
 
-/// The conventions every stage shares, with the float64 references that use them.
+/// The conventions every stage shares, with the float64 references that use them; the colour
+/// curves, the split-sum BRDF table and the texel walk the runtime uses too.
+pub use crate::color::{srgb_decode, srgb_encode};
+pub use crate::convolve::dfg::{dfg_lut, dfg_split_sum, ggx_d, smith_ggx_correlated_v};
 pub use crate::directions::*;
+pub use crate::envmap::for_each_texel;
 
 /// Bilinear equirect lookup exactly as the GPU equirect→cube shader does it with texelFetch:
 /// x = u·W − 0.5, y = v·H − 0.5, x0 = ⌊x⌋, y0 = ⌊y⌋, fx = x − x0, fy = y − y0; columns wrap
@@ -96,21 +100,6 @@ fn irradiance_tile(texels: &[WeightedTexel], normals: &[DVec3]) -> Vec<DVec3> {
         }
     }
     (0..normals.len()).map(|k| sum[k] / weight[k]).collect()
-}
-
-/// Calls `f(direction, exact solid angle, radiance)` for every texel of `e`, row by row.
-pub fn for_each_texel(e: &Equirect, mut f: impl FnMut(DVec3, f64, DVec3)) {
-    for row in 0..e.height {
-        let omega = equirect_texel_solid_angle(e.width, e.height, row);
-        for col in 0..e.width {
-            let t = e.texel(row, col);
-            f(
-                e.texel_dir(row, col),
-                omega,
-                DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64),
-            );
-        }
-    }
 }
 
 /// Float64 GGX-prefiltered radiance in direction `r` (n = v = r, Karis 2013), over every texel of
@@ -322,101 +311,6 @@ pub fn pbr_neutral(rgb: DVec3) -> DVec3 {
     let p_n = 1.0 - (1.0 - KS) * (1.0 - KS) / (p + 1.0 - 2.0 * KS);
     let g = 1.0 / (KD * (p - p_n) + 1.0);
     c * (p_n / p * g) + DVec3::splat(p_n * (1.0 - g))
-}
-
-/// Linear → sRGB-encoded, IEC 61966-2-1 piecewise curve (no clamping).
-pub fn srgb_encode(linear: f64) -> f64 {
-    if linear <= 0.0031308 {
-        12.92 * linear
-    } else {
-        1.055 * linear.powf(1.0 / 2.4) - 0.055
-    }
-}
-
-/// sRGB-encoded → linear, IEC 61966-2-1 piecewise curve (no clamping).
-pub fn srgb_decode(encoded: f64) -> f64 {
-    if encoded <= 0.04045 {
-        encoded / 12.92
-    } else {
-        ((encoded + 0.055) / 1.055).powf(2.4)
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// Specular BRDF
-
-/// GGX / Trowbridge-Reitz normal distribution D(h) = α² / (π·((n·h)²(α² − 1) + 1)²), α the
-/// linear roughness (perceptual roughness squared).
-pub fn ggx_d(n_dot_h: f64, alpha: f64) -> f64 {
-    let a2 = alpha * alpha;
-    let d = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
-    a2 / (PI * d * d)
-}
-
-/// Height-correlated Smith visibility for GGX, V = G₂ / (4·(n·l)(n·v)) (Heitz 2014, eq. 99):
-/// V = 0.5 / (n·l·√((n·v)²(1 − α²) + α²) + n·v·√((n·l)²(1 − α²) + α²)).
-pub fn smith_ggx_correlated_v(n_dot_v: f64, n_dot_l: f64, alpha: f64) -> f64 {
-    let a2 = alpha * alpha;
-    let gv = n_dot_l * (n_dot_v * n_dot_v * (1.0 - a2) + a2).sqrt();
-    let gl = n_dot_v * (n_dot_l * n_dot_l * (1.0 - a2) + a2).sqrt();
-    0.5 / (gv + gl)
-}
-
-/// Point `i` of the `n`-point Hammersley set: (i/n, radical inverse of i in base 2).
-fn hammersley(i: usize, n: usize) -> (f64, f64) {
-    let bits = (i as u32).reverse_bits();
-    (i as f64 / n as f64, bits as f64 / 4_294_967_296.0)
-}
-
-/// Karis 2013 ("Real Shading in Unreal Engine 4") split-sum environment BRDF: the scale A and bias
-/// B of F0 with ∫ f_spec(l, v)·(n·l) dl ≈ F0·A + B, for GGX with height-correlated Smith
-/// visibility, α = perceptual_roughness², Schlick Fresnel (F90 = 1). Monte Carlo with `samples`
-/// Hammersley points importance-sampling the GGX half vector: pdf(l) = D·(n·h)/(4·(v·h)), so each
-/// sample contributes V·4·(n·l)·(v·h)/(n·h), split by (1 − Fc) and Fc with Fc = (1 − v·h)⁵.
-/// `n_dot_v` in (0, 1].
-pub fn dfg_split_sum(n_dot_v: f64, perceptual_roughness: f64, samples: usize) -> (f64, f64) {
-    let alpha = perceptual_roughness * perceptual_roughness;
-    // n = +Z, v in the xz plane.
-    let v = DVec3::new((1.0 - n_dot_v * n_dot_v).max(0.0).sqrt(), 0.0, n_dot_v);
-    let (mut a, mut b) = (0.0, 0.0);
-    for i in 0..samples {
-        let (u1, u2) = hammersley(i, samples);
-        // Inverse CDF of D(h)·(n·h) in cos²θ (Karis 2013, ImportanceSampleGGX).
-        let phi = 2.0 * PI * u1;
-        let cos_t = ((1.0 - u2) / (1.0 + (alpha * alpha - 1.0) * u2)).sqrt();
-        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-        let h = DVec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t);
-        let v_dot_h = v.dot(h);
-        let l = 2.0 * v_dot_h * h - v;
-        let (n_dot_l, n_dot_h) = (l.z, h.z);
-        if n_dot_l > 0.0 && v_dot_h > 0.0 {
-            let weight =
-                smith_ggx_correlated_v(n_dot_v, n_dot_l, alpha) * 4.0 * n_dot_l * v_dot_h / n_dot_h;
-            let fc = (1.0 - v_dot_h).powi(5);
-            a += (1.0 - fc) * weight;
-            b += fc * weight;
-        }
-    }
-    (a / samples as f64, b / samples as f64)
-}
-
-/// The split-sum DFG table, `size`×`size`: entry `j * size + i` holds (A, B) at
-/// n·v = (i + 0.5)/size and perceptual roughness (j + 0.5)/size (texel centres, as a shader
-/// sampling at (n·v, roughness) sees them). Rows are computed on all cores.
-pub fn dfg_lut(size: usize, samples: usize) -> Vec<[f32; 2]> {
-    let rows: Vec<usize> = (0..size).collect();
-    parallel_chunks(&rows, 1, |chunk| {
-        let mut out = Vec::with_capacity(chunk.len() * size);
-        for &j in chunk {
-            let roughness = (j as f64 + 0.5) / size as f64;
-            for i in 0..size {
-                let n_dot_v = (i as f64 + 0.5) / size as f64;
-                let (a, b) = dfg_split_sum(n_dot_v, roughness, samples);
-                out.push([a as f32, b as f32]);
-            }
-        }
-        out
-    })
 }
 
 #[cfg(test)]

@@ -168,8 +168,7 @@ impl Frame {
                 .iter()
                 .flat_map(|p| {
                     let e = |v: f32| {
-                        (crate::reference::srgb_encode(v.clamp(0.0, 1.0) as f64) * 255.0).round()
-                            as u8
+                        (crate::color::srgb_encode(v.clamp(0.0, 1.0) as f64) * 255.0).round() as u8
                     };
                     [e(p[0]), e(p[1]), e(p[2]), 255]
                 })

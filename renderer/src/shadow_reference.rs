@@ -26,13 +26,7 @@ use crate::model::Model;
 use crate::reference::equirect_texel_solid_angle;
 use crate::spheres::Sphere;
 
-/// Rec. 709 luminance weights (the sRGB primaries' Y row).
-pub const LUMINANCE: [f64; 3] = [0.2126, 0.7152, 0.0722];
-
-/// Rec. 709 relative luminance of linear RGB.
-pub fn luminance(rgb: DVec3) -> f64 {
-    rgb.dot(DVec3::from(LUMINANCE))
-}
+pub use crate::color::{luminance, LUMINANCE};
 
 /// The ground plane's normal: every point's hemisphere is the one around +Y.
 const N: DVec3 = DVec3::Y;

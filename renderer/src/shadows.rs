@@ -20,7 +20,6 @@
 use crate::context::Context;
 use crate::envmap::Equirect;
 use crate::gpu::{self, Bind, Buffer, Destroy};
-use crate::shaders;
 use crate::spheres::Sphere;
 use anyhow::{bail, Result};
 use ash::vk;
@@ -52,9 +51,10 @@ pub struct ShadowResult {
 }
 
 /// Runs `shadow_probe.comp` on `queries`, one invocation each.
+#[cfg(feature = "lab")]
 pub fn probe_shadow(ctx: &Context, queries: &[ShadowQuery]) -> Result<Vec<ShadowResult>> {
-    let push: [u32; 1] = [queries.len() as u32];
-    gpu::run_queries(ctx, &shaders::SHADOW_PROBE_COMP, &[], queries, &push)
+    let push = gpu::QueryCount::of(queries);
+    gpu::run_queries(ctx, &crate::shaders::SHADOW_PROBE_COMP, &[], queries, &push)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -134,12 +134,12 @@ impl LuminanceBound {
         let (w, h) = (32usize, 16usize);
         let mut max = vec![0.0f64; w * h];
         let mut hemi = 0.0;
-        crate::reference::for_each_texel(e, |dir, omega, radiance| {
-            let y = crate::shadow_reference::luminance(radiance);
+        crate::envmap::for_each_texel(e, |dir, omega, radiance| {
+            let y = crate::color::luminance(radiance);
             if dir.y > 0.0 {
                 hemi += y * dir.y * omega;
             }
-            let (u, v) = crate::reference::equirect_uv(dir);
+            let (u, v) = crate::directions::equirect_uv(dir);
             let i = ((v * h as f64) as usize).min(h - 1) * w + ((u * w as f64) as usize).min(w - 1);
             max[i] = max[i].max(y);
         });
@@ -190,7 +190,7 @@ impl LuminanceBound {
                 height,
                 ratio,
             } => {
-                let (u, v) = crate::reference::equirect_uv(dir);
+                let (u, v) = crate::directions::equirect_uv(dir);
                 let row = ((v * *height as f64) as usize).min(height - 1);
                 let col = ((u * *width as f64) as usize).min(width - 1);
                 ratio[row * width + col]
@@ -476,6 +476,7 @@ impl Destroy for ShadowGpu {
 /// What [`probe_ground`] returns per point.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg(feature = "lab")]
 pub struct GroundResult {
     /// F at the point, as ground.frag computes it.
     pub f: f32,
@@ -488,6 +489,7 @@ pub struct GroundResult {
 
 /// Evaluates `shadow_scene.glsl`'s `ground_shadow` at `points` (y is replaced by the ground
 /// height), with the live environment and irradiance cubes, through `shadow_ground.comp`.
+#[cfg(feature = "lab")]
 pub fn probe_ground(
     ctx: &Context,
     lighting: &crate::convolve::Lighting,
@@ -495,18 +497,19 @@ pub fn probe_ground(
     points: &[[f32; 3]],
 ) -> Result<Vec<GroundResult>> {
     let queries: Vec<[f32; 4]> = points.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
-    let push: [u32; 1] = [queries.len() as u32];
+    let push = gpu::QueryCount::of(&queries);
     let bound = [
         Bind::Sampled(lighting.env.cube.view, lighting.env.sampler),
         Bind::Sampled(lighting.ibl.irradiance.view, lighting.ibl.sampler),
         Bind::StorageBuffer(shadows.spheres.handle),
         Bind::StorageBuffer(shadows.cells.handle),
     ];
-    gpu::run_queries(ctx, &shaders::SHADOW_GROUND_COMP, &bound, &queries, &push)
+    gpu::run_queries(ctx, &crate::shaders::SHADOW_GROUND_COMP, &bound, &queries, &push)
 }
 
 /// F at ground `points` for `layout`, evaluated by the forward pass's GLSL through
 /// [`probe_ground`] (the layout uploaded for the call, then freed).
+#[cfg(feature = "lab")]
 pub fn ground_factors(
     ctx: &Context,
     lighting: &crate::convolve::Lighting,

@@ -102,7 +102,7 @@ pub enum Response {
 impl Response {
     pub fn to_linear(&self, v: f64) -> f64 {
         match *self {
-            Response::Srgb => crate::reference::srgb_decode(v),
+            Response::Srgb => crate::color::srgb_decode(v),
             Response::Linear => v,
             Response::Gamma(g) => v.max(0.0).powf(g),
         }
@@ -284,7 +284,7 @@ pub fn face_rects(camera: &FrameCamera, size: u32) -> Vec<FaceRect> {
         for j in 0..=g {
             for i in 0..=g {
                 let dir =
-                    crate::reference::cube_dir(face, i as f64 / g as f64, j as f64 / g as f64);
+                    crate::directions::cube_dir(face, i as f64 / g as f64, j as f64 / g as f64);
                 if !camera.sees(dir) {
                     continue;
                 }
@@ -311,7 +311,7 @@ pub fn face_rects(camera: &FrameCamera, size: u32) -> Vec<FaceRect> {
             DVec2::new(0.5 * w, 0.5 * h),
         ] {
             let dir = camera.unproject_ideal(p);
-            let (face, s, tt) = crate::reference::dir_to_cube(dir);
+            let (face, s, tt) = crate::directions::dir_to_cube(dir);
             let ci = ((s * g as f64) as usize).min(g - 1);
             let cj = ((tt * g as f64) as usize).min(g - 1);
             marked[face][cj * g + ci] = true;

@@ -1,5 +1,5 @@
 use super::*;
-use glam::{DQuat, DVec2};
+use glam::{DQuat, DVec2, DVec3};
 
 fn yuv(w: u32, h: u32, ys: u32, cs: u32, cp: u32) -> FrameDesc {
     FrameDesc {

@@ -329,6 +329,22 @@ pub fn allocate_set(
     Ok(set)
 }
 
+/// The push constants of a query kernel whose only parameter is how many queries it has
+/// (`uniform Push { uint count; }`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct QueryCount {
+    pub count: u32,
+}
+
+impl QueryCount {
+    pub fn of<Q>(queries: &[Q]) -> QueryCount {
+        QueryCount {
+            count: queries.len() as u32,
+        }
+    }
+}
+
 /// Runs a query kernel (a test harness or an evaluation): `shader` reads `bound` at bindings
 /// 0..n, its queries at binding n and writes one `R` per query at binding n+1, one invocation per
 /// query, with push constants `push`. Everything it creates is freed, on errors too.
