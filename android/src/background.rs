@@ -106,8 +106,8 @@ mod tests {
     use crate::intrinsics::{fit_cover, rotate, rotate_pixel};
     use crate::orientation::{capture_world_from_camera, view_world_from_camera};
     use crate::scene::{self, ModelFrame};
-    use glam::{DQuat, DVec3};
-    use renderer::capture::{FrameCamera, Intrinsics};
+    use glam::DVec3;
+    use renderer::capture::FrameCamera;
     use renderer::forward::{self, Camera, FrameUniforms, OutputFormat};
 
     /// The map the shader gets: `FrameUniforms::camera_uv`'s f32 rows, back as an affine map.
@@ -255,13 +255,7 @@ mod tests {
     /// 1080x2400 panel, the sensor at each orientation, the display at each rotation.
     #[test]
     fn background_agrees_with_the_turned_intrinsics() {
-        let q = DQuat::from_euler(glam::EulerRot::ZXY, 0.2, -1.3, 0.5);
-        let i = Intrinsics {
-            fx: 500.0,
-            fy: 505.0,
-            cx: 331.0,
-            cy: 236.0,
-        };
+        let (q, i) = crate::intrinsics::test_pose_and_intrinsics();
         let model = ModelFrame::new([-1.0, 0.0, -1.0], [1.0, 2.0, 1.0], 0.3);
         let object = DVec3::new(0.3, -1.4, -1.0);
         let world_from_model = model.world_from_model(object);

@@ -184,11 +184,25 @@ pub fn rotate_pixel(u: f64, v: f64, width: u32, height: u32, turn: Quarter) -> (
     }
 }
 
+/// A tilted phone pose and a 640x480 camera's intrinsics (principal point off centre), shared by
+/// the projection tests here and in `background`.
+#[cfg(test)]
+pub(crate) fn test_pose_and_intrinsics() -> (glam::DQuat, Intrinsics) {
+    let q = glam::DQuat::from_euler(glam::EulerRot::ZXY, 0.2, -1.3, 0.5);
+    let i = Intrinsics {
+        fx: 500.0,
+        fy: 505.0,
+        cx: 331.0,
+        cy: 236.0,
+    };
+    (q, i)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::orientation::{capture_world_from_camera, view_world_from_camera};
-    use glam::{DQuat, DVec2, DVec3};
+    use glam::{DVec2, DVec3};
     use renderer::capture::FrameCamera;
 
     fn near(a: f64, b: f64) -> bool {
@@ -318,13 +332,7 @@ mod tests {
     /// and display rotation, when the on-screen camera uses the turned intrinsics.
     #[test]
     fn on_screen_projection_matches_the_delivered_frame() {
-        let q = DQuat::from_euler(glam::EulerRot::ZXY, 0.2, -1.3, 0.5);
-        let i = Intrinsics {
-            fx: 500.0,
-            fy: 505.0,
-            cx: 331.0,
-            cy: 236.0,
-        };
+        let (q, i) = test_pose_and_intrinsics();
         let camera = |world_from_camera, intrinsics, width, height| {
             FrameCamera::ideal(width, height, intrinsics, world_from_camera)
         };

@@ -515,11 +515,17 @@ impl Context {
                 let cmds = [cmd];
                 let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
                 self.device.queue_submit(self.queue, &submit, fence)?;
-                // A bounded wait: a lost device or a hung driver is an error, not a hang.
-                match self.device.wait_for_fences(&[fence], true, 120_000_000_000) {
-                    Ok(()) => {}
-                    Err(vk::Result::TIMEOUT) => bail!("the GPU did not finish within 120 s"),
-                    Err(e) => return Err(anyhow!("waiting for the GPU failed: {e}")),
+                // A bounded wait: a lost device or a hung driver is an error. The submitted work
+                // may still run then, and what it uses is freed as the error unwinds (the
+                // command buffer here, the callers' guards): wait for the device first, which
+                // returns once it is idle or lost (a lost device's work counts as complete).
+                let waited = self.device.wait_for_fences(&[fence], true, 120_000_000_000);
+                if let Err(e) = waited {
+                    let _ = self.device.device_wait_idle();
+                    match e {
+                        vk::Result::TIMEOUT => bail!("the GPU did not finish within 120 s"),
+                        e => bail!("waiting for the GPU failed: {e}"),
+                    }
                 }
             }
             Ok(r)

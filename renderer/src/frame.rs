@@ -211,8 +211,11 @@ impl Destroy for FrameSlot {
     /// Waits for the slot's last submission first, so only the caller's other uses of its
     /// objects matter.
     unsafe fn destroy(mut self, ctx: &Context) {
-        // On a failed wait the device is lost and the objects can only be freed.
-        let _ = self.wait(ctx, 5_000_000_000);
+        // A failed wait (a timeout, a lost device): wait for the whole device, which returns
+        // once it is idle or lost.
+        if self.wait(ctx, 5_000_000_000).is_err() {
+            let _ = ctx.device.device_wait_idle();
+        }
         self.fence.destroy(ctx);
         self.cmd.destroy(ctx);
         self.ts.destroy(ctx);

@@ -443,6 +443,12 @@ impl ShadowGpu {
         })
     }
 
+    /// Frees the set `set` made, before its layout (a forward pass's) is destroyed: the spec lets
+    /// commands on a set reach its layout. No pending command may use the set.
+    pub fn drop_set(&mut self, ctx: &Context) {
+        gpu::destroy(ctx, self.set.take());
+    }
+
     /// The descriptor set of `set_layout` (spheres at binding 0, cells at 1), allocated once.
     pub fn set(
         &mut self,
@@ -504,7 +510,13 @@ pub fn probe_ground(
         Bind::StorageBuffer(shadows.spheres.handle),
         Bind::StorageBuffer(shadows.cells.handle),
     ];
-    gpu::run_queries(ctx, &crate::shaders::SHADOW_GROUND_COMP, &bound, &queries, &push)
+    gpu::run_queries(
+        ctx,
+        &crate::shaders::SHADOW_GROUND_COMP,
+        &bound,
+        &queries,
+        &push,
+    )
 }
 
 /// F at ground `points` for `layout`, evaluated by the forward pass's GLSL through

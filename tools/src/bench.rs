@@ -101,22 +101,27 @@ fn measure(
     frames: &[virtual_phone::PhoneFrame],
     size: u32,
 ) -> Result<(f64, f64, f64)> {
-    let env = Environment::new(ctx, size)?;
-    let mut cap = Capture::new(ctx, &env, CaptureSettings::default())?;
+    // Freed when this returns, on every path (run_commands waits for each frame).
+    let env = gpu::guard(ctx, Environment::new(ctx, size)?);
+    let mut cap = gpu::guard(ctx, Capture::new(ctx, &env, CaptureSettings::default())?);
     let kernel = gpu::Kernel::<CopyPush>::new(ctx, &renderer::shaders::BENCH_COPY_COMP)?;
-    let result = (|| {
+    let kernel = gpu::guard(ctx, kernel);
+    let mut ts = gpu::guard(ctx, Timestamps::new(ctx, 3)?);
+    {
         let (mut cap_ms, mut copy_ms, mut texels) = (Vec::new(), Vec::new(), Vec::new());
         for (i, f) in frames.iter().enumerate() {
             let planes = f.planes();
             let report =
                 cap.submit_frame(ctx, &format!("frame {i}"), &f.desc, &planes, &f.camera)?;
             let dst_bytes = (f.desc.width * f.desc.height) as u64 * 16 + report.texels * 16;
+            // This frame's, freed at the end of the iteration (or of the error path).
             let src = gpu::create_buffer_with_data(
                 ctx,
                 &f.bytes,
                 vk::BufferUsageFlags::STORAGE_BUFFER,
                 "copy src",
             )?;
+            let src = gpu::guard(ctx, src);
             let dst = gpu::create_buffer(
                 ctx,
                 dst_bytes,
@@ -124,6 +129,7 @@ fn measure(
                 gpu::MemoryLocation::GpuOnly,
                 "copy dst",
             )?;
+            let dst = gpu::guard(ctx, dst);
             let set = kernel.set(
                 ctx,
                 &[
@@ -131,12 +137,12 @@ fn measure(
                     Bind::StorageBuffer(dst.handle),
                 ],
             )?;
-            let mut ts = Timestamps::new(ctx, 3)?;
+            let set = gpu::guard(ctx, set);
             let push = CopyPush {
                 src_words: (src.size / 4) as u32,
                 dst_words: (dst_bytes / 4) as u32,
             };
-            let run = ctx.run_commands(|cmd| {
+            ctx.run_commands(|cmd| {
                 ts.reset(ctx, cmd);
                 let mut changed = environment::Faces::NONE;
                 ts.pass(ctx, cmd, "capture", || {
@@ -148,16 +154,11 @@ fn measure(
                 let groups = push.dst_words.div_ceil(group);
                 let threads = [groups.min(65535) * group, groups.div_ceil(65535), 1];
                 ts.pass(ctx, cmd, "copy", || {
-                    kernel.dispatch(ctx, cmd, set, &push, threads)
+                    kernel.dispatch(ctx, cmd, *set, &push, threads)
                 });
                 Ok(())
-            });
-            let t = run.and_then(|_| ts.read(ctx));
-            gpu::destroy(ctx, ts);
-            gpu::destroy(ctx, set);
-            gpu::destroy(ctx, src);
-            gpu::destroy(ctx, dst);
-            let t = t?;
+            })?;
+            let t = ts.read(ctx)?;
             if i >= 2 {
                 cap_ms.push(t[0].1);
                 copy_ms.push(t[1].1);
@@ -165,11 +166,7 @@ fn measure(
             }
         }
         Ok((median(cap_ms), median(copy_ms), median(texels)))
-    })();
-    gpu::destroy(ctx, kernel);
-    gpu::destroy(ctx, cap);
-    gpu::destroy(ctx, env);
-    result
+    }
 }
 
 #[derive(clap::Args)]

@@ -283,7 +283,8 @@ fn capture_all(
         let bytes = img.into_raw();
         let report =
             cap.submit_frame(ctx, &path.display().to_string(), &desc, &[&bytes], &camera)?;
-        let mut ts = Timestamps::new(ctx, 2)?;
+        // Freed when the iteration ends (run_commands waited).
+        let mut ts = renderer::gpu::guard(ctx, Timestamps::new(ctx, 2)?);
         let run = ctx.run_commands(|cmd| {
             ts.reset(ctx, cmd);
             let mut changed = environment::Faces::NONE;
@@ -295,9 +296,7 @@ fn capture_all(
             });
             Ok(())
         });
-        let t = run.and_then(|_| ts.read(ctx));
-        renderer::gpu::destroy(ctx, ts);
-        let t = t?;
+        let t = run.and_then(|_| ts.read(ctx))?;
         times.push(t.first().map(|x| x.1).unwrap_or(0.0));
         println!(
             "  {} ({w}x{h}): {} face rectangle(s), {} texels projected, capture {:.2} ms",

@@ -99,7 +99,7 @@ fn time_pass(
     runs: usize,
     mut record: impl FnMut(renderer::ash::vk::CommandBuffer),
 ) -> Result<f64> {
-    let mut ts = Timestamps::new(ctx, 1)?;
+    let mut ts = renderer::gpu::guard(ctx, Timestamps::new(ctx, 1)?);
     let mut times = Vec::new();
     for i in 0..runs + 1 {
         ctx.run_commands(|cmd| {
@@ -111,21 +111,20 @@ fn time_pass(
             times.extend(ts.read(ctx)?.into_iter().map(|t| t.1));
         }
     }
-    renderer::gpu::destroy(ctx, ts);
     Ok(median(times))
 }
 
 /// The environment cube of `eq` with its MIP chain.
 fn environment_of(ctx: &Context, eq: &Equirect) -> Result<Environment> {
     let env = Environment::new(ctx, environment::face_size_for(eq))?;
-    let src = environment::upload_equirect(ctx, &env, eq)?;
-    let r = ctx.run_commands(|cmd| {
+    let env = renderer::gpu::guard(ctx, env);
+    let src = renderer::gpu::guard(ctx, environment::upload_equirect(ctx, &env, eq)?);
+    ctx.run_commands(|cmd| {
         environment::record_equirect_to_cube(ctx, cmd, &src, &env);
         environment::record_mip_chain(ctx, cmd, &env);
         Ok(())
-    });
-    renderer::gpu::destroy(ctx, src);
-    r.map(|_| env)
+    })?;
+    Ok(env.keep())
 }
 
 struct Probed {

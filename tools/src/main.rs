@@ -205,6 +205,7 @@ fn render(args: RenderArgs) -> Result<()> {
         return session::run(&ctx, &args, &eq, &model, desc, t0);
     }
     let (lighting, mut times) = render::prepare_lighting(&ctx, &eq, None, desc)?;
+    let lighting = renderer::gpu::guard(&ctx, lighting);
     let settings = FrameSettings {
         width: args.width,
         height: args.height,
@@ -221,7 +222,7 @@ fn render(args: RenderArgs) -> Result<()> {
         None,
     )?;
     let result = render::render_frame_with(&ctx, &lighting, &model, shadows.as_ref(), &settings);
-    renderer::gpu::destroy(&ctx, lighting);
+    drop(lighting);
     let (frame, frame_times) = result?;
     times.extend(frame_times);
     frame.save_png(&args.out)?;

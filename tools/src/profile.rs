@@ -123,6 +123,12 @@ struct InFlight {
     submitted_ns: u64,
 }
 
+impl gpu::Destroy for InFlight {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.slot.destroy(ctx);
+    }
+}
+
 /// How long a frame may take on the GPU before the run is an error (lavapipe, large frames).
 const FRAME_TIMEOUT_NS: u64 = 120_000_000_000;
 
@@ -138,14 +144,14 @@ pub fn run(args: ProfileArgs) -> Result<()> {
     if ctx.timestamp_period_ns.is_none() {
         bail!("{device}: its queue has no timestamps, nothing to profile");
     }
-    let env = Environment::new(&ctx, args.cube)?;
+    // Freed when this returns, on every path (after `session`'s frames are waited for).
+    let env = gpu::guard(&ctx, Environment::new(&ctx, args.cube)?);
     let ibl = Ibl::new(&ctx, &env, IblDesc::for_quality(Quality::Low))?;
-    let mut lighting = Lighting { env, ibl };
-    let mut cap = Capture::new(&ctx, &lighting.env, CaptureSettings::default())?;
-    let result = session(&ctx, &args, &eq, &model, &mut lighting, &mut cap, &device);
-    gpu::destroy(&ctx, cap);
-    gpu::destroy(&ctx, lighting);
-    result
+    let env = env.keep();
+    let mut lighting = gpu::guard(&ctx, Lighting { env, ibl });
+    let cap = Capture::new(&ctx, &lighting.env, CaptureSettings::default())?;
+    let mut cap = gpu::guard(&ctx, cap);
+    session(&ctx, &args, &eq, &model, &mut lighting, &mut cap, &device)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -170,7 +176,9 @@ fn session(
         &first.planes(),
         &first.camera,
     )?;
-    let mut pass = ForwardPass::new(
+    // Everything below is freed when this returns, on every path: the slots first, and each
+    // slot waits for its frame before it is freed (FrameSlot's Destroy).
+    let pass = ForwardPass::new(
         ctx,
         OutputFormat::Srgb8,
         vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
@@ -178,8 +186,9 @@ fn session(
         &lighting.ibl,
         Some(cap.decoded().view),
     )?;
-    let scene = SceneGpu::upload(ctx, &pass, model)?;
-    let target = Target::new(ctx, &pass, args.width, args.height)?;
+    let mut pass = gpu::guard(ctx, pass);
+    let scene = gpu::guard(ctx, SceneGpu::upload(ctx, &pass, model)?);
+    let target = gpu::guard(ctx, Target::new(ctx, &pass, args.width, args.height)?);
     let readback = gpu::create_buffer(
         ctx,
         u64::from(args.width * args.height) * 4,
@@ -187,6 +196,7 @@ fn session(
         gpu::MemoryLocation::GpuToCpu,
         "present stand-in",
     )?;
+    let readback = gpu::guard(ctx, readback);
     let shadows = shadow_setup(
         &None,
         args.spheres,
@@ -195,7 +205,7 @@ fn session(
         eq,
         Some(LuminanceBound::UNKNOWN),
     )?;
-    let mut shadow_gpu = shadows
+    let shadow_gpu = shadows
         .as_ref()
         .map(|s| {
             ShadowGpu::new(
@@ -207,7 +217,8 @@ fn session(
             )
         })
         .transpose()?;
-    let mut slots = Vec::new();
+    let mut shadow_gpu = gpu::guard(ctx, shadow_gpu);
+    let mut slots = gpu::guard(ctx, Vec::new());
     for name in ["frame slot 0", "frame slot 1"] {
         slots.push(InFlight {
             slot: FrameSlot::new(ctx, name)?,
@@ -315,19 +326,6 @@ fn session(
             cap.coverage_fraction().0,
         )
     })();
-    unsafe {
-        let _ = ctx.device.device_wait_idle();
-    }
-    for s in slots {
-        gpu::destroy(ctx, s.slot);
-    }
-    if let Some(s) = shadow_gpu {
-        gpu::destroy(ctx, s);
-    }
-    gpu::destroy(ctx, readback);
-    gpu::destroy(ctx, target);
-    gpu::destroy(ctx, scene);
-    gpu::destroy(ctx, pass);
     result
 }
 

@@ -114,7 +114,8 @@ fn session(
             &frame.planes(),
             &frame.camera,
         )?;
-        let mut ts = Timestamps::new(ctx, 4)?;
+        // Freed when the iteration ends (run_commands waited).
+        let mut ts = gpu::guard(ctx, Timestamps::new(ctx, 4)?);
         let run = ctx.run_commands(|cmd| {
             ts.reset(ctx, cmd);
             let work = FrameWork {
@@ -126,9 +127,7 @@ fn session(
             frame::record_frame(ctx, cmd, &mut ts, work, &mut |_| {})?;
             Ok(())
         });
-        let times = run.and_then(|_| ts.read(ctx));
-        gpu::destroy(ctx, ts);
-        let times = times?;
+        let times = run.and_then(|_| ts.read(ctx))?;
         capture_ms.push(times[0].1);
         update_ms.push(times[1..].iter().map(|t| t.1).sum::<f64>());
         println!(

@@ -667,6 +667,10 @@ fn rebuild_pass(g: &mut Gpu, model: &Model, show_spheres: bool) -> Result<()> {
     if let Some(s) = g.scene.take() {
         gpu::destroy(&g.ctx, s);
     }
+    if let Some(s) = g.shadow.as_mut() {
+        // Its set was made with the old pass's layout.
+        s.drop_set(&g.ctx);
+    }
     if let Some(p) = g.pass.take() {
         gpu::destroy(&g.ctx, p);
     }

@@ -105,6 +105,7 @@ impl Display {
                 .present_mode(vk::PresentModeKHR::FIFO)
                 .clipped(true)
                 .old_swapchain(old);
+            ctx.creating("the swapchain")?;
             let created = self.swapchain_fn.create_swapchain(&info, None);
             if old != vk::SwapchainKHR::null() {
                 self.swapchain_fn.destroy_swapchain(old, None);
@@ -127,6 +128,7 @@ impl Display {
                 self.views.push(view);
                 self.targets
                     .push(Target::for_image(ctx, pass, image, view, w, h)?);
+                ctx.creating("a present semaphore")?;
                 self.rendered.push(
                     ctx.device
                         .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?,
@@ -178,9 +180,8 @@ impl Display {
     }
 
     fn release_images(&mut self, ctx: &Context) {
-        for t in self.targets.drain(..) {
-            gpu::destroy(ctx, t);
-        }
+        // SAFETY: the device is idle (every caller's condition).
+        unsafe { std::mem::take(&mut self.targets).destroy(ctx) };
         // SAFETY: the device is idle; each object is destroyed once.
         unsafe {
             for v in self.views.drain(..) {

@@ -11,7 +11,7 @@ use renderer::context::{Context, ContextDesc};
 use renderer::convolve::{IblDesc, Quality};
 use renderer::forward::{self, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
 use renderer::frame::{self, ForwardDraw, FrameSlot, FrameWork, Stage};
-use renderer::gpu;
+use renderer::gpu::{self, Destroy};
 use renderer::render::{self, Lighting, PassTimes};
 use renderer::shadows::{self, LuminanceBound, ShadowGpu, ShadowSettings};
 use renderer::spheres::{self, SphereRule};
@@ -137,12 +137,15 @@ impl Gpu {
     /// Replaces the acquire semaphore, which a frame that failed between acquire and submit may
     /// have left signalled. The device must be idle.
     pub fn renew_acquire_semaphore(&mut self) -> Result<()> {
-        let d = &self.ctx.device;
-        // SAFETY: idle device, the old semaphore is no longer waited on.
-        unsafe {
-            d.destroy_semaphore(self.acquired, None);
-            self.acquired = d.create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?;
-        }
+        let ctx = &self.ctx;
+        ctx.creating("the acquire semaphore")?;
+        // The new one first: on an error the old one stays, owned once.
+        // SAFETY: plain creation; then an idle device, the old semaphore no longer waited on.
+        let new = unsafe {
+            ctx.device
+                .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
+        };
+        unsafe { std::mem::replace(&mut self.acquired, new).destroy(ctx) };
         Ok(())
     }
 
@@ -276,25 +279,15 @@ impl Gpu {
 
     pub fn destroy(mut self) {
         let _ = self.wait();
-        let Gpu {
-            ctx,
-            lighting,
-            pass,
-            scene,
-            capture,
-            shadows,
-            slot,
-            acquired,
-            ..
-        } = self;
         // Each waits for the device first.
-        gpu::destroy(&ctx, acquired);
-        gpu::destroy(&ctx, slot);
-        gpu::destroy(&ctx, capture);
-        gpu::destroy(&ctx, shadows);
-        gpu::destroy(&ctx, scene);
-        gpu::destroy(&ctx, pass);
-        gpu::destroy(&ctx, lighting);
+        let ctx = &self.ctx;
+        gpu::destroy(ctx, self.acquired);
+        gpu::destroy(ctx, self.slot);
+        gpu::destroy(ctx, self.capture);
+        gpu::destroy(ctx, self.shadows);
+        gpu::destroy(ctx, self.scene);
+        gpu::destroy(ctx, self.pass);
+        gpu::destroy(ctx, self.lighting);
     }
 }
 

@@ -95,9 +95,12 @@ pub fn create_buffer_with_data<T: bytemuck::Pod>(
     name: &str,
 ) -> Result<Buffer> {
     let bytes = std::mem::size_of_val(data) as u64;
-    let mut buffer = create_buffer(ctx, bytes, usage, MemoryLocation::CpuToGpu, name)?;
+    let mut buffer = guard(
+        ctx,
+        create_buffer(ctx, bytes, usage, MemoryLocation::CpuToGpu, name)?,
+    );
     write_buffer(&mut buffer, data)?;
-    Ok(buffer)
+    Ok(buffer.keep())
 }
 
 pub fn write_buffer<T: bytemuck::Pod>(buffer: &mut Buffer, data: &[T]) -> Result<()> {

@@ -50,7 +50,10 @@ pub(super) fn create_swapchain(g: &mut Gpu, width: u32, height: u32) -> Result<(
 pub(super) fn drop_swapchain(g: &mut Gpu) {
     let _ = g.slot.wait(&g.ctx, super::FRAME_TIMEOUT_NS);
     if let Some(sc) = g.swapchain.take() {
-        // Waits for the device, which has then finished the last present's reads too.
+        // Waits for the device: the rendering of every image is done. The presentation engine's
+        // reads of the last presents are not covered by that wait (Vulkan has no fence for them
+        // without VK_EXT_swapchain_maintenance1); destroying the swapchain is allowed with
+        // presents outstanding, the images then belong to it.
         gpu::destroy(&g.ctx, sc);
     }
 }
