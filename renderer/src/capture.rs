@@ -220,7 +220,9 @@ fn face_view(ctx: &Context, image: &Image, face: u32) -> Result<vk::ImageView> {
             layer_count: 1,
         });
     ctx.creating("a cube face view")?;
-    Ok(unsafe { ctx.device.create_image_view(&info, None)? })
+    let view = unsafe { ctx.device.create_image_view(&info, None)? };
+    ctx.name(view, &format!("{}, face {face}", image.name));
+    Ok(view)
 }
 
 fn face_range(image: &Image, face: u32) -> vk::ImageSubresourceRange {

@@ -105,11 +105,14 @@ impl Swapchain {
                 extent,
             },
         );
+        ctx.name(handle, "window swapchain");
         sc.images = unsafe { sc.loader.get_swapchain_images(handle)? };
         for i in 0..sc.images.len() {
             let image = sc.images[i];
             let view = gpu::create_view(ctx, image, FORMAT, vk::ImageViewType::TYPE_2D, 0, 1, 1)?;
             sc.views.push(view);
+            ctx.name(image, &format!("swapchain image {i}"));
+            ctx.name(view, &format!("swapchain image {i}"));
             let target = Target::for_image(ctx, pass, image, view, extent.width, extent.height)?;
             sc.targets.push(target);
         }

@@ -569,15 +569,15 @@ fn create_gpu(
         let capture = Capture::new(c, &lighting.env, CaptureSettings::default())?;
         let capture = gpu::guard(c, capture);
         let slot = gpu::guard(c, FrameSlot::new(c, "window frame")?);
-        let semaphore = || {
-            c.creating("a window semaphore")?;
+        let semaphore = |name| {
+            c.creating(name)?;
             let info = vk::SemaphoreCreateInfo::default();
-            anyhow::Ok(gpu::guard(c, unsafe {
-                c.device.create_semaphore(&info, None)?
-            }))
+            let s = unsafe { c.device.create_semaphore(&info, None)? };
+            c.name(s, name);
+            anyhow::Ok(gpu::guard(c, s))
         };
-        let acquired = semaphore()?;
-        let rendered = semaphore()?;
+        let acquired = semaphore("image acquired")?;
+        let rendered = semaphore("frame rendered")?;
         Ok((
             lighting.keep(),
             capture.keep(),

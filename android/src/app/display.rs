@@ -113,9 +113,10 @@ impl Display {
             self.swapchain = vk::SwapchainKHR::null();
             self.swapchain = created?;
             self.plan = plan;
+            ctx.name(self.swapchain, "display swapchain");
             let images = self.swapchain_fn.get_swapchain_images(self.swapchain)?;
             let (w, h) = (plan.image_extent.width, plan.image_extent.height);
-            for &image in &images {
+            for (i, &image) in images.iter().enumerate() {
                 let view = renderer::gpu::create_view(
                     ctx,
                     image,
@@ -126,6 +127,7 @@ impl Display {
                     1,
                 )?;
                 self.views.push(view);
+                ctx.name(view, &format!("swapchain image {i}"));
                 self.targets
                     .push(Target::for_image(ctx, pass, image, view, w, h)?);
                 ctx.creating("a present semaphore")?;
@@ -133,6 +135,7 @@ impl Display {
                     ctx.device
                         .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?,
                 );
+                ctx.name(self.rendered[i], &format!("image {i} rendered"));
             }
             log::info!(
                 "arlight: swapchain {}x{} ({} images), pre-transform {:?}, display {}x{}",

@@ -29,6 +29,8 @@ pub struct Buffer {
 }
 
 pub struct Image {
+    /// Its debug name (validation messages, RenderDoc); its views are named after it.
+    pub name: String,
     pub handle: vk::Image,
     /// View of every level and layer (CUBE for cube maps, 2D otherwise).
     pub view: vk::ImageView,
@@ -270,6 +272,7 @@ pub fn create_image(ctx: &Context, desc: &ImageDesc) -> Result<Image> {
     let mut image = guard(
         ctx,
         Image {
+            name: desc.name.to_string(),
             handle: handle.keep(),
             view: vk::ImageView::null(),
             memory,
@@ -328,7 +331,7 @@ pub fn create_view(
 
 /// A 2D-array view of one level of a cube map: how compute shaders address its six faces.
 pub fn cube_level_view(ctx: &Context, image: &Image, level: u32) -> Result<vk::ImageView> {
-    create_view(
+    let view = create_view(
         ctx,
         image.handle,
         image.format,
@@ -336,7 +339,9 @@ pub fn cube_level_view(ctx: &Context, image: &Image, level: u32) -> Result<vk::I
         level,
         1,
         6,
-    )
+    )?;
+    ctx.name(view, &format!("{}, level {level}", image.name));
+    Ok(view)
 }
 
 impl Destroy for Image {
