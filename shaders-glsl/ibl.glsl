@@ -1,8 +1,9 @@
 // Image-based lighting of a metallic-roughness surface, shared by the forward pass and the
 // probe_ibl.comp test harness.
 // - Diffuse: the irradiance cube (E(n)/pi per texel, see irradiance.comp).
-// - Specular: the split-sum approximation (Karis 2013): the GGX-prefiltered cube at
-//   lod = roughness * (levels - 1), times the environment BRDF (A, B) from the DFG table.
+// - Specular: the split-sum approximation (Karis 2013): the GGX-prefiltered cube, times the
+//   environment BRDF (A, B) from the DFG table, read at the view-dependent direction and roughness
+//   fitted offline against the full GGX lobe (ibl_specular_lookup).
 // - Energy lost by single-scattering GGX at high roughness is restored with the multiple-scattering
 //   term of Fdez-Aguera 2019 ("A Multiple-Scattering Microfacet Model for Real-Time Image-Based
 //   Lighting", JCGT 8(1)), so a white furnace returns its albedo for rough metals too.
@@ -12,25 +13,30 @@
 vec3 ibl_irradiance(samplerCube irradiance, vec3 n) { return textureLod(irradiance, n, 0.0).rgb; }
 
 // Where to read the prefiltered cube for a view v: the mirror direction pulled towards the normal
-// as roughness grows, where a GGX lobe's energy really lies at oblique views (off-specular peak;
-// Lagarde & de Rousiers 2014, "Moving Frostbite to PBR", sec. 4.9.3, in Filament's form
-// mix(r, n, alpha^2)). Measured on the courtyard map against the float64 lobe integral
-// (tests/tests/specular.rs): 67% -> 47% RMS error for views 30-70 degrees off the normal;
-// Frostbite's own factor gave 58%. Measured against the float64 lobe integral in tests/tests/specular.rs.
-vec3 ibl_specular_dir(vec3 n, vec3 v, float roughness) {
-    vec3 r = reflect(-v, n);
-    float a = roughness * roughness;
-    return normalize(mix(r, n, a * a));
+// by `f`, where a GGX lobe's energy really lies at oblique views (off-specular peak; Lagarde & de
+// Rousiers 2014, "Moving Frostbite to PBR", sec. 4.9.3; Filament uses f = alpha^2).
+vec3 ibl_specular_dir(vec3 n, vec3 v, float f) {
+    return normalize(mix(reflect(-v, n), n, f));
 }
 
 vec3 ibl_prefiltered(samplerCube specular, vec3 r, float roughness, float max_lod) {
     return textureLod(specular, r, roughness * max_lod).rgb;
 }
 
-// (A, B) of the split sum. The table's texel i holds n.v = (i + 0.5) / size (and likewise roughness
-// along t), so the normalised coordinate is the value itself; clamp-to-edge handles the ends.
-vec2 ibl_dfg(sampler2D dfg, float n_dot_v, float roughness) {
-    return textureLod(dfg, vec2(n_dot_v, roughness), 0.0).rg;
+// (A, B) of the split sum and the lookup correction (f, s) at (n.v, roughness). The table's texel i
+// holds n.v = (i + 0.5) / size (and likewise roughness along t), so the normalised coordinate is
+// the value itself; clamp-to-edge handles the ends.
+vec4 ibl_dfg(sampler2D dfg, float n_dot_v, float roughness) {
+    return textureLod(dfg, vec2(n_dot_v, roughness), 0.0);
+}
+
+// The prefiltered radiance the split sum uses for view v: the prefiltered cube read in direction
+// mix(r, n, f) at roughness min(1, roughness * s), with (f, s) = dfg.zw fitted in float64 against
+// the full GGX lobe per (n.v, roughness) (renderer/src/convolve/split_sum.rs; `arlight fit
+// split-sum`): the isotropic lobe of the prefilter placed and sized where the view's stretched,
+// horizon-cut lobe gathers its light.
+vec3 ibl_specular_lookup(samplerCube specular, vec4 dfg, float max_lod, vec3 n, vec3 v, float roughness) {
+    return ibl_prefiltered(specular, ibl_specular_dir(n, v, dfg.z), min(roughness * dfg.w, 1.0), max_lod);
 }
 
 // `e`: the irradiance at n (E(n)/pi), from whichever diffuse method the caller uses.
@@ -39,8 +45,9 @@ vec3 ibl_shade(vec3 e, samplerCube specular, sampler2D dfg, float max_lod,
     float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
     vec3 f0 = mix(vec3(0.04), base_color, metallic);
     vec3 diffuse_color = base_color * (1.0 - metallic);
-    vec2 ab = ibl_dfg(dfg, n_dot_v, roughness);
-    vec3 prefiltered = ibl_prefiltered(specular, ibl_specular_dir(n, v, roughness), roughness, max_lod);
+    vec4 t = ibl_dfg(dfg, n_dot_v, roughness);
+    vec2 ab = t.xy;
+    vec3 prefiltered = ibl_specular_lookup(specular, t, max_lod, n, v, roughness);
     // Fdez-Aguera 2019, eq. 15-19: roughness-dependent Fresnel, single and multiple scattering.
     vec3 fr = max(vec3(1.0 - roughness), f0) - f0;
     vec3 k_s = f0 + fr * pow(1.0 - n_dot_v, 5.0);

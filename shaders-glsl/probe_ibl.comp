@@ -9,7 +9,7 @@ layout(set = 0, binding = 0) uniform samplerCube irradiance_cube;
 layout(set = 0, binding = 1) uniform samplerCube specular_cube;
 layout(set = 0, binding = 2) uniform sampler2D dfg_table;
 struct Probe { vec4 n_roughness; vec4 v_metallic; vec4 base_color; };
-struct Result { vec4 irradiance; vec4 prefiltered; vec4 dfg; vec4 shaded; vec4 mcguire_diffuse; vec4 mcguire_glossy; };
+struct Result { vec4 irradiance; vec4 prefiltered; vec4 dfg; vec4 shaded; vec4 mcguire_diffuse; vec4 mcguire_glossy; vec4 specular; };
 layout(std430, set = 0, binding = 4) readonly buffer Probes { Probe probes[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer Results { Result results[]; };
 layout(set = 0, binding = 3) uniform samplerCube environment;
@@ -24,7 +24,9 @@ void main() {
     float rough = p.n_roughness.w;
     results[i].irradiance = vec4(ibl_irradiance(irradiance_cube, n), 0.0);
     results[i].prefiltered = vec4(ibl_prefiltered(specular_cube, n, rough, pc.max_lod), 0.0);
-    results[i].dfg = vec4(ibl_dfg(dfg_table, clamp(dot(n, v), 1e-4, 1.0), rough), 0.0, 0.0);
+    vec4 dfg = ibl_dfg(dfg_table, clamp(dot(n, v), 1e-4, 1.0), rough);
+    results[i].dfg = dfg;
+    results[i].specular = vec4(ibl_specular_lookup(specular_cube, dfg, pc.max_lod, n, v, rough), 0.0);
     // McGuire et al. 2013 on the environment's box MIP chain: diffuse from the lowest level in the
     // normal's direction; glossy from level log2(w sqrt 3) - log2(s + 1) / 2 for the Blinn-Phong
     // exponent s matching GGX alpha (s = 2 / alpha^2 - 2, Walter et al. 2007).

@@ -13,6 +13,7 @@ use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
 use crate::{directions, shaders};
 use anyhow::{Context as _, Result};
 use ash::vk;
+use split_sum::SplitSumFit;
 
 /// How the irradiance cube is computed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -82,6 +83,17 @@ pub struct IblDesc {
     /// Size of the DFG table and its float64 sample count.
     pub dfg_size: u32,
     pub dfg_samples: u32,
+    /// Where the split sum reads the prefiltered cube.
+    pub split_sum: SplitSum,
+}
+
+/// The split sum's lookup of the prefiltered cube (`split_sum`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SplitSum {
+    /// The direction and roughness fitted per (n·v, roughness) (the shipped table).
+    Fitted,
+    /// Filament's: mix(r, n, alpha²) at the surface's roughness.
+    Uncorrected,
 }
 
 impl Default for IblDesc {
@@ -95,6 +107,7 @@ impl Default for IblDesc {
             specular_samples: 128,
             dfg_size: 64,
             dfg_samples: 512,
+            split_sum: SplitSum::Fitted,
         }
     }
 }
@@ -273,7 +286,12 @@ impl Ibl {
         let specular = cube("specular cube", desc.specular_size, desc.specular_levels)?;
         let sampler = gpu::create_sampler(ctx, vk::SamplerAddressMode::CLAMP_TO_EDGE, 16.0, "ibl")?;
         let sampler = gpu::guard(ctx, sampler);
-        let dfg = gpu::guard(ctx, upload_dfg(ctx, desc.dfg_size, desc.dfg_samples)?);
+        let fit = match desc.split_sum {
+            SplitSum::Fitted => SplitSumFit::shipped(),
+            SplitSum::Uncorrected => SplitSumFit::uncorrected(8),
+        };
+        let dfg = upload_dfg(ctx, desc.dfg_size, desc.dfg_samples, &fit)?;
+        let dfg = gpu::guard(ctx, dfg);
         let levels = desc.specular_levels;
         let roughness_of = |level: u32| {
             if levels > 1 {
@@ -539,16 +557,17 @@ impl Destroy for Ibl {
     }
 }
 
-/// The split-sum table (A, B) as R16G16_SFLOAT, computed in float64 (dfg::dfg_lut).
-fn upload_dfg(ctx: &Context, size: u32, samples: u32) -> Result<Image> {
+/// The split-sum table as R16G16B16A16_SFLOAT: (A, B) computed in float64 (dfg::dfg_lut) and the
+/// lookup correction (f, s) of `fit` at each texel's (n·v, roughness).
+fn upload_dfg(ctx: &Context, size: u32, samples: u32, fit: &SplitSumFit) -> Result<Image> {
     let lut = dfg::dfg_lut(size as usize, samples as usize);
     let halves: Vec<u16> = lut
         .iter()
-        .flat_map(|ab| {
-            [
-                half::f16::from_f32(ab[0]).to_bits(),
-                half::f16::from_f32(ab[1]).to_bits(),
-            ]
+        .enumerate()
+        .flat_map(|(k, ab)| {
+            let at = |i: usize| (i as f64 + 0.5) / size as f64;
+            let (f, s) = fit.at(at(k % size as usize), at(k / size as usize));
+            [ab[0], ab[1], f as f32, s as f32].map(|x| half::f16::from_f32(x).to_bits())
         })
         .collect();
     let image = gpu::guard(
@@ -557,7 +576,7 @@ fn upload_dfg(ctx: &Context, size: u32, samples: u32) -> Result<Image> {
             ctx,
             &ImageDesc::new_2d(
                 "dfg table",
-                vk::Format::R16G16_SFLOAT,
+                vk::Format::R16G16B16A16_SFLOAT,
                 size,
                 size,
                 vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
@@ -693,6 +712,7 @@ pub fn record_lighting_update(
 }
 
 pub mod dfg;
+pub mod split_sum;
 // The GPU harness of the lab: the forward pass's IBL lookup and the all-faces sum at given
 // directions, for the tests and `arlight eval` (not linked by the Android app).
 #[cfg(feature = "lab")]

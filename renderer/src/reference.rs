@@ -107,21 +107,66 @@ fn irradiance_tile(texels: &[WeightedTexel], normals: &[DVec3]) -> Vec<DVec3> {
 /// prefiltered specular cube stores at perceptual roughness `roughness` (alpha = roughness^2).
 pub fn prefiltered_ggx(e: &Equirect, r: DVec3, roughness: f64) -> DVec3 {
     let alpha = (roughness * roughness).max(1e-4);
-    let mut num = DVec3::ZERO;
-    let mut den = 0.0;
+    let (mut num, mut den) = (DVec3::ZERO, 0.0);
     for_each_texel(e, |l, omega, radiance| {
-        let r_dot_l = r.dot(l);
-        if r_dot_l > 0.0 {
-            let w = ggx_d(r.dot((r + l).normalize()), alpha) * r_dot_l * omega;
-            num += radiance * w;
-            den += w;
-        }
+        let w = prefilter_weight(r, l, omega, alpha);
+        num += radiance * w;
+        den += w;
     });
     if den > 0.0 {
         num / den
     } else {
         DVec3::ZERO
     }
+}
+
+/// `prefiltered_ggx` over texels gathered once (`texels`): for callers that evaluate it many
+/// times on one map.
+pub fn prefiltered_ggx_over(texels: &[Texel], r: DVec3, roughness: f64) -> DVec3 {
+    let alpha = (roughness * roughness).max(1e-4);
+    let (mut num, mut den) = (DVec3::ZERO, 0.0);
+    for t in texels {
+        let w = prefilter_weight(r, t.dir, t.omega, alpha);
+        num += t.radiance * w;
+        den += w;
+    }
+    if den > 0.0 {
+        num / den
+    } else {
+        DVec3::ZERO
+    }
+}
+
+/// The weight of light from `l` (solid angle `omega`) in the prefiltered lobe around `r`:
+/// D(r·h) (r·l) dw, 0 behind r.
+fn prefilter_weight(r: DVec3, l: DVec3, omega: f64, alpha: f64) -> f64 {
+    let r_dot_l = r.dot(l);
+    if r_dot_l > 0.0 {
+        ggx_d(r.dot((r + l).normalize()), alpha) * r_dot_l * omega
+    } else {
+        0.0
+    }
+}
+
+/// One texel of an equirect map: its direction, exact solid angle and radiance.
+#[derive(Clone, Copy, Debug)]
+pub struct Texel {
+    pub dir: DVec3,
+    pub omega: f64,
+    pub radiance: DVec3,
+}
+
+/// Every texel of `e`, row by row.
+pub fn texels(e: &Equirect) -> Vec<Texel> {
+    let mut out = Vec::with_capacity(e.width * e.height);
+    for_each_texel(e, |dir, omega, radiance| {
+        out.push(Texel {
+            dir,
+            omega,
+            radiance,
+        })
+    });
+    out
 }
 
 /// Float64 single-scattering GGX specular reflection at (n, v): the full lobe integral
@@ -312,6 +357,8 @@ pub fn pbr_neutral(rgb: DVec3) -> DVec3 {
     let g = 1.0 / (KD * (p - p_n) + 1.0);
     c * (p_n / p * g) + DVec3::splat(p_n * (1.0 - g))
 }
+
+pub mod split_sum_fit;
 
 #[cfg(test)]
 mod tests;

@@ -3,6 +3,7 @@
 
 use glam::{DVec3, Vec3};
 use renderer::context::{Context, ContextDesc};
+use renderer::convolve::split_sum::SplitSumFit;
 use renderer::convolve::{self, IblDesc, Probe};
 use renderer::envmap::Equirect;
 pub use renderer::model::uv_sphere;
@@ -138,13 +139,17 @@ pub fn shade_reference(
     let f0 = DVec3::splat(0.04).lerp(base, metallic);
     let diffuse_color = base * (1.0 - metallic);
     let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 4096);
-    // ibl.glsl's ibl_specular_dir: the mirror direction pulled towards n by alpha².
-    let alpha = roughness * roughness;
-    let refl = (2.0 * n.dot(v) * n - v)
-        .normalize()
-        .lerp(n, alpha * alpha)
-        .normalize();
-    let prefiltered = r::prefiltered_ggx(e, refl, roughness);
+    // ibl.glsl's ibl_specular_lookup: the mirror direction pulled towards n by f, read at roughness
+    // · s, (f, s) from the shipped fit; a read between two levels of the default specular cube is
+    // their trilinear blend.
+    let (f, s) = SplitSumFit::shipped().at(n_dot_v, roughness);
+    let refl = (2.0 * n.dot(v) * n - v).normalize().lerp(n, f).normalize();
+    let last = f64::from(IblDesc::default().specular_levels - 1);
+    let lod = (roughness * s).min(1.0) * last;
+    let lo = lod.floor().min(last - 1.0);
+    let t = lod - lo;
+    let prefiltered = r::prefiltered_ggx(e, refl, lo / last) * (1.0 - t)
+        + r::prefiltered_ggx(e, refl, (lo + 1.0) / last) * t;
     let irr = r::irradiance(e, n);
     let fr = DVec3::splat(1.0 - roughness).max(f0) - f0;
     let k_s = f0 + fr * (1.0 - n_dot_v).powi(5);

@@ -2,9 +2,9 @@
 //! (probe_ibl.comp → ibl.glsl), against the float64 GGX lobe integral over the full map; and the
 //! split-sum DFG table against its float64 definition.
 
-use arlight_tests::{rel_err, with_gpu};
+use arlight_tests::{rel_err, rgb, with_gpu};
 use glam::DVec3;
-use renderer::convolve::{self, IblDesc, Probe};
+use renderer::convolve::{self, IblDesc, Probe, SplitSum};
 use renderer::envmap::load_equirect;
 use renderer::{reference, render};
 
@@ -132,10 +132,10 @@ fn dfg_table_matches_float64() {
     }
 }
 
-/// The split sum as the pass evaluates it (GPU prefiltered radiance times F0·A + B from the GPU DFG
-/// table, here for a white metal, F0 = 1) against the float64 GGX lobe integral at (n, v,
-/// roughness): the error of the whole single-scattering specular approximation, grazing views
-/// included.
+/// The split sum as the pass evaluates it (ibl_specular_lookup's prefiltered radiance times F0·A + B
+/// from the GPU DFG table, here for a white metal, F0 = 1) against the float64 GGX lobe integral at
+/// (n, v, roughness): the error of the whole single-scattering specular approximation, grazing
+/// views included, with the fitted lookup and with Filament's (mix(r, n, alpha²)).
 #[test]
 fn split_sum_against_the_full_ggx_lobe() {
     let eq = load_equirect(&renderer::default_environment_path()).unwrap();
@@ -155,71 +155,75 @@ fn split_sum_against_the_full_ggx_lobe() {
     }
     let probes: Vec<Probe> = cases
         .iter()
-        .map(|(n, v, r)| {
-            // ibl.glsl's ibl_specular_dir: the mirror direction pulled towards n by alpha².
-            let r: f64 = *r;
-            let f = (r * r) * (r * r);
-            let refl = (2.0 * n.dot(*v) * *n - *v)
-                .normalize()
-                .lerp(*n, f)
-                .normalize();
-            // n_roughness carries the lookup direction: the prefiltered lookup happens there.
-            Probe {
-                n_roughness: [refl.x as f32, refl.y as f32, refl.z as f32, r as f32],
-                v_metallic: [v.x as f32, v.y as f32, v.z as f32, 1.0],
-                base_color: [1.0; 4],
-            }
-        })
-        .collect();
-    // The DFG lookup needs n.v: a second probe set with the true normal.
-    let dfg_probes: Vec<Probe> = cases
-        .iter()
         .map(|(n, v, r)| Probe {
             n_roughness: [n.x as f32, n.y as f32, n.z as f32, *r as f32],
             v_metallic: [v.x as f32, v.y as f32, v.z as f32, 1.0],
             base_color: [1.0; 4],
         })
         .collect();
-    let (got, dfg) = with_gpu(|ctx| {
-        let (lighting, _) = render::prepare_lighting(ctx, &eq, None, IblDesc::default())?;
-        let a = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
-        let b = convolve::probe(ctx, &lighting.env, &lighting.ibl, &dfg_probes);
-        renderer::gpu::destroy(ctx, lighting);
-        Ok((a?, b?))
+    let truth: Vec<DVec3> = cases
+        .iter()
+        .map(|(n, v, r)| reference::ggx_lobe_integral(&eq, *n, *v, *r, DVec3::ONE))
+        .collect();
+    let results = with_gpu(|ctx| {
+        let mut out = Vec::new();
+        for split_sum in [SplitSum::Uncorrected, SplitSum::Fitted] {
+            let desc = IblDesc {
+                split_sum,
+                ..Default::default()
+            };
+            let (lighting, _) = render::prepare_lighting(ctx, &eq, None, desc)?;
+            let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
+            renderer::gpu::destroy(ctx, lighting);
+            out.push(r?);
+        }
+        Ok(out)
     });
-    let (mut sum2, mut worst) = (0.0, 0.0f64);
-    let mut by_angle = [(0.0, 0.0, 0.0f64); 2]; // 30°, 70°: (sum of squares, count, max)
-    for (i, (n, v, r)) in cases.iter().enumerate() {
-        let truth = reference::ggx_lobe_integral(&eq, *n, *v, *r, DVec3::ONE);
-        let p = got[i].prefiltered;
-        let ab = dfg[i].dfg;
-        let split = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64) * (ab[0] + ab[1]) as f64;
-        let e = rel_err(split, truth);
-        let k = usize::from(n.dot(*v) < 0.5);
-        by_angle[k].0 += e * e;
-        by_angle[k].1 += 1.0;
-        by_angle[k].2 = by_angle[k].2.max(e);
-        sum2 += e * e;
-        worst = worst.max(e);
-    }
-    let rms = (sum2 / cases.len() as f64).sqrt();
-    for (k, angle) in ["30°", "70°"].iter().enumerate() {
-        let (s2, n, m) = by_angle[k];
+    // (rel_rms at 30°, at 70°, over all, max) of each lookup.
+    let measure = |got: &[renderer::convolve::ProbeResult]| {
+        let mut by_angle = [(0.0, 0.0); 2];
+        let (mut sum2, mut worst) = (0.0, 0.0f64);
+        for (i, (n, v, _)) in cases.iter().enumerate() {
+            let ab = got[i].dfg;
+            let split = rgb(got[i].specular) * (ab[0] + ab[1]) as f64;
+            let e = rel_err(split, truth[i]);
+            let k = usize::from(n.dot(*v) < 0.5);
+            by_angle[k].0 += e * e;
+            by_angle[k].1 += 1.0;
+            sum2 += e * e;
+            worst = worst.max(e);
+        }
+        let rms = |(s2, n): (f64, f64)| (s2 / n).sqrt();
+        (
+            rms(by_angle[0]),
+            rms(by_angle[1]),
+            (sum2 / cases.len() as f64).sqrt(),
+            worst,
+        )
+    };
+    let before = measure(&results[0]);
+    let after = measure(&results[1]);
+    for (name, m) in [("Filament's lookup", before), ("fitted lookup", after)] {
         println!(
-            "split sum vs full GGX lobe, view {angle} off the normal: rel_rms {:.1}% max {:.1}%",
-            (s2 / n).sqrt() * 100.0,
-            m * 100.0
+            "split sum vs full GGX lobe (white metal, roughness 0.4-0.8), {name}: 30° {:.1}%, 70° {:.1}%, all {:.1}% RMS, max {:.1}%",
+            m.0 * 100.0,
+            m.1 * 100.0,
+            m.2 * 100.0,
+            m.3 * 100.0
         );
     }
-    println!(
-        "split sum vs full GGX lobe (white metal, roughness 0.4-0.8): rel_rms {:.1}% max {:.1}%",
-        rms * 100.0,
-        worst * 100.0
-    );
-    // Measured on the courtyard map: 47% RMS, worst 209% at 70° views; the split sum's known
-    // weakness (the lobe stretches at grazing views and n = v = r is assumed when prefiltering).
+    // Measured on the courtyard map: Filament's lookup 17.7% / 62.7% RMS at 30° / 70° (46% over
+    // all, worst 207%); the fitted lookup 12.7% / 28.2% (21.9%, worst 62%).
     assert!(
-        rms < 0.6 && worst < 2.5,
-        "split sum: rms {rms}, max {worst}"
+        before.2 < 0.6 && before.3 < 2.5,
+        "uncorrected split sum: {before:?}"
+    );
+    assert!(
+        after.0 < 0.14 && after.1 < 0.31 && after.3 < 0.7,
+        "fitted split sum: {after:?}"
+    );
+    assert!(
+        after.2 < 0.55 * before.2,
+        "the fit must cut the error: {before:?} → {after:?}"
     );
 }

@@ -18,6 +18,7 @@ mod bench;
 mod capture_cmd;
 mod eval_ibl;
 mod eval_shadows;
+mod fit_cmd;
 mod json;
 mod plot;
 mod profile;
@@ -92,6 +93,15 @@ enum Command {
     /// Benchmarks: each stage as a ratio to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Offline fits whose tables the renderer ships.
+    #[command(subcommand)]
+    Fit(FitCommand),
+}
+
+#[derive(Subcommand)]
+enum FitCommand {
+    /// The split sum's view-dependent correction (renderer/assets/split_sum_fit.json).
+    SplitSum(fit_cmd::FitSplitSumArgs),
 }
 
 #[derive(Subcommand)]
@@ -328,6 +338,7 @@ fn main() {
         Command::Bench(BenchCommand::Capture(a)) => bench::run(a),
         Command::Bench(BenchCommand::All(a)) => bench::run_all(a),
         Command::Profile(a) => profile::run(a),
+        Command::Fit(FitCommand::SplitSum(a)) => fit_cmd::run(a),
         Command::Report(a) => report::run(a),
         Command::View(a) => view::run(a),
     };

@@ -24,7 +24,7 @@ pub struct ProbeResult {
     pub irradiance: [f32; 4],
     /// The specular cube at r = n and the probe's roughness.
     pub prefiltered: [f32; 4],
-    /// The split-sum (A, B) at (n.v, roughness).
+    /// The split-sum (A, B) and the lookup correction (f, s) at (n.v, roughness).
     pub dfg: [f32; 4],
     /// The full IBL shading (ibl_shade) with occlusion 1.
     pub shaded: [f32; 4],
@@ -33,6 +33,9 @@ pub struct ProbeResult {
     /// McGuire et al. 2013: the environment's box MIP chain at r = n, level from the Blinn-Phong
     /// exponent matching the probe's roughness.
     pub mcguire_glossy: [f32; 4],
+    /// The prefiltered radiance the split sum uses for view v (ibl_specular_lookup: the fitted
+    /// direction and roughness).
+    pub specular: [f32; 4],
 }
 
 /// `probe_ibl.comp`'s push constants.

@@ -1,0 +1,97 @@
+//! `arlight fit split-sum`: the offline fit of the split sum's view-dependent correction
+//! (renderer::convolve::split_sum_fit), written as the table the renderer ships.
+
+use anyhow::{bail, Context as _, Result};
+use renderer::envmap::{self, Equirect};
+use renderer::reference::split_sum_fit::{self, FitSettings};
+use renderer::shadow_reference::downsample_equirect;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct FitSplitSumArgs {
+    /// Equirect maps to fit on (the table ships fitted on every map of ../shared/data/env).
+    #[arg(long, num_args = 1.., required = true)]
+    env: Vec<PathBuf>,
+    /// Each map is reduced by this factor first (every candidate is a pass over every texel).
+    #[arg(long, default_value_t = 8)]
+    reduce: usize,
+    /// Normals per map at which each node's views are taken.
+    #[arg(long, default_value_t = 8)]
+    normals: usize,
+    /// Nodes per axis of the (n·v, roughness) table.
+    #[arg(long, default_value_t = 8)]
+    nodes: usize,
+    /// Where the table goes (the shipped one: renderer/assets/split_sum_fit.json).
+    #[arg(long, default_value = "split_sum_fit.json")]
+    out: PathBuf,
+}
+
+pub fn run(args: FitSplitSumArgs) -> Result<()> {
+    if args.nodes < 2 || args.normals == 0 || args.reduce == 0 {
+        bail!("--nodes must be at least 2, --normals and --reduce at least 1");
+    }
+    let t0 = std::time::Instant::now();
+    let mut maps: Vec<Equirect> = Vec::new();
+    let mut names = Vec::new();
+    for path in &args.env {
+        let e = envmap::load_equirect(path)?;
+        if e.width % args.reduce != 0 || e.height % args.reduce != 0 {
+            bail!(
+                "{}: {}x{} is not divisible by --reduce {}",
+                path.display(),
+                e.width,
+                e.height,
+                args.reduce
+            );
+        }
+        names.push(
+            path.file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+        );
+        maps.push(downsample_equirect(&e, args.reduce));
+    }
+    let settings = FitSettings {
+        nodes: args.nodes,
+        normals: args.normals,
+        ..FitSettings::default()
+    };
+    let generated_by = format!(
+        "arlight fit split-sum --reduce {} --normals {} --nodes {} --env {} (a specular cube of {} levels)",
+        args.reduce,
+        args.normals,
+        args.nodes,
+        names.join(" "),
+        settings.levels
+    );
+    let table = split_sum_fit::fit(&maps, &settings, &generated_by);
+    let n = table.nodes;
+    println!(
+        "relative RMS of the white-metal split sum against the full GGX lobe, before → after:"
+    );
+    for j in (0..n).rev() {
+        let r = (j as f64 + 0.5) / n as f64;
+        let row: Vec<String> = (0..n)
+            .map(|i| {
+                let k = j * n + i;
+                match (table.rms_before[k], table.rms_after[k]) {
+                    (Some(b), Some(a)) => format!("{:5.1}→{:5.1}%", b * 100.0, a * 100.0),
+                    _ => "  not fitted".to_string(),
+                }
+            })
+            .collect();
+        println!("  roughness {r:.3}: {}", row.join(" "));
+    }
+    let nv: Vec<String> = (0..n)
+        .map(|i| format!("{:>12.3}", (i as f64 + 0.5) / n as f64))
+        .collect();
+    println!("  n·v:             {}", nv.join(""));
+    let json = serde_json::to_string_pretty(&table)?;
+    std::fs::write(&args.out, json + "\n")
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    println!(
+        "wrote {} in {:.0} s",
+        args.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
