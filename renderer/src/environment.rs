@@ -6,7 +6,7 @@ use crate::context::Context;
 use crate::envmap::Equirect;
 use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
 use crate::{directions, shaders};
-use anyhow::{bail, Result};
+use anyhow::{bail, Context as _, Result};
 use ash::vk;
 
 pub const CUBE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
@@ -43,6 +43,38 @@ pub struct EquirectGpu {
 pub fn face_size_for(eq: &Equirect) -> u32 {
     let quarter = (eq.width / 4).clamp(16, 2048) as u32;
     1 << (31 - quarter.leading_zeros())
+}
+
+/// Face size for what a view needs: a 90° face at the angular resolution of an output
+/// `out_height` pixels tall under a vertical field of view of `vfov_deg` (out_height / vfov pixels
+/// per radian), rounded to the nearest power of two in log scale (at most √2 magnification, so
+/// the background is as sharp as the output within one bilinear step), and never more than the
+/// map itself holds (`face_size_for`).
+pub fn face_size_for_view(eq: &Equirect, out_height: u32, vfov_deg: f32) -> u32 {
+    let vfov = f64::from(vfov_deg)
+        .to_radians()
+        .clamp(1e-3, std::f64::consts::PI);
+    let needed = f64::from(out_height) / vfov * std::f64::consts::FRAC_PI_2;
+    let size = 2f64.powf(needed.max(1.0).log2().round()) as u32;
+    size.clamp(16, face_size_for(eq))
+}
+
+/// How much a map can be reduced on load for `face` cube faces: the largest power of two that
+/// still leaves four equirect texels per cube texel across the equator (a face spans width / 4
+/// columns), one per tap of the 4x4 supersampled resampling (`SUPERSAMPLING`). Measured on the
+/// courtyard at 32² faces (tests/tests/environment_cube.rs): at two texels per cube texel the box
+/// mean blurs the cube by about a texel (median texel error 0.5% → 1.7%, p90 3.5% → 14%); at four
+/// it keeps the whole map's. 1: keep the map.
+pub fn map_reduction_for(eq: &Equirect, face: u32) -> usize {
+    let columns = 4 * SUPERSAMPLING as usize * face as usize;
+    let mut k = 1;
+    while eq.width.is_multiple_of(2 * k)
+        && eq.height.is_multiple_of(2 * k)
+        && eq.width / (2 * k) >= columns
+    {
+        k *= 2;
+    }
+    k
 }
 
 #[repr(C)]
@@ -175,14 +207,24 @@ pub fn upload_equirect(ctx: &Context, env: &Environment, eq: &Equirect) -> Resul
             eq.height
         );
     }
-    let rgba: Vec<[f32; 4]> = eq.texels.iter().map(|t| [t[0], t[1], t[2], 1.0]).collect();
-    let buffer = gpu::create_buffer_with_data(
+    // RGBA32F written straight into the mapped buffer: no second copy of a large map in memory.
+    let bytes = 16 * eq.texels.len() as u64;
+    let buffer = gpu::create_buffer(
         ctx,
-        &rgba,
+        bytes,
         vk::BufferUsageFlags::STORAGE_BUFFER,
+        gpu::MemoryLocation::CpuToGpu,
         "equirect texels",
     )?;
-    let buffer = gpu::guard(ctx, buffer);
+    let mut buffer = gpu::guard(ctx, buffer);
+    let mapped = buffer
+        .allocation
+        .as_mut()
+        .and_then(|a| a.mapped_slice_mut())
+        .context("the equirect buffer is not host visible")?;
+    for (dst, t) in mapped.chunks_exact_mut(16).zip(&eq.texels) {
+        dst.copy_from_slice(bytemuck::bytes_of(&[t[0], t[1], t[2], 1.0]));
+    }
     let set = env.to_cube.set(
         ctx,
         &[
@@ -462,4 +504,39 @@ pub fn read_cube_level(ctx: &Context, cube: &Image, level: u32) -> Result<Vec<[f
         .into_iter()
         .map(|t| t.map(|h| half::f16::from_bits(h).to_f32()))
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn map(width: usize) -> Equirect {
+        Equirect::constant(width, width / 2, [1.0; 3])
+    }
+
+    #[test]
+    fn face_size_follows_the_view_not_the_map() {
+        // An 8192-wide map (2048² by its own resolution) for a 640x360 view at 60°: 360 / (π/3)
+        // pixels per radian, 540 texels per 90° face, nearest power of two 512.
+        assert_eq!(face_size_for(&map(8192)), 2048);
+        assert_eq!(face_size_for_view(&map(8192), 360, 60.0), 512);
+        // 1280x720: 1080 texels → 1024; a 4K view at 40°: 4860 → capped at the map's 2048.
+        assert_eq!(face_size_for_view(&map(8192), 720, 60.0), 1024);
+        assert_eq!(face_size_for_view(&map(8192), 2160, 40.0), 2048);
+        // Never more than the map holds, never under 16.
+        assert_eq!(face_size_for_view(&map(1024), 2160, 40.0), 256);
+        assert_eq!(face_size_for_view(&map(1024), 8, 90.0), 16);
+    }
+
+    #[test]
+    fn maps_are_reduced_to_four_texels_per_cube_texel() {
+        assert_eq!(map_reduction_for(&map(8192), 256), 2);
+        assert_eq!(map_reduction_for(&map(8192), 64), 8);
+        assert_eq!(map_reduction_for(&map(8192), 512), 1);
+        assert_eq!(map_reduction_for(&map(1024), 32), 2);
+        // Only exact divisions: 3000x1500 halves twice (750x375), not three times.
+        let odd = Equirect::constant(3000, 1500, [1.0; 3]);
+        assert_eq!(map_reduction_for(&odd, 64), 2);
+        assert_eq!(map_reduction_for(&odd, 16), 4);
+    }
 }

@@ -65,17 +65,19 @@ pub fn decode_equirect(bytes: &[u8], name: &str, ext: &str) -> Result<Equirect> 
             "{name}: a {width}×{height} image is not an equirectangular map (width must be 2×height)"
         );
     }
+    // The decoded floats become the texels in place (one copy of a large map, not two).
+    let mut texels: Vec<[f32; 3]> = match bytemuck::allocation::try_cast_vec(rgb.into_raw()) {
+        Ok(t) => t,
+        Err((_, raw)) => raw.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+    };
     let mut non_finite = 0usize;
-    let texels: Vec<[f32; 3]> = rgb
-        .pixels()
-        .map(|p| {
-            if !p.0.iter().all(|c| c.is_finite()) {
-                non_finite += 1;
-            }
-            // Negative radiance is clamped to 0 (see the module docs); NaN/Inf are rejected below.
-            p.0.map(|c| c.max(0.0))
-        })
-        .collect();
+    for t in &mut texels {
+        if !t.iter().all(|c| c.is_finite()) {
+            non_finite += 1;
+        }
+        // Negative radiance is clamped to 0 (see the module docs); NaN/Inf are rejected below.
+        *t = t.map(|c| c.max(0.0));
+    }
     if non_finite > 0 {
         bail!("{name}: {non_finite} texel(s) hold NaN or ±Inf; the map must be finite everywhere");
     }
@@ -215,6 +217,54 @@ impl Equirect {
     /// The texel at (`row`, `col`).
     pub fn texel(&self, row: usize, col: usize) -> [f32; 3] {
         self.texels[row * self.width + col]
+    }
+}
+
+/// A `factor`× smaller copy of `e` (both dimensions): a map reduced on load to what the view needs,
+/// or a small map for the float64 sums.
+///
+/// Each output texel is the solid-angle-weighted mean of its `factor`×`factor` source block,
+/// L = Σ L_i Ω_i / Σ Ω_i. The block covers exactly the output texel (the output's rows are unions
+/// of source rows), so Σ Ω_i is its exact solid angle and radiance × solid angle is preserved per
+/// texel, hence per row band and in total, up to the f32 rounding of the stored radiance. (A
+/// plain mean would shift energy towards the poles, where a row's texels are smaller.)
+///
+/// # Panics
+/// If `factor` is 0 or does not divide both dimensions.
+pub fn downsample_equirect(e: &Equirect, factor: usize) -> Equirect {
+    assert!(
+        factor > 0
+            && e.width / factor * factor == e.width
+            && e.height / factor * factor == e.height,
+        "{}: downsample factor {factor} must divide {}x{}",
+        e.name,
+        e.width,
+        e.height
+    );
+    use rayon::prelude::*;
+    let (w, h) = (e.width / factor, e.height / factor);
+    let texels: Vec<[f32; 3]> = (0..h)
+        .into_par_iter()
+        .flat_map_iter(|row| {
+            (0..w).map(move |col| {
+                let mut sum = DVec3::ZERO;
+                let mut omega_sum = 0.0;
+                for r in row * factor..(row + 1) * factor {
+                    let omega = directions::equirect_texel_solid_angle(e.width, e.height, r);
+                    for c in col * factor..(col + 1) * factor {
+                        sum += DVec3::from(e.texel(r, c).map(f64::from)) * omega;
+                        omega_sum += omega;
+                    }
+                }
+                (sum / omega_sum).as_vec3().into()
+            })
+        })
+        .collect();
+    Equirect {
+        width: w,
+        height: h,
+        texels,
+        name: format!("{} (downsampled {factor}x)", e.name),
     }
 }
 

@@ -23,7 +23,6 @@ use glam::DVec3;
 
 use crate::envmap::Equirect;
 use crate::model::Model;
-use crate::reference::equirect_texel_solid_angle;
 use crate::spheres::Sphere;
 
 pub use crate::color::{luminance, LUMINANCE};
@@ -148,49 +147,8 @@ pub fn ground_grid(half_size: f64, n: usize) -> Vec<DVec3> {
         .collect()
 }
 
-/// A `factor`× smaller copy of `e` (both dimensions) for faster shadow sums.
-///
-/// Each output texel is the solid-angle-weighted mean of its `factor`×`factor` source block,
-/// L = Σ L_i Ω_i / Σ Ω_i. The block covers exactly the output texel (the output's rows are unions
-/// of source rows), so Σ Ω_i is its exact solid angle and radiance × solid angle is preserved per
-/// texel, hence per row band and in total, up to the f32 rounding of the stored radiance. (A
-/// plain mean would shift energy towards the poles, where a row's texels are smaller.)
-///
-/// # Panics
-/// If `factor` is 0 or does not divide both dimensions.
-pub fn downsample_equirect(e: &Equirect, factor: usize) -> Equirect {
-    assert!(
-        factor > 0
-            && e.width / factor * factor == e.width
-            && e.height / factor * factor == e.height,
-        "{}: downsample factor {factor} must divide {}x{}",
-        e.name,
-        e.width,
-        e.height
-    );
-    let (w, h) = (e.width / factor, e.height / factor);
-    let mut texels = Vec::with_capacity(w * h);
-    for row in 0..h {
-        for col in 0..w {
-            let mut sum = DVec3::ZERO;
-            let mut omega_sum = 0.0;
-            for r in row * factor..(row + 1) * factor {
-                let omega = equirect_texel_solid_angle(e.width, e.height, r);
-                for c in col * factor..(col + 1) * factor {
-                    sum += DVec3::from(e.texel(r, c).map(f64::from)) * omega;
-                    omega_sum += omega;
-                }
-            }
-            texels.push((sum / omega_sum).as_vec3().into());
-        }
-    }
-    Equirect {
-        width: w,
-        height: h,
-        texels,
-        name: format!("{} (downsampled {factor}x)", e.name),
-    }
-}
+/// A `factor`× smaller copy of a map (the envmap stage's, re-exported for the shadow sums).
+pub use crate::envmap::downsample_equirect;
 
 // ---------------------------------------------------------------------------------------------
 // Ray casting against the mesh

@@ -128,3 +128,77 @@ fn mip_chain_preserves_radiance_times_solid_angle() {
         assert!(t.iter().all(|v| v.is_finite()));
     }
 }
+
+/// A map reduced on load to what the view's cube can use (`map_reduction_for`: four equirect
+/// texels per cube texel, one per resampling tap) gives the whole map's cube: texel by texel, in
+/// each face's flux, and around the sun. Truth: each cube texel's mean over 32x32 taps of the
+/// whole map.
+#[test]
+fn a_map_reduced_for_its_cube_keeps_the_cube() {
+    let eq = load_equirect(&shared_data().join("env/courtyard.hdr")).unwrap();
+    let face = 32u32;
+    let k = environment::map_reduction_for(&eq, face);
+    let why = "1024 columns for 32² faces: 512 columns are four per cube texel";
+    assert_eq!(k, 2, "{why}");
+    let reduced = renderer::envmap::downsample_equirect(&eq, k);
+    let cubes = [gpu_cube(&eq, face), gpu_cube(&reduced, face)];
+    let n = face as usize;
+    let texel = |f: usize, i: usize, j: usize| (f * n + j) * n + i;
+    let mut truth = Vec::new();
+    for f in 0..6 {
+        for j in 0..n {
+            for i in 0..n {
+                truth.push(reference::cube_texel_from_equirect(&eq, f, n, i, j, 32));
+            }
+        }
+    }
+    let omega = |t: usize| reference::cube_texel_solid_angle(n, t % n, (t / n) % n);
+    // The brightest truth texel and the flux of the 3x3 texels around it (faces' interiors).
+    let sun = (0..truth.len())
+        .max_by(|&a, &b| truth[a].element_sum().total_cmp(&truth[b].element_sum()))
+        .unwrap();
+    let (sf, si, sj) = (sun / (n * n), sun % n, (sun / n) % n);
+    let around = |values: &dyn Fn(usize) -> DVec3| -> f64 {
+        let mut sum = 0.0;
+        for j in sj.saturating_sub(1)..(sj + 2).min(n) {
+            for i in si.saturating_sub(1)..(si + 2).min(n) {
+                let t = texel(sf, i, j);
+                sum += values(t).element_sum() * omega(t);
+            }
+        }
+        sum
+    };
+    let sun_truth = around(&|t| truth[t]);
+    for (name, cube) in ["whole map", "reduced"].iter().zip(&cubes) {
+        let got = |t: usize| arlight_tests::rgb(cube[0][t]);
+        let mut rel: Vec<f64> = (0..truth.len())
+            .map(|t| (got(t) - truth[t]).length() / truth[t].length().max(1e-6))
+            .collect();
+        rel.sort_by(f64::total_cmp);
+        let median = rel[rel.len() / 2];
+        let p90 = rel[rel.len() * 9 / 10];
+        let mut flux_err = 0.0f64;
+        for f in 0..6 {
+            let range = f * n * n..(f + 1) * n * n;
+            let a: f64 = range.clone().map(|t| got(t).element_sum() * omega(t)).sum();
+            let b: f64 = range.map(|t| truth[t].element_sum() * omega(t)).sum();
+            flux_err = flux_err.max((a - b).abs() / b);
+        }
+        let sun_err = (around(&got) - sun_truth).abs() / sun_truth;
+        println!(
+            "courtyard, 32² faces, {name}: texel error median {:.2}%, p90 {:.2}%; face flux within {:.3}%; the sun's 3x3 texels' flux within {:.2}%",
+            median * 100.0,
+            p90 * 100.0,
+            flux_err * 100.0,
+            sun_err * 100.0
+        );
+        assert!(
+            median < 0.01 && p90 < 0.05,
+            "{name}: median {median}, p90 {p90}"
+        );
+        assert!(
+            flux_err < 0.006 && sun_err < 0.02,
+            "{name}: flux {flux_err}, sun {sun_err}"
+        );
+    }
+}

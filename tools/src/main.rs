@@ -5,9 +5,11 @@
 
 use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
+use glam::Vec3;
 use renderer::context::{Context, ContextDesc};
 use renderer::convolve::{IblDesc, Quality};
-use renderer::forward::OutputFormat;
+use renderer::environment;
+use renderer::forward::{Camera, OutputFormat};
 use renderer::render::{self, FrameSettings, PassTimes};
 use renderer::{envmap, model};
 use std::path::PathBuf;
@@ -188,6 +190,14 @@ enum QualityArg {
     High,
 }
 
+fn quality(q: QualityArg) -> Quality {
+    match q {
+        QualityArg::Low => Quality::Low,
+        QualityArg::Medium => Quality::Medium,
+        QualityArg::High => Quality::High,
+    }
+}
+
 pub(crate) fn print_times(times: &PassTimes) {
     let total: f64 = times.iter().map(|t| t.1).sum();
     for (name, ms) in times {
@@ -206,15 +216,34 @@ fn render(args: RenderArgs) -> Result<()> {
         "environment: {} ({}x{}), model: {} ({} triangles)",
         eq.name, eq.width, eq.height, model.name, model.triangle_count
     );
-    let desc = IblDesc::for_quality(match args.quality {
-        QualityArg::Low => Quality::Low,
-        QualityArg::Medium => Quality::Medium,
-        QualityArg::High => Quality::High,
-    });
     if args.session > 0 {
+        let desc = IblDesc::for_quality(quality(args.quality));
         return session::run(&ctx, &args, &eq, &model, desc, t0);
     }
-    let (lighting, mut times) = render::prepare_lighting(&ctx, &eq, None, desc)?;
+    // Sizes from what the view needs, not from the map: the cube's faces from the output's
+    // angular resolution, the map reduced on load to what those faces can use.
+    let vfov = Camera::framing(Vec3::from(model.bounds_min), Vec3::from(model.bounds_max)).vfov_deg;
+    let face = environment::face_size_for_view(&eq, args.height, vfov);
+    let own = environment::face_size_for(&eq);
+    let k = environment::map_reduction_for(&eq, face);
+    let eq = if k > 1 {
+        envmap::downsample_equirect(&eq, k)
+    } else {
+        eq
+    };
+    println!(
+        "sizes: {face}² cube faces for a {}x{} view at {vfov}° (its own resolution would give {}²); map {}",
+        args.width,
+        args.height,
+        own,
+        if k > 1 {
+            format!("reduced {k}x on load to {}x{}", eq.width, eq.height)
+        } else {
+            "used as it is".to_string()
+        }
+    );
+    let desc = IblDesc::for_quality(quality(args.quality));
+    let (lighting, mut times) = render::prepare_lighting(&ctx, &eq, Some(face), desc)?;
     let lighting = renderer::gpu::guard(&ctx, lighting);
     let settings = FrameSettings {
         width: args.width,

@@ -49,6 +49,12 @@ fn default_render_writes_a_png_and_prints_pass_times() {
             "no GPU time for {pass} in:\n{stdout}"
         );
     }
+    // Sizes from the view: 120 rows over 60° want 180 texels per 90° face, nearest power of two
+    // 128 (the shipped 1024x512 map would give 256).
+    assert!(
+        stdout.contains("sizes: 128² cube faces for a 160x120 view at 60° (its own resolution would give 256²); map used as it is"),
+        "chosen sizes not printed as expected:\n{stdout}"
+    );
     let img = image::open(&out).unwrap().to_rgba8();
     assert_eq!(img.dimensions(), (160, 120));
     let _ = std::fs::remove_file(&out);

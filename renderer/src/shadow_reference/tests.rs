@@ -1,4 +1,5 @@
 use super::*;
+use crate::reference::equirect_texel_solid_angle;
 use crate::reference::fibonacci_sphere;
 use crate::spheres::{self, Rng, SphereRule};
 use std::path::Path;
