@@ -1,8 +1,8 @@
 //! Dominant lights: the bright, compact part of an environment taken out as a few lights (flux,
 //! mean direction, solid angle), each shaded as a uniform disc — a spherical cap — whose
 //! clamped-cosine integral is exact, horizon clipping included; what is left is smooth enough for
-//! a coarse sum. Float64 (this file) first: the extraction and the cap irradiance that the GPU
-//! passes will reproduce.
+//! a coarse sum. Float64 (this file, lab) first: the extraction and the cap irradiance that the
+//! GPU passes will reproduce.
 
 use crate::color::luminance;
 use glam::DVec3;
@@ -19,12 +19,6 @@ pub struct Light {
 }
 
 impl Light {
-    /// sin² of the cap's half-angle: Ω = 2π (1 − cos α).
-    pub fn sin2_half_angle(&self) -> f64 {
-        let c = (1.0 - self.solid_angle / (2.0 * PI)).clamp(-1.0, 1.0);
-        1.0 - c * c
-    }
-
     /// Its irradiance at normal `n` as the convolve stage stores it, E(n)/π. A light of no
     /// extent (a single texel's excess) is a point: flux · max(0, n·d) / π.
     pub fn irradiance(&self, n: DVec3) -> DVec3 {
@@ -37,32 +31,20 @@ impl Light {
     }
 }
 
-/// ∫ max(0, n·ω) dω over a spherical cap of solid angle `solid_angle` whose centre is at cos θ =
-/// `cos_theta` from n: π sin²α cos θ while the cap is wholly above the horizon, 0 wholly below,
-/// and in between the closed form of Snyder 1996 ("Area light sources for real-time graphics",
-/// the horizon-clipped sphere light; Lagarde & de Rousiers 2014, eq. 19).
+/// ∫ max(0, n·ω) dω over a spherical cap of solid angle `solid_angle` (at most a hemisphere)
+/// whose centre is at cos θ = `cos_theta` from n: π sin²α cos θ while the cap is wholly above the
+/// horizon, 0 wholly below, the exact horizon-clipped integral in between. One definition with
+/// the shadow stage: π times shadow_reference::cap_cosine_integral_clipped for a sphere of radius
+/// sin α at unit distance (the float64 twin of shadow.glsl's cap_cosine_clipped, which a GPU pass
+/// will call for the lights too).
 pub fn cap_cosine_integral(cos_theta: f64, solid_angle: f64) -> f64 {
-    let cos_a = (1.0 - solid_angle / (2.0 * PI)).clamp(-1.0, 1.0);
-    let sin2_a = 1.0 - cos_a * cos_a;
+    // 1 − cos α = Ω / 2π, and sin²α = (1 − cos α)(1 + cos α) without cancellation.
+    // Below a hemisphere by 1e-6 in cos α: the sphere of the twin stays outside the origin.
+    let one_minus_cos = (solid_angle / (2.0 * PI)).clamp(0.0, 1.0 - 1e-6);
+    let sin_a = (one_minus_cos * (2.0 - one_minus_cos)).sqrt();
     let cos_t = cos_theta.clamp(-1.0, 1.0);
-    if cos_a < 0.0 {
-        // More than a hemisphere: π (the whole clamped-cosine lobe) minus the complement, a cap
-        // of 4π − Ω around the opposite direction.
-        return (PI - cap_cosine_integral(-cos_t, 4.0 * PI - solid_angle)).max(0.0);
-    }
-    if sin2_a <= 0.0 {
-        return 0.0;
-    }
-    if cos_t * cos_t > sin2_a {
-        return PI * sin2_a * cos_t.max(0.0);
-    }
-    // Here |cos θ| <= sin α, so sin θ >= cos α >= 0; sin θ = 0 only for a hemisphere seen along
-    // its axis (x = 0 then, and y's 0 / 0 is taken as 0).
-    let sin_t = (1.0 - cos_t * cos_t).sqrt().max(1e-300);
-    let x = (1.0 / sin2_a - 1.0).max(0.0).sqrt(); // cot α
-    let y = (-x * cos_t / sin_t).clamp(-1.0, 1.0);
-    let s = sin_t * (1.0 - y * y).sqrt();
-    ((cos_t * y.acos() - x * s) * sin2_a + s.atan2(x)).max(0.0)
+    let centre = DVec3::new((1.0 - cos_t * cos_t).sqrt(), cos_t, 0.0);
+    PI * crate::shadow_reference::cap_cosine_integral_clipped(DVec3::ZERO, centre, sin_a)
 }
 
 /// How `extract` picks its lights.
