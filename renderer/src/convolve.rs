@@ -712,9 +712,6 @@ pub fn record_lighting_update(
 }
 
 pub mod dfg;
-// The dominant lights' float64 method (the GPU passes that will reproduce it come next).
-#[cfg(feature = "lab")]
-pub mod lights;
 pub mod split_sum;
 // The GPU harness of the lab: the forward pass's IBL lookup and the all-faces sum at given
 // directions, for the tests and `arlight eval` (not linked by the Android app).

@@ -1,12 +1,12 @@
 //! Dominant lights plus a coarse residual against the float64 irradiance, on the real maps: what
 //! the lights buy over a coarse brute-force sum of the same 2048 texels (a twelfth of the 6x64²
 //! brute force), in float64. The method's own hard cases are unit tests in
-//! renderer/src/convolve/lights.
+//! renderer/src/lights.
 
 use arlight_tests::shared_data;
 use glam::DVec3;
-use renderer::convolve::lights::{self, ExtractSettings};
 use renderer::envmap::{downsample_equirect, load_equirect, Equirect};
+use renderer::lights::{self, ExtractSettings};
 use renderer::reference;
 
 fn rel_rms(got: &[DVec3], truth: &[DVec3]) -> (f64, f64) {
