@@ -286,11 +286,15 @@ impl Ibl {
         let specular = cube("specular cube", desc.specular_size, desc.specular_levels)?;
         let sampler = gpu::create_sampler(ctx, vk::SamplerAddressMode::CLAMP_TO_EDGE, 16.0, "ibl")?;
         let sampler = gpu::guard(ctx, sampler);
+        let uncorrected;
         let fit = match desc.split_sum {
             SplitSum::Fitted => SplitSumFit::shipped(),
-            SplitSum::Uncorrected => SplitSumFit::uncorrected(8),
+            SplitSum::Uncorrected => {
+                uncorrected = SplitSumFit::uncorrected(8);
+                &uncorrected
+            }
         };
-        let dfg = upload_dfg(ctx, desc.dfg_size, desc.dfg_samples, &fit)?;
+        let dfg = upload_dfg(ctx, desc.dfg_size, desc.dfg_samples, fit)?;
         let dfg = gpu::guard(ctx, dfg);
         let levels = desc.specular_levels;
         let roughness_of = |level: u32| {

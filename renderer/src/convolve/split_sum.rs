@@ -32,9 +32,12 @@ pub struct SplitSumFit {
 }
 
 impl SplitSumFit {
-    /// The table in `renderer/assets/split_sum_fit.json`.
-    pub fn shipped() -> SplitSumFit {
-        Self::parse(SHIPPED).expect("the shipped split-sum table parses (tested)")
+    /// The table in `renderer/assets/split_sum_fit.json`, parsed once.
+    pub fn shipped() -> &'static SplitSumFit {
+        static TABLE: std::sync::OnceLock<SplitSumFit> = std::sync::OnceLock::new();
+        TABLE.get_or_init(|| {
+            Self::parse(SHIPPED).expect("the shipped split-sum table parses (tested)")
+        })
     }
 
     pub fn parse(json: &str) -> Result<SplitSumFit> {
