@@ -71,26 +71,7 @@ impl Default for ExtractSettings {
     }
 }
 
-/// One texel of the extraction: direction, solid angle, radiance.
-#[derive(Clone, Copy, Debug)]
-pub struct Texel {
-    pub dir: DVec3,
-    pub omega: f64,
-    pub radiance: DVec3,
-}
-
-/// Every texel of an equirect map.
-pub fn texels_of(e: &crate::envmap::Equirect) -> Vec<Texel> {
-    let mut out = Vec::with_capacity(e.width * e.height);
-    crate::envmap::for_each_texel(e, |dir, omega, radiance| {
-        out.push(Texel {
-            dir,
-            omega,
-            radiance,
-        })
-    });
-    out
-}
+pub use crate::reference::{texels, Texel};
 
 /// E(n)/π of `texels` by direct summation (the brute force the residual takes).
 pub fn sum_irradiance(texels: &[Texel], n: DVec3) -> DVec3 {

@@ -3,7 +3,7 @@
 
 use glam::{DVec3, Vec3};
 use renderer::context::{Context, ContextDesc};
-use renderer::convolve::split_sum::SplitSumFit;
+use renderer::convolve::split_sum::{self, SplitSumFit};
 use renderer::convolve::{self, IblDesc, Probe};
 use renderer::envmap::Equirect;
 pub use renderer::model::uv_sphere;
@@ -144,12 +144,10 @@ pub fn shade_reference(
     // their trilinear blend.
     let (f, s) = SplitSumFit::shipped().at(n_dot_v, roughness);
     let refl = (2.0 * n.dot(v) * n - v).normalize().lerp(n, f).normalize();
-    let last = f64::from(IblDesc::default().specular_levels - 1);
-    let lod = (roughness * s).min(1.0) * last;
-    let lo = lod.floor().min(last - 1.0);
-    let t = lod - lo;
-    let prefiltered = r::prefiltered_ggx(e, refl, lo / last) * (1.0 - t)
-        + r::prefiltered_ggx(e, refl, (lo + 1.0) / last) * t;
+    let levels = IblDesc::default().specular_levels;
+    let (lo, hi, t) = split_sum::level_blend((roughness * s).min(1.0), levels);
+    let prefiltered =
+        r::prefiltered_ggx(e, refl, lo) * (1.0 - t) + r::prefiltered_ggx(e, refl, hi) * t;
     let irr = r::irradiance(e, n);
     let fr = DVec3::splat(1.0 - roughness).max(f0) - f0;
     let k_s = f0 + fr * (1.0 - n_dot_v).powi(5);

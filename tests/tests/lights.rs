@@ -37,7 +37,7 @@ fn lights_plus_a_coarse_residual_on_the_real_maps() {
         let e = load_equirect(&shared_data().join("env").join(name)).unwrap();
         let truth = reference::irradiance_many(&e, &normals);
         // The residual at 64x32 (2048 texels, the cost of a 6x18² cube sum).
-        let coarse = |m: &Equirect| lights::texels_of(&downsample_equirect(m, m.width / 64));
+        let coarse = |m: &Equirect| lights::texels(&downsample_equirect(m, m.width / 64));
         let plain: Vec<DVec3> = {
             let t = coarse(&e);
             normals
@@ -45,7 +45,7 @@ fn lights_plus_a_coarse_residual_on_the_real_maps() {
                 .map(|n| lights::sum_irradiance(&t, *n))
                 .collect()
         };
-        let mut texels = lights::texels_of(&e);
+        let mut texels = lights::texels(&e);
         let found = lights::extract(&mut texels, &ExtractSettings::default());
         let mut residual = e.clone();
         for (dst, t) in residual.texels.iter_mut().zip(&texels) {

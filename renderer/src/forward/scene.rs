@@ -3,15 +3,20 @@
 
 use super::*;
 
-/// A 1x1 black RGBA8 texture, sampled (SHADER_READ_ONLY_OPTIMAL).
-pub(super) fn create_black_texture(ctx: &Context) -> Result<Image> {
-    let t = Texture {
+/// A 1x1 linear RGBA8 texture of one colour: the stand-ins for absent textures.
+fn one_texel(rgba8: [u8; 4], name: &str) -> Texture {
+    Texture {
         width: 1,
         height: 1,
-        rgba8: vec![0, 0, 0, 255],
+        rgba8: rgba8.to_vec(),
         srgb: false,
-        name: "no camera frame".into(),
-    };
+        name: name.into(),
+    }
+}
+
+/// A 1x1 black RGBA8 texture, sampled (SHADER_READ_ONLY_OPTIMAL).
+pub(super) fn create_black_texture(ctx: &Context) -> Result<Image> {
+    let t = one_texel([0, 0, 0, 255], "no camera frame");
     let mut upload = gpu::guard(ctx, None);
     ctx.run_commands(|cmd| {
         *upload = Some(record_texture(ctx, cmd, &t)?);
@@ -124,20 +129,8 @@ impl SceneGpu {
             vk::BufferUsageFlags::INDEX_BUFFER,
             "indices",
         )?;
-        let white = Texture {
-            width: 1,
-            height: 1,
-            rgba8: vec![255; 4],
-            srgb: false,
-            name: "default white".into(),
-        };
-        let flat = Texture {
-            width: 1,
-            height: 1,
-            rgba8: vec![128, 128, 255, 255],
-            srgb: false,
-            name: "default normal".into(),
-        };
+        let white = one_texel([255; 4], "default white");
+        let flat = one_texel([128, 128, 255, 255], "default normal");
         // Each texture with its staging buffer, freed together on an error path.
         let mut uploads = gpu::guard(ctx, Vec::new());
         ctx.run_commands(|cmd| {

@@ -97,10 +97,10 @@ fn sky(width: usize) -> Equirect {
 fn no_lights_in_a_smooth_or_uniformly_bright_map() {
     let settings = ExtractSettings::default();
     for e in [sky(64), Equirect::constant(64, 32, [1e4; 3])] {
-        let mut t = texels_of(&e);
+        let mut t = texels(&e);
         assert!(extract(&mut t, &settings).is_empty(), "{}", e.name);
     }
-    let mut black = texels_of(&Equirect::constant(64, 32, [0.0; 3]));
+    let mut black = texels(&Equirect::constant(64, 32, [0.0; 3]));
     assert!(extract(&mut black, &settings).is_empty());
 }
 
@@ -109,7 +109,7 @@ fn one_texel_sun_at_1e5_times_the_sky_is_one_light_and_the_flux_is_kept() {
     let mut e = sky(128);
     let (row, col) = (20, 37);
     e.texels[row * e.width + col] = [1e5, 0.9e5, 0.8e5];
-    let before = texels_of(&e);
+    let before = texels(&e);
     let mut t = before.clone();
     let lights = extract(&mut t, &ExtractSettings::default());
     assert_eq!(lights.len(), 1, "{lights:?}");
@@ -135,7 +135,7 @@ fn two_suns_are_two_lights_brightest_first() {
     let mut e = sky(128);
     e.texels[20 * 128 + 10] = [5e4; 3];
     e.texels[25 * 128 + 80] = [2e4; 3];
-    let mut t = texels_of(&e);
+    let mut t = texels(&e);
     let lights = extract(&mut t, &ExtractSettings::default());
     assert_eq!(lights.len(), 2, "{lights:?}");
     assert!(lights[0].dir.dot(e.texel_dir(20, 10)) > 1.0 - 1e-9);

@@ -3,7 +3,7 @@
 //! of the white-metal split sum — the float64 prefiltered radiance at the corrected lookup times
 //! A + B — against the float64 full GGX lobe integral, over views at that n·v on every map given.
 
-use crate::convolve::split_sum::SplitSumFit;
+use crate::convolve::split_sum::{level_blend, SplitSumFit};
 use crate::envmap::Equirect;
 use crate::reference::{self as r, Texel};
 use glam::DVec3;
@@ -133,20 +133,16 @@ fn rms(
     f: f64,
     s: f64,
 ) -> f64 {
-    let last = f64::from(levels.max(2) - 1);
-    let lod = (roughness * s).min(1.0) * last;
-    let (lo, t) = (
-        lod.floor().min(last - 1.0),
-        lod - lod.floor().min(last - 1.0),
-    );
+    let (lo, hi, t) = level_blend((roughness * s).min(1.0), levels);
     let sum: f64 = views
         .iter()
         .map(|w| {
             let mirror = (2.0 * w.n.dot(w.v) * w.n - w.v).normalize();
             let dir = mirror.lerp(w.n, f).normalize();
-            let at = |level: f64| r::prefiltered_ggx_over(&texels[w.map], dir, level / last);
+            let at =
+                |level_roughness| r::prefiltered_ggx_over(&texels[w.map], dir, level_roughness);
             let blend = if t > 0.0 {
-                at(lo) * (1.0 - t) + at(lo + 1.0) * t
+                at(lo) * (1.0 - t) + at(hi) * t
             } else {
                 at(lo)
             };
