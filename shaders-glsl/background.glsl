@@ -1,5 +1,5 @@
 // What the camera sees behind the virtual object, shared by background.frag and by the ground
-// plane's shadow catcher (ground.frag), which darkens the same radiance by the shadow factor.
+// plane's shadow catcher (background_shadow.frag), which darkens it by the shadow factor.
 // The includer includes frame.glsl and declares `environment` (binding 1) and `camera_frame`
 // (binding 5).
 #ifndef BACKGROUND_GLSL

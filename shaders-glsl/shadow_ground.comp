@@ -1,7 +1,8 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Test and evaluation harness: shadow_scene.glsl's ground_shadow (what ground.frag shades with) at
-// arbitrary ground points, against the float64 ray-traced truth (tests/tests/shadow_scene.rs,
+// Test and evaluation harness: at arbitrary ground points, shadow_scene.glsl's ground_shadow (what
+// the shadow update stores per texel) and the bilinear fetch of the ground shadow texture that
+// ground.frag shades with, against the float64 ray-traced truth (tests/tests/shadow_scene.rs,
 // `arlight eval shadows`).
 #define SHADOW_SET 0
 #define SHADOW_SPHERES_BINDING 2
@@ -11,9 +12,11 @@
 layout(local_size_x = 64) in;
 layout(set = 0, binding = 0) uniform samplerCube environment;
 layout(set = 0, binding = 1) uniform samplerCube irradiance_cube;
-// Query: ground point (xyz). Result: F (x), the cell's sphere count (y).
-layout(std430, set = 0, binding = 4) readonly buffer Queries { vec4 queries[]; };
-layout(std430, set = 0, binding = 5) writeonly buffer Results { vec4 results[]; };
+// Query: ground point (xyz). Result: F (x), the cell's sphere count (y), L(H^2) (z), the shadow
+// texture's F (w).
+layout(set = 0, binding = 4) uniform sampler2D shadow_texture;
+layout(std430, set = 0, binding = 5) readonly buffer Queries { vec4 queries[]; };
+layout(std430, set = 0, binding = 6) writeonly buffer Results { vec4 results[]; };
 layout(push_constant) uniform Push { uint count; } pc;
 
 void main() {
@@ -23,5 +26,7 @@ void main() {
     vec3 p = queries[i].xyz;
     int cell = shadow_cell(p);
     float listed = cell < 0 ? 0.0 : float(shadow_cells.cell_data[2 * cell + 1]);
-    results[i] = vec4(ground_shadow(p, environment, l_hemi), listed, l_hemi, 0.0);
+    // Outside the region the catcher draws nothing, which is F = 1.
+    float textured = cell < 0 ? 1.0 : textureLod(shadow_texture, shadow_uv(p), 0.0).r;
+    results[i] = vec4(ground_shadow(p, environment, l_hemi), listed, l_hemi, textured);
 }

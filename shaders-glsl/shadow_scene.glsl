@@ -1,5 +1,6 @@
 // The ground plane's shadow factor from the whole sphere set (seed supplemental section 1.2),
-// shared by the forward pass (ground.frag) and its test harness (shadow_ground.comp).
+// shared by the shadow update (shadow_bake.comp, which stores it in the ground shadow texture that
+// the forward pass's background_shadow.frag reads) and its test harness (shadow_ground.comp).
 //
 // The CPU (renderer/src/shadows.rs, `layout_shadows`) bins the spheres into a grid of cells over
 // the ground region where any sphere can cast F < 1 - epsilon; a point loops only over the spheres
@@ -21,6 +22,7 @@ layout(std430, set = SHADOW_SET, binding = SHADOW_SPHERES_BINDING) readonly buff
     vec4 region;   // ground region: x, z of its min corner (xy), of its max corner (zw)
     uvec4 counts;  // cells along x, cells along z, sphere count, combination (0 product, 1 pairwise)
     vec4 params;   // ground height, MIP level bias, level-0 texel solid angle, highest MIP level
+    vec4 warp;     // the shadow texture's map of the ground: centre x, z, scale k, half-width Q
     vec4 spheres[];
 } shadow_data;
 
@@ -40,6 +42,35 @@ int shadow_cell(vec3 p) {
     uvec2 n = shadow_data.counts.xy;
     uvec2 c = min(uvec2((p.xz - lo) / (hi - lo) * vec2(n)), n - 1u);
     return int(c.y * n.x + c.x);
+}
+
+// The ground shadow texture's map of the ground (shadows.rs, `ShadowWarp`): with c the sphere
+// set's centre, k its half-width and m = max(|x - c.x|, |z - c.z|), a ground point maps to
+//     q = ((x, z) - c) / (k + m),   and back   (x, z) = c + q k / (1 - max(|q.x|, |q.y|)),
+// a square of half-width R around c onto the square of half-width R / (k + R) < 1. A texel spans
+// (k + m)^2 / k on the ground: fine under the object, where the shadow has its sharpest features
+// (on the scale of the spheres and their heights), coarser with distance, where F's variation
+// slows (its scale grows with the distance from the spheres) and its magnitude falls as d^-3.
+// The texture covers q in [-Q, Q]^2, Q = warp.w.
+vec2 shadow_ground_of(vec2 q) {
+    vec4 w = shadow_data.warp;
+    return w.xy + q * w.z / (1.0 - max(abs(q.x), abs(q.y)));
+}
+
+// q of texture coordinate uv in [0, 1]^2.
+vec2 shadow_q(vec2 uv) {
+    return (uv * 2.0 - 1.0) * shadow_data.warp.w;
+}
+
+vec2 shadow_texel_centre(ivec2 t, ivec2 size) {
+    return shadow_ground_of(shadow_q((vec2(t) + 0.5) / vec2(size)));
+}
+
+vec2 shadow_uv(vec3 p) {
+    vec4 w = shadow_data.warp;
+    vec2 r = p.xz - w.xy;
+    vec2 q = r / (w.z + max(abs(r.x), abs(r.y)));
+    return q / (2.0 * w.w) + 0.5;
 }
 
 // The MIP level of the environment whose texel solid angle matches a cap of sin^2 alpha = s2:

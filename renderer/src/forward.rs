@@ -185,13 +185,15 @@ pub struct ForwardPass {
     depth_format: vk::Format,
     frame_layout: vk::DescriptorSetLayout,
     material_layout: vk::DescriptorSetLayout,
-    /// Set 2: the shadow catcher's spheres and cells (`shadows::ShadowGpu`).
+    /// Set 2: the shadow catcher's header, cells and ground shadow texture
+    /// (`shadows::ShadowGpu`).
     pub shadow_layout: vk::DescriptorSetLayout,
     pipeline_layout: vk::PipelineLayout,
     /// Indexed by (double_sided as usize) + 2 * (blend as usize).
     object_pipelines: [vk::Pipeline; 4],
     background_pipeline: vk::Pipeline,
-    ground_pipeline: vk::Pipeline,
+    /// The background with the shadow catcher (`background_shadow.frag`, set 2 bound).
+    shadowed_background_pipeline: vk::Pipeline,
     frame_buffer: Buffer,
     frame_set: vk::DescriptorSet,
     no_camera: Image,
@@ -286,7 +288,14 @@ impl ForwardPass {
             vs_fs,
         )?;
         let material_layout = layout(&[D::COMBINED_IMAGE_SAMPLER; 5], fs)?;
-        let shadow_layout = layout(&[D::STORAGE_BUFFER; 2], vs_fs)?;
+        let shadow_layout = layout(
+            &[
+                D::STORAGE_BUFFER,
+                D::STORAGE_BUFFER,
+                D::COMBINED_IMAGE_SAMPLER,
+            ],
+            fs,
+        )?;
         let set_layouts = [*frame_layout, *material_layout, *shadow_layout];
         let ranges = [vk::PushConstantRange {
             stage_flags: fs,
@@ -310,8 +319,7 @@ impl ForwardPass {
             &shaders::FORWARD_FRAG,
             &shaders::BACKGROUND_VERT,
             &shaders::BACKGROUND_FRAG,
-            &shaders::GROUND_VERT,
-            &shaders::GROUND_FRAG,
+            &shaders::BACKGROUND_SHADOW_FRAG,
         ] {
             modules.push(gpu::shader_module(ctx, shader)?);
         }
@@ -339,7 +347,7 @@ impl ForwardPass {
             };
             object_pipelines[i] = pipeline(&spec)?.keep();
         }
-        let background_pipeline = pipeline(&PipelineSpec {
+        let background = PipelineSpec {
             vert: modules[2],
             frag: modules[3],
             vertex_input: false,
@@ -347,17 +355,13 @@ impl ForwardPass {
             blend: false,
             depth_write: false,
             depth_compare: vk::CompareOp::LESS_OR_EQUAL,
-        })?;
-        // The shadow catcher: real depth (the object occludes it, it occludes the background),
-        // back faces culled (a camera under the ground sees no catcher).
-        let ground_pipeline = pipeline(&PipelineSpec {
-            vert: modules[4],
-            frag: modules[5],
-            vertex_input: false,
-            cull: vk::CullModeFlags::BACK,
-            blend: false,
-            depth_write: true,
-            depth_compare: vk::CompareOp::LESS,
+        };
+        let background_pipeline = pipeline(&background)?;
+        // The same triangle with the shadow catcher: the ground's shadow darkens the background
+        // where the pixel's ray meets the ground.
+        let shadowed_background_pipeline = pipeline(&PipelineSpec {
+            frag: modules[4],
+            ..background
         })?;
         drop(modules);
         let frame_buffer = gpu::create_buffer(
@@ -407,7 +411,10 @@ impl ForwardPass {
             ctx.name(p, name);
         }
         ctx.name(*background_pipeline, "background");
-        ctx.name(*ground_pipeline, "shadow catcher");
+        ctx.name(
+            *shadowed_background_pipeline,
+            "background with the shadow catcher",
+        );
         Ok(ForwardPass {
             samples,
             format,
@@ -416,7 +423,7 @@ impl ForwardPass {
             camera_sampler: camera_sampler.keep(),
             no_camera: no_camera.keep(),
             frame_buffer: frame_buffer.keep(),
-            ground_pipeline: ground_pipeline.keep(),
+            shadowed_background_pipeline: shadowed_background_pipeline.keep(),
             background_pipeline: background_pipeline.keep(),
             object_pipelines: object_pipelines.keep(),
             pipeline_layout: pipeline_layout.keep(),
@@ -455,7 +462,7 @@ impl Destroy for ForwardPass {
         self.camera_sampler.destroy(ctx);
         self.no_camera.destroy(ctx);
         self.frame_buffer.destroy(ctx);
-        self.ground_pipeline.destroy(ctx);
+        self.shadowed_background_pipeline.destroy(ctx);
         self.background_pipeline.destroy(ctx);
         self.object_pipelines.destroy(ctx);
         self.pipeline_layout.destroy(ctx);
@@ -590,7 +597,7 @@ pub fn record_forward(
     gpu::write_buffer(&mut pass.frame_buffer, std::slice::from_ref(frame))?;
     // The shadow catcher is drawn only when some cell lists a sphere.
     let shadow = match shadows {
-        Some(s) if s.active => Some((s.set(ctx, pass.shadow_layout)?, s.cell_count)),
+        Some(s) if s.active => Some(s.set(ctx, pass.shadow_layout)?),
         _ => None,
     };
     let d = &ctx.device;
@@ -664,10 +671,9 @@ pub fn record_forward(
         for dr in scene.draws.iter().filter(|dr| !dr.blend) {
             draw(dr);
         }
-        // The ground after the opaque object (early depth rejects what the object hides) and
-        // before the background: one quad per cell, empty cells degenerate.
-        if let Some((set, cells)) = shadow {
-            d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pass.ground_pipeline);
+        // The background after the opaque object (early depth rejects what the object hides),
+        // with the ground's shadow when there is one.
+        if let Some(set) = shadow {
             d.cmd_bind_descriptor_sets(
                 cmd,
                 vk::PipelineBindPoint::GRAPHICS,
@@ -676,13 +682,12 @@ pub fn record_forward(
                 &[set],
                 &[],
             );
-            d.cmd_draw(cmd, 6, cells, 0, 0);
         }
-        d.cmd_bind_pipeline(
-            cmd,
-            vk::PipelineBindPoint::GRAPHICS,
-            pass.background_pipeline,
-        );
+        let background = match shadow {
+            Some(_) => pass.shadowed_background_pipeline,
+            None => pass.background_pipeline,
+        };
+        d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, background);
         d.cmd_draw(cmd, 3, 1, 0, 0);
         for dr in scene.draws.iter().filter(|dr| dr.blend) {
             draw(dr);

@@ -1,6 +1,7 @@
 //! One frame of the pipeline, recorded the same way by every caller (`arlight render`, `profile`,
 //! `view`, the desktop AR session and the Android app): the capture of a submitted camera frame,
-//! the lighting update of what it changed, the forward pass, a readback. Each stage sits between
+//! the lighting update of what it changed, the shadow update when the lighting or the shadow
+//! layout changed, the forward pass, a readback. Each stage sits between
 //! GPU timestamps of its name, inside a debug label (`gpu::Timestamps::pass`). A `FrameSlot` is
 //! the per-frame state that goes with it: a command buffer, its fence and its timestamps.
 
@@ -10,7 +11,7 @@ use crate::convolve::{self, Lighting};
 use crate::environment::Faces;
 use crate::forward::{self, ForwardPass, FrameUniforms, SceneGpu, Target};
 use crate::gpu::{self, Buffer, Destroy, Timestamps};
-use crate::shadows::ShadowGpu;
+use crate::shadows::{self, ShadowGpu};
 use anyhow::{anyhow, bail, Result};
 use ash::vk;
 
@@ -25,7 +26,8 @@ pub struct ForwardDraw<'a> {
 
 /// What one frame records. Stages without their inputs are skipped: no capture without a
 /// `Capture` (or without a submitted camera frame), no lighting work when no face changed, no
-/// forward pass without a `ForwardDraw`, no readback without a buffer.
+/// shadow update unless `ShadowGpu::needs_update`, no forward pass without a `ForwardDraw`, no
+/// readback without a buffer.
 pub struct FrameWork<'a> {
     pub capture: Option<&'a mut Capture>,
     pub lighting: &'a Lighting,
@@ -39,6 +41,7 @@ pub struct FrameWork<'a> {
 pub enum Stage {
     Capture,
     Lighting,
+    Shadows,
     Forward,
     Readback,
     /// Everything is recorded.
@@ -50,6 +53,7 @@ impl Stage {
         match self {
             Stage::Capture => "capture",
             Stage::Lighting => "lighting update",
+            Stage::Shadows => "shadow update",
             Stage::Forward => "forward",
             Stage::Readback => "readback",
             Stage::Done => "done",
@@ -82,7 +86,13 @@ pub fn record_frame(
     }
     on_stage(Stage::Lighting);
     convolve::record_lighting_update(ctx, cmd, lighting, changed, ts);
-    if let Some(f) = forward {
+    if let Some(mut f) = forward {
+        if let Some(s) = f.shadows.as_deref_mut().filter(|s| s.needs_update(changed)) {
+            on_stage(Stage::Shadows);
+            ts.pass(ctx, cmd, "shadow update", || {
+                shadows::record_shadow_update(ctx, cmd, s)
+            });
+        }
         on_stage(Stage::Forward);
         ts.pass(ctx, cmd, "forward", || {
             forward::record_forward(ctx, cmd, f.pass, f.target, f.scene, f.shadows, f.uniforms)

@@ -240,15 +240,7 @@ pub fn render_frame_with(
         Target::new(ctx, &pass, settings.width, settings.height)?,
     );
     let shadow_gpu = shadows
-        .map(|s| {
-            ShadowGpu::new(
-                ctx,
-                &s.layout,
-                lighting.env.size,
-                lighting.env.levels(),
-                &s.settings,
-            )
-        })
+        .map(|s| ShadowGpu::new(ctx, &s.layout, lighting, &s.settings))
         .transpose()?;
     let mut shadow_gpu = gpu::guard(ctx, shadow_gpu);
     let bytes = settings.width as u64

@@ -165,9 +165,8 @@ fn shadows_forward_and_frame_slot_free_everything_on_failure() {
     with_gpu(|ctx| {
         let desc = small_ibl(Diffuse::BruteForce);
         let (lighting, _) = render::prepare_lighting(ctx, &eq, Some(16), desc)?;
-        let (size, levels) = (lighting.env.size, lighting.env.levels());
         fail_at_every_creation(ctx, "shadows", |ctx| {
-            ShadowGpu::new(ctx, &layout, size, levels, &settings)
+            ShadowGpu::new(ctx, &layout, &lighting, &settings)
         });
         fail_at_every_creation(ctx, "forward pass", |ctx| {
             ForwardPass::new(

@@ -1,6 +1,8 @@
-//! The whole sphere shadow on the GPU (shadow_scene.glsl, what ground.frag shades with) against the
-//! float64 ray-traced truth, the catcher's culling against evaluating every sphere everywhere, the
-//! forward pass's ground pixels against the harness, and the scene-level hard cases.
+//! The whole sphere shadow on the GPU (shadow_scene.glsl through the ground shadow texture, what
+//! ground.frag shades with) against the float64 ray-traced truth, the texture's bilinear fetch
+//! against evaluating F at the point itself, the catcher's culling against evaluating every sphere
+//! everywhere, the forward pass's ground pixels (seen from above and at a grazing angle) against
+//! F at the pixels' ground points, and the scene-level hard cases.
 
 use arlight_tests::{shared_data, with_gpu};
 use glam::{DVec3, Vec3};
@@ -10,6 +12,7 @@ use renderer::forward::{Camera, OutputFormat};
 use renderer::model::load_model;
 use renderer::render::{self, FrameSettings, Shadows};
 use renderer::shadow_reference::{self as sref, Bvh, Occluder};
+use renderer::shadows::GroundValue::{Direct, Textured};
 use renderer::shadows::{self, Combine, LuminanceBound, ShadowSettings};
 use renderer::spheres::{self, Sphere, SphereRule};
 
@@ -62,7 +65,7 @@ fn bunny_shadow_against_ray_traced_truth() {
             };
             let layout = shadows::layout_shadows(&spheres, 0.0, &bound, &settings)?;
             out.push(shadows::ground_factors(
-                ctx, &lighting, &layout, &settings, &points,
+                ctx, &lighting, &layout, &settings, &points, Textured,
             )?);
         }
         renderer::gpu::destroy(ctx, lighting);
@@ -117,8 +120,8 @@ fn culling_changes_f_by_at_most_epsilon() {
         let (lighting, _) = render::prepare_lighting(ctx, &courtyard, Some(64), small_ibl())?;
         let la = shadows::layout_shadows(&spheres, 0.0, &bound, &culled)?;
         let lb = shadows::layout_shadows(&spheres, 0.0, &bound, &everything)?;
-        let a = shadows::ground_factors(ctx, &lighting, &la, &culled, &points)?;
-        let b = shadows::ground_factors(ctx, &lighting, &lb, &everything, &points)?;
+        let a = shadows::ground_factors(ctx, &lighting, &la, &culled, &points, Direct)?;
+        let b = shadows::ground_factors(ctx, &lighting, &lb, &everything, &points, Direct)?;
         renderer::gpu::destroy(ctx, lighting);
         Ok((a, b, la, lb))
     });
@@ -181,10 +184,10 @@ fn hard_cases_of_the_scene() {
     let truth = sref::shadow_grid(&white, &points, Occluder::Spheres(&spheres));
     let (f_white, f_black, black_layout) = with_gpu(|ctx| {
         let (lw, _) = render::prepare_lighting(ctx, &white, Some(32), small_ibl())?;
-        let fw = shadows::ground_factors(ctx, &lw, &layout, &settings, &points)?;
+        let fw = shadows::ground_factors(ctx, &lw, &layout, &settings, &points, Direct)?;
         renderer::gpu::destroy(ctx, lw);
         let (lb, _) = render::prepare_lighting(ctx, &black, Some(32), small_ibl())?;
-        let fb = shadows::ground_factors(ctx, &lb, &layout, &settings, &points)?;
+        let fb = shadows::ground_factors(ctx, &lb, &layout, &settings, &points, Textured)?;
         renderer::gpu::destroy(ctx, lb);
         let black_layout = shadows::layout_shadows(
             &spheres,
@@ -219,9 +222,9 @@ fn hard_cases_of_the_scene() {
     assert!(e.to_string().contains("sphere 2"), "{e}");
 }
 
-#[test]
-fn ground_pixels_equal_the_harness() {
-    let (_, spheres) = bunny_spheres(8);
+/// The forward pass's ground pixels from `camera`: per visible ground pixel, (rendered /
+/// unshadowed green, F evaluated at the pixel's ground point itself, F of the texture there).
+fn ground_pixels(camera: Camera, spheres: &[Sphere]) -> Vec<(f64, f64, f64)> {
     // The object itself is a speck far off-screen, so every ground pixel is visible.
     let speck = renderer::model::uv_sphere(
         Vec3::new(0.0, 50.0, 50.0),
@@ -236,17 +239,11 @@ fn ground_pixels_equal_the_harness() {
     });
     let bound = LuminanceBound::from_equirect(&eq);
     let settings = ShadowSettings::default();
-    let layout = shadows::layout_shadows(&spheres, 0.0, &bound, &settings).unwrap();
-    let camera = Camera {
-        eye: Vec3::new(0.0, 0.6, 0.9),
-        target: Vec3::ZERO,
-        vfov_deg: 60.0,
-        near: 0.05,
-        far: 20.0,
-    };
+    let layout = shadows::layout_shadows(spheres, 0.0, &bound, &settings).unwrap();
+    let (w, h) = (80u32, 60u32);
     let fs = FrameSettings {
-        width: 80,
-        height: 60,
+        width: w,
+        height: h,
         format: OutputFormat::LinearHdr,
         camera: Some(camera),
         ..Default::default()
@@ -255,45 +252,143 @@ fn ground_pixels_equal_the_harness() {
         layout: layout.clone(),
         settings,
     };
-    let (lit, plain, harness, hits) = with_gpu(|ctx| {
+    with_gpu(|ctx| {
         let (lighting, _) = render::prepare_lighting(ctx, &eq, Some(32), small_ibl())?;
         let (lit, _) = render::render_frame_with(ctx, &lighting, &speck, Some(&sh), &fs)?;
         let (plain, _) = render::render_frame_with(ctx, &lighting, &speck, None, &fs)?;
-        let vp = camera.view_proj(80.0 / 60.0);
+        let vp = camera.view_proj(w as f32 / h as f32);
         let mut hits = Vec::new();
-        for y in 0..60 {
-            for x in 0..80 {
-                let dir = arlight_tests::pixel_ray(vp, camera.eye, x, y, 80, 60);
+        for y in 0..h {
+            for x in 0..w {
+                let dir = arlight_tests::pixel_ray(vp, camera.eye, x, y, w, h);
                 if dir.y < -1e-3 {
                     let t = -f64::from(camera.eye.y) / dir.y;
-                    hits.push(((y * 80 + x) as usize, camera.eye.as_dvec3() + t * dir));
+                    hits.push(((y * w + x) as usize, camera.eye.as_dvec3() + t * dir));
                 }
             }
         }
         let pts: Vec<DVec3> = hits.iter().map(|h| h.1).collect();
-        let harness = shadows::ground_factors(ctx, &lighting, &layout, &settings, &pts)?;
+        let direct = shadows::ground_factors(ctx, &lighting, &layout, &settings, &pts, Direct)?;
+        let tex = shadows::ground_factors(ctx, &lighting, &layout, &settings, &pts, Textured)?;
         renderer::gpu::destroy(ctx, lighting);
-        Ok((lit, plain, harness, hits))
-    });
-    let mut worst = 0.0f64;
-    let mut sum = 0.0;
-    let mut shadowed = 0;
-    for ((i, _), f) in hits.iter().zip(&harness) {
-        let (a, b) = (lit.linear[*i], plain.linear[*i]);
-        let ratio = f64::from(a[1]) / f64::from(b[1]).max(1e-6);
-        let err = (ratio - f).abs();
-        worst = worst.max(err);
-        sum += err;
-        if *f < 0.9 {
-            shadowed += 1;
+        Ok(hits
+            .iter()
+            .zip(direct.iter().zip(&tex))
+            .map(|((i, _), (&d, &t))| {
+                let (a, b) = (lit.linear[*i], plain.linear[*i]);
+                (f64::from(a[1]) / f64::from(b[1]).max(1e-6), d, t)
+            })
+            .collect())
+    })
+}
+
+#[test]
+fn ground_pixels_equal_f_at_their_ground_points() {
+    let (_, spheres) = bunny_spheres(8);
+    let above = Camera {
+        eye: Vec3::new(0.0, 0.6, 0.9),
+        target: Vec3::ZERO,
+        vfov_deg: 60.0,
+        near: 0.05,
+        far: 20.0,
+    };
+    // 4 degrees above the ground: a pixel's footprint is ~14 times longer than wide, so texels
+    // or swimming would show here first.
+    let grazing = Camera {
+        eye: Vec3::new(0.0, 0.07, 1.0),
+        target: Vec3::new(0.0, 0.0, 0.0),
+        vfov_deg: 40.0,
+        near: 0.01,
+        far: 20.0,
+    };
+    for (name, camera) in [("above", above), ("grazing", grazing)] {
+        let px = ground_pixels(camera, &spheres);
+        let (mut worst_t, mut sum_t, mut worst_d, mut sum_d, mut shadowed) =
+            (0.0f64, 0.0, 0.0f64, 0.0, 0);
+        for &(ratio, direct, textured) in &px {
+            worst_t = worst_t.max((ratio - textured).abs());
+            sum_t += (ratio - textured).abs();
+            worst_d = worst_d.max((ratio - direct).abs());
+            sum_d += (ratio - direct).abs();
+            shadowed += (direct < 0.9) as usize;
         }
+        let n = px.len() as f64;
+        let (mean_t, mean_d) = (sum_t / n, sum_d / n);
+        println!(
+            "{name}: {} ground pixels ({shadowed} with F < 0.9): |rendered/unshadowed − F| \
+             mean / max: against the texture fetch {mean_t:.4} / {worst_t:.4}, against F at the \
+             point {mean_d:.4} / {worst_d:.4}",
+            px.len()
+        );
+        assert!(shadowed > 20, "{name}: the shadow is on screen");
+        // MSAA averages F over each pixel's samples; the probes take the pixel centre.
+        assert!(
+            mean_t < 0.005 && worst_t < 0.05,
+            "{name}: {mean_t} {worst_t}"
+        );
+        assert!(
+            mean_d < 0.006 && worst_d < 0.06,
+            "{name}: {mean_d} {worst_d}"
+        );
     }
-    let mean = sum / hits.len() as f64;
-    println!(
-        "{} ground pixels ({shadowed} with F < 0.9): |rendered/unshadowed − F_harness| mean {mean:.4} max {worst:.4}",
-        hits.len()
-    );
-    assert!(shadowed > 20, "the shadow is on screen");
-    // MSAA averages F over each pixel's samples; the harness takes the pixel centre.
-    assert!(mean < 0.005 && worst < 0.05, "mean {mean} max {worst}");
+}
+
+#[test]
+fn shadow_texture_against_f_at_the_point() {
+    let courtyard = load_equirect(&shared_data().join("env/courtyard.hdr")).unwrap();
+    let bound = LuminanceBound::from_equirect(&courtyard);
+    let settings = ShadowSettings::default();
+    with_gpu(|ctx| {
+        let (lighting, _) = render::prepare_lighting(ctx, &courtyard, Some(64), small_ibl())?;
+        for count in [1, 16, 256] {
+            let (_, spheres) = bunny_spheres(count);
+            let layout = shadows::layout_shadows(&spheres, 0.0, &bound, &settings)?;
+            // Points scattered over the region (a lattice incommensurate with the texels).
+            let [x0, z0, x1, z1] = layout.region.map(f64::from);
+            let points: Vec<DVec3> = (0..4000)
+                .map(|i| {
+                    let (u, v) = (
+                        (i as f64 * 0.618_034).fract(),
+                        (i as f64 * 0.754_878).fract(),
+                    );
+                    DVec3::new(x0 + u * (x1 - x0), 0.0, z0 + v * (z1 - z0))
+                })
+                .collect();
+            let d = shadows::ground_factors(ctx, &lighting, &layout, &settings, &points, Direct)?;
+            let t = shadows::ground_factors(ctx, &lighting, &layout, &settings, &points, Textured)?;
+            let (mean, max) = stats(&d, &t);
+            let worst = (0..points.len())
+                .max_by(|&a, &b| (d[a] - t[a]).abs().total_cmp(&(d[b] - t[b]).abs()))
+                .unwrap();
+            let p = points[worst];
+            let near = spheres
+                .iter()
+                .map(|s| {
+                    let c = DVec3::from(s.centre.map(f64::from));
+                    (
+                        (c - p).length() - f64::from(s.radius),
+                        c.y,
+                        f64::from(s.radius),
+                    )
+                })
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .unwrap();
+            println!(
+                "worst at {p:?}: F {} vs {}, nearest sphere surface {near:?}",
+                d[worst], t[worst]
+            );
+            let w = shadows::texture_warp(&layout, &settings);
+            println!(
+                "{count:>3} spheres: texture {0}x{0} (texel {1:.4} m at the centre) over \
+                 {2:.2}x{3:.2} m: |F_texture − F| mean {mean:.5} max {max:.4}",
+                w.texels,
+                w.texel_at(0.0),
+                x1 - x0,
+                z1 - z0
+            );
+            assert!(mean < 0.002 && max < 0.05, "{count} spheres: {mean} {max}");
+        }
+        renderer::gpu::destroy(ctx, lighting);
+        Ok(())
+    });
 }

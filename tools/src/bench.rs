@@ -3,6 +3,7 @@
 //! (`shaders-glsl/bench_copy.comp`). Virtual-phone NV21 frames of the shipped courtyard map along
 //! the scan path; the median over the frames after a warm-up.
 
+use crate::bench_forward;
 use crate::stats::median;
 use anyhow::Result;
 use ash::vk;
@@ -177,59 +178,6 @@ pub struct BenchAllArgs {
     /// Where the CSVs and plots go (`arlight report` passes docs/report).
     #[arg(long, default_value = ".")]
     docs: PathBuf,
-}
-
-fn forward_ms(
-    ctx: &Context,
-    lighting: &renderer::render::Lighting,
-    model: &renderer::model::Model,
-    shadows: Option<&renderer::render::Shadows>,
-    (width, height): (u32, u32),
-    unlit: bool,
-    runs: usize,
-) -> Result<f64> {
-    let settings = renderer::render::FrameSettings {
-        width,
-        height,
-        unlit,
-        ..Default::default()
-    };
-    let one = || -> Result<f64> {
-        let (_, t) = renderer::render::render_frame_with(ctx, lighting, model, shadows, &settings)?;
-        Ok(t.iter().find(|p| p.0 == "forward").map_or(0.0, |p| p.1))
-    };
-    one()?; // warm-up
-    let mut v = Vec::new();
-    for _ in 0..runs.max(1) {
-        v.push(one()?);
-    }
-    Ok(median(v))
-}
-
-fn shadows_for(
-    model: &renderer::model::Model,
-    eq: &renderer::envmap::Equirect,
-    count: usize,
-) -> Result<renderer::render::Shadows> {
-    use renderer::shadows::{layout_shadows, LuminanceBound, ShadowSettings};
-    let d = renderer::spheres::decompose(
-        model,
-        count,
-        20_000,
-        1,
-        renderer::spheres::SphereRule::InsetMean {
-            inset: renderer::spheres::DEFAULT_INSET,
-        },
-        None,
-    )?;
-    let settings = ShadowSettings::default();
-    let layout = layout_shadows(
-        &d.spheres,
-        0.0,
-        &LuminanceBound::from_equirect(eq),
-        &settings,
-    )?;
-    Ok(renderer::render::Shadows { layout, settings })
 }
 
 /// Every scaling curve, each stage as a ratio to a baseline measured in the same run:
@@ -423,25 +371,27 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
         } else {
             &[1, 4, 16, 64, 100, 256]
         };
-        let mut csv = String::from("spheres,forward_ms,unlit_ms,ratio\n");
-        let mut points = Vec::new();
+        let mut csv = String::from("spheres,forward_ms,unlit_ms,ratio,shadow_update_ms\n");
         println!("\nforward pass with IBL and shadows against the same pass unlit, 1280x720");
-        let unlit = forward_ms(&ctx, &lighting, &model, None, (1280, 720), true, runs)?;
-        let lit = forward_ms(&ctx, &lighting, &model, None, (1280, 720), false, runs)?;
+        let (_, lit, unlit) =
+            bench_forward::measure(&ctx, &lighting, &model, None, (1280, 720), runs)?;
         println!(
             "  no shadow: {lit:.2} ms, unlit {unlit:.2} ms, ratio {:.2}",
             lit / unlit.max(1e-9)
         );
-        let _ = writeln!(csv, "0,{lit:.3},{unlit:.3},{:.3}", lit / unlit.max(1e-9));
-        for &count in counts {
-            let sh = shadows_for(&model, &eq, count)?;
-            let f = forward_ms(&ctx, &lighting, &model, Some(&sh), (1280, 720), false, runs)?;
-            println!(
-                "  {count:>3} spheres: {f:.2} ms, ratio {:.2}",
-                f / unlit.max(1e-9)
+        let _ = writeln!(csv, "0,{lit:.3},{unlit:.3},{:.3},0", lit / unlit.max(1e-9));
+        let records =
+            bench_forward::records(&ctx, &lighting, &model, &eq, counts, (1280, 720), runs)?;
+        let mut points = Vec::new();
+        let mut updates = Vec::new();
+        for r in &records {
+            let _ = writeln!(
+                csv,
+                "{},{:.3},{:.3},{:.3},{:.3}",
+                r.spheres, r.forward_ms, r.unlit_ms, r.ratio, r.shadow_update_ms
             );
-            let _ = writeln!(csv, "{count},{f:.3},{unlit:.3},{:.3}", f / unlit.max(1e-9));
-            points.push((count as f64, f / unlit.max(1e-9)));
+            points.push((r.spheres as f64, r.ratio));
+            updates.push((r.spheres as f64, r.shadow_update_ms / r.unlit_ms.max(1e-9)));
         }
         std::fs::write(args.docs.join("bench_forward_spheres.csv"), &csv)?;
         scatter_svg(
@@ -451,23 +401,29 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
             "forward / unlit",
             true,
             false,
-            &[Series {
-                name: "pairwise".into(),
-                points,
-            }],
+            &[
+                Series {
+                    name: "forward pass (one texture fetch per ground pixel)".into(),
+                    points,
+                },
+                Series {
+                    name: "shadow update, when spheres or lighting change".into(),
+                    points: updates,
+                },
+            ],
         )?;
         let renders: &[(u32, u32)] = if args.quick {
             &[(854, 480)]
         } else {
             &[(854, 480), (1280, 720), (1920, 1080), (2560, 1440)]
         };
-        let sh = shadows_for(&model, &eq, 16)?;
+        let sh = bench_forward::shadows_for(&model, &eq, 16)?;
         let mut csv = String::from("width,height,forward_ms,unlit_ms,ratio\n");
         let mut points = Vec::new();
         println!("\nforward pass (16 spheres) against the same pass unlit, per render size");
         for &(w, h) in renders {
-            let f = forward_ms(&ctx, &lighting, &model, Some(&sh), (w, h), false, runs)?;
-            let u = forward_ms(&ctx, &lighting, &model, None, (w, h), true, runs)?;
+            let (_, f, u) =
+                bench_forward::measure(&ctx, &lighting, &model, Some(&sh), (w, h), runs)?;
             println!(
                 "  {w}x{h}: {f:.2} ms, unlit {u:.2} ms, ratio {:.2}",
                 f / u.max(1e-9)

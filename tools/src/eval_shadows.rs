@@ -1,9 +1,10 @@
 //! `arlight eval shadows`: the sphere shadow's speed against its error, per sphere count.
 //!
-//! For each (model, map, count): the decomposition's CPU time, the GPU shadow time per frame (the
-//! forward pass with the shadow catcher minus the same pass without it, median of `--runs`), and
-//! |F − F_true| over a ground grid around the object, where F is what ground.frag shades with
-//! (`shadows::probe_ground`, the same GLSL) and F_true the float64 ray-traced eq. (1) against
+//! For each (model, map, count): the decomposition's CPU time, the GPU shadow time of a frame whose
+//! shadow changed (the shadow update plus the forward pass with the shadow catcher minus the same
+//! pass without it, medians of `--runs`), and |F − F_true| over a ground grid around the object,
+//! where F is what ground.frag shades with (the ground shadow texture's bilinear fetch, through
+//! `shadows::probe_ground`) and F_true the float64 ray-traced eq. (1) against
 //! (a) the sphere set — the error of eq. (4) and of combining spheres — and (b) the real mesh
 //! through a BVH — the total error, decomposition included. Both combinations (product and
 //! pairwise) are measured. Image triplets (ours, truth, difference) and the seed's Fig. 3
@@ -20,7 +21,7 @@ use renderer::forward::OutputFormat;
 use renderer::model::{self, Model};
 use renderer::render::{self, FrameSettings, Lighting, Shadows};
 use renderer::shadow_reference::{self as sref, Bvh, Occluder};
-use renderer::shadows::{self, Combine, LuminanceBound, ShadowSettings};
+use renderer::shadows::{self, Combine, GroundValue, LuminanceBound, ShadowSettings};
 use renderer::spheres::{self, SphereRule};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -70,6 +71,8 @@ struct Record {
     combine: Combine,
     decompose_s: f64,
     gpu_ms: f64,
+    shadow_update_ms: f64,
+    forward_extra_ms: f64,
     cells_drawn: usize,
     spheres_per_cell: f64,
     mean_err_vs_spheres: f64,
@@ -98,36 +101,35 @@ fn ground_points(model: &Model, n: usize) -> Vec<DVec3> {
     sref::ground_grid(f64::from((hi.x - lo.x).max(hi.z - lo.z)), n)
 }
 
-/// The forward pass's GPU time with and without the catcher, median of `runs` each.
+/// The shadow update's GPU time, and the forward pass's with the catcher minus without it,
+/// medians of `runs` each.
 fn shadow_gpu_ms(
     ctx: &Context,
     lighting: &Lighting,
     model: &Model,
     shadows: &Shadows,
     args: &EvalShadowsArgs,
-) -> Result<f64> {
+) -> Result<(f64, f64)> {
     let settings = FrameSettings {
         width: args.width,
         height: args.height,
         format: OutputFormat::Srgb8,
         ..Default::default()
     };
-    let forward = |s: Option<&Shadows>| -> Result<f64> {
+    let forward = |s: Option<&Shadows>| -> Result<(f64, f64)> {
         let (_, times) = render::render_frame_with(ctx, lighting, model, s, &settings)?;
-        Ok(times
-            .iter()
-            .find(|t| t.0 == "forward")
-            .map(|t| t.1)
-            .unwrap_or(0.0))
+        let pass = |name| times.iter().find(|t| t.0 == name).map_or(0.0, |t| t.1);
+        Ok((pass("shadow update"), pass("forward")))
     };
     forward(Some(shadows))?; // warm-up: pipeline compilation
-    let mut with = Vec::new();
-    let mut without = Vec::new();
+    let (mut update, mut with, mut without) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..args.runs.max(1) {
-        with.push(forward(Some(shadows))?);
-        without.push(forward(None)?);
+        let (u, f) = forward(Some(shadows))?;
+        update.push(u);
+        with.push(f);
+        without.push(forward(None)?.1);
     }
-    Ok((median(with) - median(without)).max(0.0))
+    Ok((median(update), (median(with) - median(without)).max(0.0)))
 }
 
 /// Side-by-side strip of several grids with a 4-pixel white gap.
@@ -163,6 +165,8 @@ fn json(records: &[Record], device: &str) -> serde_json::Value {
                 "combine": r.combine.name(),
                 "decompose_s": r.decompose_s,
                 "gpu_shadow_ms": r.gpu_ms,
+                "shadow_update_ms": r.shadow_update_ms,
+                "forward_extra_ms": r.forward_extra_ms,
                 "cells_drawn": r.cells_drawn,
                 "spheres_per_cell": r.spheres_per_cell,
                 "mean_err_vs_spheres": r.mean_err_vs_spheres,
@@ -248,13 +252,20 @@ pub fn run(args: EvalShadowsArgs) -> Result<()> {
                             ..Default::default()
                         };
                         let layout = shadows::layout_shadows(spheres, 0.0, &bound, &settings)?;
-                        let f =
-                            shadows::ground_factors(&ctx, &lighting, &layout, &settings, &points)?;
+                        let f = shadows::ground_factors(
+                            &ctx,
+                            &lighting,
+                            &layout,
+                            &settings,
+                            &points,
+                            GroundValue::Textured,
+                        )?;
                         let sh = Shadows {
                             layout: layout.clone(),
                             settings,
                         };
-                        let gpu_ms = shadow_gpu_ms(&ctx, &lighting, &model, &sh, &args)?;
+                        let (shadow_update_ms, forward_extra_ms) =
+                            shadow_gpu_ms(&ctx, &lighting, &model, &sh, &args)?;
                         let (ms, xs) = mean_max(&f, &truth_spheres);
                         let (mm, xm) = mean_max(&f, &truth_mesh);
                         if combine == Combine::Pairwise && *count == image_count {
@@ -281,7 +292,9 @@ pub fn run(args: EvalShadowsArgs) -> Result<()> {
                             count: *count,
                             combine,
                             decompose_s: *decompose_s,
-                            gpu_ms,
+                            gpu_ms: shadow_update_ms + forward_extra_ms,
+                            shadow_update_ms,
+                            forward_extra_ms,
                             cells_drawn: layout.active_cells(),
                             spheres_per_cell: layout.mean_spheres_per_cell(),
                             mean_err_vs_spheres: ms,
@@ -382,12 +395,15 @@ fn write_outputs(
     let _ = writeln!(
         md,
         "Generated by `{cmd}` on {device}{}. F is what the forward pass's shadow catcher shades \
-         with (the same GLSL, through `shadow_ground.comp`) on a {g}×{g} ground grid spanning twice \
+         with (the bilinear fetch of the ground shadow texture that the shadow update wrote, \
+         through `shadow_ground.comp`) on a {g}×{g} ground grid spanning twice \
          the model's footprint; F_true is the float64 ray-traced eq. (1) against the sphere set \
          (error of eq. 4 and of combining spheres) and against the real mesh through a BVH \
          (total error), summed over the map downsampled {ds}× (radiance × solid angle kept). \
-         Decompositions: {s} surface samples, k-means++ seed 1, the inset rule. GPU time: the \
-         forward pass with the catcher minus without it, {w}×{h}, median of {r} runs.\n",
+         Decompositions: {s} surface samples, k-means++ seed 1, the inset rule. GPU ms: a frame \
+         whose shadow changed, the shadow update (update ms) plus the forward pass with the \
+         catcher minus without it, {w}×{h}, medians of {r} runs; a frame whose spheres and lighting \
+         did not change records no update.\n",
         if device.contains("llvmpipe") {
             " (CPU emulation, not a GPU: lavapipe on a 2-core machine is not a phone)"
         } else {
@@ -402,20 +418,21 @@ fn write_outputs(
     );
     let _ = writeln!(
         md,
-        "| model | map | spheres | combine | decompose s | GPU ms | cells drawn | spheres/cell | \
-         mean vs spheres | max vs spheres | mean vs mesh | max vs mesh |"
+        "| model | map | spheres | combine | decompose s | GPU ms | update ms | cells drawn | \
+         spheres/cell | mean vs spheres | max vs spheres | mean vs mesh | max vs mesh |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in records {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {:.3} | {:.2} | {} | {:.1} | {:.4} | {:.4} | {:.4} | {:.4} |",
+            "| {} | {} | {} | {} | {:.3} | {:.2} | {:.2} | {} | {:.1} | {:.4} | {:.4} | {:.4} | {:.4} |",
             r.model,
             r.map,
             r.count,
             r.combine.name(),
             r.decompose_s,
             r.gpu_ms,
+            r.shadow_update_ms,
             r.cells_drawn,
             r.spheres_per_cell,
             r.mean_err_vs_spheres,

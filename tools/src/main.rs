@@ -17,6 +17,7 @@ use std::time::Instant;
 
 mod assets;
 mod bench;
+mod bench_forward;
 mod capture_cmd;
 mod eval_ibl;
 mod eval_shadows;
@@ -110,6 +111,9 @@ enum FitCommand {
 enum BenchCommand {
     /// The capture pass against a copy kernel moving the same bytes.
     Capture(bench::BenchCaptureArgs),
+    /// The forward pass with IBL and sphere shadows against the same pass unlit, per sphere
+    /// count, with the shadow update's own time.
+    Forward(bench_forward::BenchForwardArgs),
     /// Every scaling curve (capture, cube size, sphere count, render size) with its baseline.
     All(bench::BenchAllArgs),
 }
@@ -365,6 +369,7 @@ fn main() {
         Command::Spheres(a) => spheres_cmd::run(a),
         Command::Capture(a) => capture_cmd::run(a),
         Command::Bench(BenchCommand::Capture(a)) => bench::run(a),
+        Command::Bench(BenchCommand::Forward(a)) => bench_forward::run(a),
         Command::Bench(BenchCommand::All(a)) => bench::run_all(a),
         Command::Profile(a) => profile::run(a),
         Command::Fit(FitCommand::SplitSum(a)) => fit_cmd::run(a),

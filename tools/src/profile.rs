@@ -107,7 +107,8 @@ pub fn stage_of(pass: &str) -> &'static str {
     match pass {
         "capture" => "capture",
         "cube MIP update" | "irradiance" | "GGX prefilter" => "lighting",
-        "forward" => "forward",
+        // The forward pass's shadow factor, moved out of the pass into a texture (shadows.rs).
+        "forward" | "shadow update" => "forward",
         _ => "other",
     }
 }
@@ -207,15 +208,7 @@ fn session(
     )?;
     let shadow_gpu = shadows
         .as_ref()
-        .map(|s| {
-            ShadowGpu::new(
-                ctx,
-                &s.layout,
-                lighting.env.size,
-                lighting.env.levels(),
-                &s.settings,
-            )
-        })
+        .map(|s| ShadowGpu::new(ctx, &s.layout, lighting, &s.settings))
         .transpose()?;
     let mut shadow_gpu = gpu::guard(ctx, shadow_gpu);
     let mut slots = gpu::guard(ctx, Vec::new());

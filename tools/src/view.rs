@@ -648,15 +648,7 @@ fn rebuild_scene(
     )?;
     g.shadow = setup
         .as_ref()
-        .map(|s| {
-            ShadowGpu::new(
-                &g.ctx,
-                &s.layout,
-                g.lighting.env.size,
-                g.lighting.env.levels(),
-                &s.settings,
-            )
-        })
+        .map(|s| ShadowGpu::new(&g.ctx, &s.layout, &g.lighting, &s.settings))
         .transpose()?;
     g.scene_spheres = setup.map(|s| s.layout.spheres).unwrap_or_default();
     rebuild_pass(g, model, show)

@@ -114,6 +114,48 @@ fn bad_inputs_give_one_clear_line_and_exit_code_1() {
     );
 }
 
+#[test]
+fn bench_forward_writes_its_records_as_json() {
+    let json =
+        std::env::temp_dir().join(format!("arlight-bench-forward-{}.json", std::process::id()));
+    run_clean(
+        arlight()
+            .args([
+                "bench",
+                "forward",
+                "--spheres",
+                "0,4",
+                "--width",
+                "160",
+                "--height",
+                "120",
+            ])
+            .args(["--runs", "1", "--json"])
+            .arg(&json),
+        "bench forward failed",
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let _ = std::fs::remove_file(&json);
+    assert!(v["device"].as_str().is_some_and(|d| !d.is_empty()), "{v}");
+    let records = v["records"].as_array().unwrap();
+    assert_eq!(records.len(), 2, "{v}");
+    for (r, spheres) in records.iter().zip([0, 4]) {
+        let num = |k: &str| {
+            r[k].as_f64()
+                .unwrap_or_else(|| panic!("{k} missing in {r}"))
+        };
+        assert_eq!(num("spheres"), f64::from(spheres));
+        assert!(num("forward_ms") > 0.0 && num("unlit_ms") > 0.0, "{r}");
+        assert!(
+            (num("ratio") - num("forward_ms") / num("unlit_ms")).abs() < 1e-9,
+            "{r}"
+        );
+        // No catcher, no update; with spheres, an update in every timed frame.
+        assert_eq!(num("shadow_update_ms") > 0.0, spheres > 0, "{r}");
+    }
+}
+
 /// The number printed after `label` in `text`.
 fn number_after(text: &str, label: &str) -> f64 {
     let at = text
@@ -269,6 +311,8 @@ fn profile_trace_holds_every_pass_of_every_frame() {
         "cube MIP update",
         "irradiance",
         "GGX prefilter",
+        // Every frame changes the lighting, so every frame rewrites the shadow texture.
+        "shadow update",
         "forward",
         "readback",
     ];
@@ -353,7 +397,7 @@ fn profile_trace_holds_every_pass_of_every_frame() {
         let entry = listed.iter().find(|e| e["name"] == p).unwrap();
         let stage = match p {
             "capture" => "capture",
-            "forward" => "forward",
+            "forward" | "shadow update" => "forward",
             "readback" => "other",
             _ => "lighting",
         };

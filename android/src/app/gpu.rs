@@ -296,6 +296,7 @@ fn record_section(stage: Stage) -> Option<&'static std::ffi::CStr> {
     match stage {
         Stage::Capture => Some(c"arlight: record capture"),
         Stage::Lighting => Some(c"arlight: record lighting update"),
+        Stage::Shadows => Some(c"arlight: record shadow update"),
         Stage::Forward => Some(c"arlight: record forward"),
         Stage::Readback => Some(c"arlight: record readback"),
         Stage::Done => None,
@@ -307,6 +308,7 @@ fn record_span(stage: Stage) -> &'static str {
     match stage {
         Stage::Capture => "record capture",
         Stage::Lighting => "record lighting update",
+        Stage::Shadows => "record shadow update",
         Stage::Forward => "record forward",
         Stage::Readback => "record readback",
         Stage::Done => "",
@@ -337,11 +339,5 @@ fn sphere_shadows(
         &LuminanceBound::UNKNOWN,
         &settings,
     )?;
-    ShadowGpu::new(
-        ctx,
-        &layout,
-        lighting.env.size,
-        lighting.env.levels(),
-        &settings,
-    )
+    ShadowGpu::new(ctx, &layout, lighting, &settings)
 }
