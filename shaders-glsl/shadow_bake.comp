@@ -2,9 +2,10 @@
 #extension GL_GOOGLE_include_directive : require
 // The shadow update (shadows.rs, `record_shadow_update`): shadow_scene.glsl's ground_shadow at the
 // centre of every texel of the ground shadow texture, which spans the layout's region. The forward
-// pass's shadow catcher (background_shadow.frag) then shades with one bilinear fetch of it, so a frame costs
-// the same at 1 sphere as at 256; this pass runs only when the spheres, their placement or the
-// lighting change.
+// pass's shadow catcher (background_shadow.frag) then shades with one bilinear fetch of it, so a
+// frame costs the same at 1 sphere as at 256; this pass runs only when the spheres, their
+// placement or the lighting change (a band of rows per frame while it catches up with a lighting
+// change).
 #define SHADOW_SET 0
 #define SHADOW_SPHERES_BINDING 2
 #define SHADOW_CELLS_BINDING 3
@@ -16,10 +17,12 @@ layout(set = 0, binding = 1) uniform samplerCube irradiance_cube;
 // F in every channel: RGBA16F is the smallest format Vulkan guarantees both as a storage image
 // and as linearly filtered (spec 34.3, mandatory format support); R16F needs an optional feature.
 layout(set = 0, binding = 4, rgba16f) uniform writeonly image2D shadow_texture;
+// The band of rows this dispatch writes starts here (a lighting change is spread over frames).
+layout(push_constant) uniform Push { uint first_row; } pc;
 
 void main() {
     ivec2 size = imageSize(shadow_texture);
-    ivec2 t = ivec2(gl_GlobalInvocationID.xy);
+    ivec2 t = ivec2(gl_GlobalInvocationID.xy + uvec2(0u, pc.first_row));
     if (any(greaterThanEqual(t, size))) return;
     float l_hemi = shadow_luminance(textureLod(irradiance_cube, vec3(0.0, 1.0, 0.0), 0.0).rgb);
     vec3 p = vec3(shadow_texel_centre(t, size), shadow_data.params.x).xzy;

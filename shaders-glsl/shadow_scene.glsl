@@ -20,7 +20,8 @@
 // Header, then the spheres (centre xyz, radius w). std430 twin: shadows::ShadowHeader.
 layout(std430, set = SHADOW_SET, binding = SHADOW_SPHERES_BINDING) readonly buffer ShadowSpheres {
     vec4 region;   // ground region: x, z of its min corner (xy), of its max corner (zw)
-    uvec4 counts;  // cells along x, cells along z, sphere count, combination (0 product, 1 pairwise)
+    uvec4 counts;  // cells along x, cells along z, sphere count, combination (0 product, 1 pairwise,
+                   // 2 cone)
     vec4 params;   // ground height, MIP level bias, level-0 texel solid angle, highest MIP level
     vec4 warp;     // the shadow texture's map of the ground: centre x, z, scale k, half-width Q
     vec4 spheres[];
@@ -76,11 +77,14 @@ vec2 shadow_uv(vec3 p) {
 // The MIP level of the environment whose texel solid angle matches a cap of sin^2 alpha = s2:
 // solid angle 2 pi (1 - cos alpha) = 2 pi s2 / (1 + cos alpha); level k texels have 4^k times the
 // level-0 solid angle.
-float shadow_cap_lod(float s2) {
-    float cos_a = sqrt(max(1.0 - s2, 0.0));
-    float omega = 2.0 * SHADOW_PI * s2 / (1.0 + cos_a);
+float shadow_lod_of(float omega) {
     float lod = 0.5 * log2(max(omega / shadow_data.params.z, 1e-30)) + shadow_data.params.y;
     return clamp(lod, 0.0, shadow_data.params.w);
+}
+
+float shadow_cap_lod(float s2) {
+    float cos_a = sqrt(max(1.0 - s2, 0.0));
+    return shadow_lod_of(2.0 * SHADOW_PI * s2 / (1.0 + cos_a));
 }
 
 // Lens (intersection) area of two planar discs of radii a and b, centres c apart: the small-cap
@@ -173,6 +177,120 @@ float ground_shadow_pairwise(vec3 p, uint first, uint count, samplerCube environ
     return clamp(1.0 - blocked, 0.0, 1.0) * rest;
 }
 
+// Directions per cap of the cap radiance (shadow_cap_radiance).
+#define SHADOW_CAP_SAMPLES 8
+
+// The cosine-weighted mean luminance over the cap around unit `a` with 1 - cos alpha =
+// `one_minus_cos`, clipped to the upper hemisphere: SHADOW_CAP_SAMPLES directions spread uniformly
+// in solid angle (stratified in cos theta, a golden-angle spiral in azimuth), each an environment
+// lookup at the MIP level of its share of the cap, weighted by w.y. The cap-centre lookup when no
+// sample is above the horizon.
+float shadow_cap_radiance(vec3 a, float one_minus_cos, samplerCube environment) {
+    vec3 t1 = cross(vec3(0.0, 1.0, 0.0), a);
+    float l1 = length(t1);
+    t1 = l1 > 1e-4 ? t1 / l1 : vec3(1.0, 0.0, 0.0);
+    vec3 t2 = cross(a, t1);
+    float omega = 2.0 * SHADOW_PI * one_minus_cos;
+    float lod = shadow_lod_of(omega / float(SHADOW_CAP_SAMPLES));
+    float num = 0.0, den = 0.0;
+    for (uint k = 0u; k < uint(SHADOW_CAP_SAMPLES); ++k) {
+        float cos_t = 1.0 - (float(k) + 0.5) / float(SHADOW_CAP_SAMPLES) * one_minus_cos;
+        float sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
+        float phi = float(k) * 2.39996323;
+        vec3 w = cos_t * a + sin_t * (cos(phi) * t1 + sin(phi) * t2);
+        if (w.y <= 0.0) continue;
+        num += shadow_luminance(textureLod(environment, w, lod).rgb) * w.y;
+        den += w.y;
+    }
+    if (den > 0.0) return num / den;
+    return shadow_luminance(textureLod(environment, a, shadow_lod_of(omega)).rgb);
+}
+
+// Directions of the cone-sampled union.
+#define SHADOW_CONE_SAMPLES 128
+
+// The cone-sampled union (shadows.rs `Combine::Cone`): eq. (4)'s blocked radiance summed over the
+// caps, sum_i occ_i L_i (occ_i the exact clipped cosine integral, L_i the cone-filtered cap
+// radiance), times the share of it that the union keeps once overlaps are counted once,
+//     R = integral over the union of L cos / integral of N L cos   (N: caps holding a direction),
+// estimated on SHADOW_CONE_SAMPLES directions spread uniformly in solid angle over the narrowest
+// cone around the caps' mean direction that holds them all. R is 1
+// for disjoint caps whatever their size, so a lone cap is exactly eq. (4); caps too small to hold a
+// sample leave R to the others. Every listed sphere takes part: the cost is (spheres + samples) ×
+// samples tests, no sphere pairs.
+float ground_shadow_cone(vec3 p, uint first, uint count, samplerCube environment, float l_hemi) {
+    // The sampling cone: around the occ-weighted mean of the caps' directions, wide enough to
+    // hold every cap (at most the whole sphere of directions).
+    vec3 sum = vec3(0.0);
+    for (uint i = 0u; i < count; ++i) {
+        vec4 s = shadow_data.spheres[shadow_cells.cell_data[first + i]];
+        float occ = cap_cosine_clipped(p, s.xyz, s.w);
+        if (occ > 0.0) sum += occ * normalize(s.xyz - p);
+    }
+    if (!(dot(sum, sum) > 0.0)) return 1.0;
+    vec3 axis = normalize(sum);
+    float theta = 0.0;
+    for (uint i = 0u; i < count; ++i) {
+        vec4 s = shadow_data.spheres[shadow_cells.cell_data[first + i]];
+        vec3 v = s.xyz - p;
+        float d = length(v);
+        if (d <= s.w) return 0.0; // inside a sphere: every ray is blocked
+        float a = acos(clamp(dot(v / d, axis), -1.0, 1.0)) + asin(s.w / d);
+        if (cap_cosine_clipped(p, s.xyz, s.w) > 0.0) theta = max(theta, a);
+    }
+    theta = min(theta, SHADOW_PI);
+    float one_minus_cos = 2.0 * sin(0.5 * theta) * sin(0.5 * theta);
+    vec3 t1 = cross(vec3(0.0, 0.0, 1.0), axis);
+    float l1 = length(t1);
+    t1 = l1 > 1e-4 ? t1 / l1 : vec3(1.0, 0.0, 0.0);
+    vec3 t2 = cross(axis, t1);
+    float lod = shadow_lod_of(2.0 * SHADOW_PI * one_minus_cos / float(SHADOW_CONE_SAMPLES));
+    // The sample directions w_k and g_k = L(w_k) cos(w_k), 0 below the horizon.
+    vec3 w[SHADOW_CONE_SAMPLES];
+    float g[SHADOW_CONE_SAMPLES];
+    const float golden = 2.39996323;
+    for (uint k = 0u; k < uint(SHADOW_CONE_SAMPLES); ++k) {
+        float cos_t = 1.0 - (float(k) + 0.5) / float(SHADOW_CONE_SAMPLES) * one_minus_cos;
+        float sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
+        float phi = float(k) * golden;
+        w[k] = cos_t * axis + sin_t * (cos(phi) * t1 + sin(phi) * t2);
+        g[k] = w[k].y > 0.0 ? shadow_luminance(textureLod(environment, w[k], lod).rgb) * w[k].y : 0.0;
+    }
+    // Per sample, the product of (1 - m_i) over the caps, m_i its soft membership in cap i: 1
+    // well inside, 0 well outside, linear across a band of the samples' spacing around the edge,
+    // so that F varies continuously with p (a hard test would make it step as samples cross edges).
+    float outside[SHADOW_CONE_SAMPLES];
+    for (uint k = 0u; k < uint(SHADOW_CONE_SAMPLES); ++k) outside[k] = 1.0;
+    float spacing = sqrt(2.0 * SHADOW_PI * one_minus_cos / float(SHADOW_CONE_SAMPLES));
+    float counted = 0.0; // sum over the samples of g times the caps holding it
+    float blocked = 0.0; // sum of occ_i L_i
+    for (uint i = 0u; i < count; ++i) {
+        vec4 s = shadow_data.spheres[shadow_cells.cell_data[first + i]];
+        vec3 v = s.xyz - p;
+        float d2 = dot(v, v);
+        if (d2 <= s.w * s.w) return 0.0; // inside a sphere: every ray is blocked
+        float occ = cap_cosine_clipped(p, s.xyz, s.w);
+        if (occ <= 0.0) continue;
+        float s2 = min(s.w * s.w / d2, 1.0);
+        vec3 dir = v * inversesqrt(d2);
+        float cos_a = sqrt(max(1.0 - s2, 0.0));
+        blocked += occ * shadow_cap_radiance(dir, s2 / (1.0 + cos_a), environment);
+        // Angular distance inside the edge ~ (w.dir - cos alpha) / sin alpha.
+        float band = 1.0 / (max(sqrt(s2), 1e-6) * spacing);
+        for (uint k = 0u; k < uint(SHADOW_CONE_SAMPLES); ++k) {
+            float m = clamp(0.5 + (dot(w[k], dir) - cos_a) * band, 0.0, 1.0);
+            counted += g[k] * m;
+            outside[k] *= 1.0 - m;
+        }
+    }
+    float united = 0.0;
+    for (uint k = 0u; k < uint(SHADOW_CONE_SAMPLES); ++k) united += g[k] * (1.0 - outside[k]);
+    float share = counted > 0.0 ? united / counted : 1.0;
+    blocked *= share;
+    if (blocked >= l_hemi) return 0.0;
+    return clamp(1.0 - blocked / l_hemi, 0.0, 1.0);
+}
+
 // F at ground point p (y = ground height) from the spheres of its cell. `environment` is the
 // captured cube with its MIP chain, `l_hemi` the luminance of the irradiance at +Y.
 float ground_shadow(vec3 p, samplerCube environment, float l_hemi) {
@@ -180,6 +298,8 @@ float ground_shadow(vec3 p, samplerCube environment, float l_hemi) {
     if (cell < 0 || !(l_hemi > 0.0)) return 1.0;
     uint first = shadow_cells.cell_data[2 * cell];
     uint count = shadow_cells.cell_data[2 * cell + 1];
+    if (shadow_data.counts.w == 2u)
+        return ground_shadow_cone(p, first, count, environment, l_hemi);
     return shadow_data.counts.w == 1u
         ? ground_shadow_pairwise(p, first, count, environment, l_hemi)
         : ground_shadow_product(p, first, count, environment, l_hemi);

@@ -26,7 +26,7 @@ pub struct ForwardDraw<'a> {
 
 /// What one frame records. Stages without their inputs are skipped: no capture without a
 /// `Capture` (or without a submitted camera frame), no lighting work when no face changed, no
-/// shadow update unless `ShadowGpu::needs_update`, no forward pass without a `ForwardDraw`, no
+/// shadow update unless `ShadowGpu::schedule` asks for one, no forward pass without a `ForwardDraw`, no
 /// readback without a buffer.
 pub struct FrameWork<'a> {
     pub capture: Option<&'a mut Capture>,
@@ -87,11 +87,13 @@ pub fn record_frame(
     on_stage(Stage::Lighting);
     convolve::record_lighting_update(ctx, cmd, lighting, changed, ts);
     if let Some(mut f) = forward {
-        if let Some(s) = f.shadows.as_deref_mut().filter(|s| s.needs_update(changed)) {
-            on_stage(Stage::Shadows);
-            ts.pass(ctx, cmd, "shadow update", || {
-                shadows::record_shadow_update(ctx, cmd, s)
-            });
+        if let Some(s) = f.shadows.as_deref_mut() {
+            if let Some(rows) = s.schedule(changed) {
+                on_stage(Stage::Shadows);
+                ts.pass(ctx, cmd, "shadow update", || {
+                    shadows::record_shadow_update(ctx, cmd, s, rows)
+                });
+            }
         }
         on_stage(Stage::Forward);
         ts.pass(ctx, cmd, "forward", || {

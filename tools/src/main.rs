@@ -185,6 +185,7 @@ pub(crate) enum SessionPath {
 pub(crate) enum CombineArg {
     Product,
     Pairwise,
+    Cone,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -329,6 +330,7 @@ pub(crate) fn shadow_setup(
         combine: match combine {
             CombineArg::Product => Combine::Product,
             CombineArg::Pairwise => Combine::Pairwise,
+            CombineArg::Cone => Combine::Cone,
         },
         ..Default::default()
     };

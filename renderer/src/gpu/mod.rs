@@ -431,10 +431,6 @@ pub mod state {
         S::from_raw(S::COMPUTE_SHADER.as_raw() | S::FRAGMENT_SHADER.as_raw()),
         A::SHADER_READ,
     );
-    /// An image about to be rewritten whole after compute or fragment shaders sampled it: its
-    /// contents are discarded (old layout UNDEFINED), yet the stages wait for those reads
-    /// (a write-after-read hazard needs only the execution dependency, spec 7.1).
-    pub const SAMPLED_DISCARDED: (L, S, A) = (L::UNDEFINED, SAMPLED.1, A::empty());
     pub const TRANSFER_DST: (L, S, A) = (L::TRANSFER_DST_OPTIMAL, S::TRANSFER, A::TRANSFER_WRITE);
     pub const TRANSFER_SRC: (L, S, A) = (L::TRANSFER_SRC_OPTIMAL, S::TRANSFER, A::TRANSFER_READ);
 }
