@@ -19,8 +19,10 @@
 //! 8-bit step at mid-grey). The grid covers the union of the spheres' reach, and so does the
 //! ground shadow texture ([`texture_warp`]); beyond it F = 1.
 
+#[cfg(feature = "lab")]
 use crate::context::Context;
 use crate::envmap::Equirect;
+#[cfg(feature = "lab")]
 use crate::gpu;
 use crate::spheres::Sphere;
 use anyhow::{bail, Result};

@@ -268,7 +268,7 @@ pub fn run(args: EvalShadowsArgs) -> Result<()> {
                             shadow_gpu_ms(&ctx, &lighting, &model, &sh, &args)?;
                         let (ms, xs) = mean_max(&f, &truth_spheres);
                         let (mm, xm) = mean_max(&f, &truth_mesh);
-                        if combine == Combine::Pairwise && *count == image_count {
+                        if combine == ShadowSettings::default().combine && *count == image_count {
                             let base = args
                                 .docs
                                 .join("shadows")
@@ -307,7 +307,8 @@ pub fn run(args: EvalShadowsArgs) -> Result<()> {
                     let r = &records[records.len() - 1];
                     eprintln!(
                         "[{done}/{total}] {model_name} {map_name} {count:>3} spheres: \
-                         pairwise |F−F_mesh| {:.4} mean, GPU {:.2} ms ({:.0} s so far)",
+                         {} |F−F_mesh| {:.4} mean, GPU {:.2} ms ({:.0} s so far)",
+                        r.combine.name(),
                         r.mean_err_vs_mesh,
                         r.gpu_ms,
                         t_start.elapsed().as_secs_f64()
@@ -444,10 +445,12 @@ fn write_outputs(
     let _ = writeln!(
         md,
         "\n![speed against error](shadows_speed_error.svg)\n\nImage triplets \
-         (`shadows/<model>_<map>_{image_count}_triplet.png`): ours (pairwise), the mesh truth, and \
-         1 − 4|difference| (white = equal), each F as grey (sRGB-encoded), far edge of the grid at \
-         the top. `shadows/<model>_fig3_{image_count}.png` puts one model's shadow under each map \
-         side by side, as the seed's Fig. 3 does: the shadow's shape follows the light."
+         (`shadows/<model>_<map>_{image_count}_triplet.png`): ours (the default combination, \
+         {}), the mesh truth, and 1 − 4|difference| (white = equal), each F as grey \
+         (sRGB-encoded), far edge of the grid at the top. `shadows/<model>_fig3_{image_count}.png` \
+         puts one model's shadow under each map side by side, as the seed's Fig. 3 does: the \
+         shadow's shape follows the light.",
+        ShadowSettings::default().combine.name()
     );
     std::fs::write(args.docs.join("SHADOW_EVAL.md"), md)?;
     println!(

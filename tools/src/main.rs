@@ -341,7 +341,7 @@ pub(crate) fn shadow_setup(
         &settings,
     )?;
     println!(
-        "shadow: {} spheres ({:.2} s), {} of {} ground cells drawn, {:.1} spheres per cell",
+        "shadow: {} spheres ({:.2} s), {} of {} ground cells list a sphere, {:.1} spheres per cell",
         spheres.len(),
         t0.elapsed().as_secs_f64(),
         layout.active_cells(),

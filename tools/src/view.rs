@@ -431,37 +431,21 @@ impl App {
         } else {
             None
         };
-        // The swapchain image is written once it is acquired; `rendered` lets the present go.
-        let acquired = (g.acquired, vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT);
-        g.slot.submit(ctx, &[acquired], &[g.rendered])?;
-        let swapchains = [sc.handle];
-        let indices = [index];
-        let waits = [g.rendered];
-        let present = vk::PresentInfoKHR::default()
-            .wait_semaphores(&waits)
-            .swapchains(&swapchains)
-            .image_indices(&indices);
-        let presented = unsafe { sc.loader.queue_present(ctx.queue, &present) };
-        match presented {
-            Ok(false) if !suboptimal => {}
-            Ok(_) | Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
-                g.slot.wait(&g.ctx, FRAME_TIMEOUT_NS)?;
-                drop_swapchain(g);
-            }
-            Err(e) => bail!("presenting failed: {e}"),
-        }
-        self.presented += 1;
+        let bytes = (4 * extent.width * extent.height) as usize;
+        let read = submit_and_present(g, index, suboptimal, shot.as_ref(), bytes);
+        // On every path, once its frame is done (gpu::destroy waits for the device).
         if let Some(buffer) = shot {
-            g.slot.wait(&g.ctx, FRAME_TIMEOUT_NS)?;
+            gpu::destroy(&g.ctx, buffer);
+        }
+        let read = read?;
+        self.presented += 1;
+        if let Some(bytes) = read {
             let path = if self.screenshot_now {
                 PathBuf::from(format!("arlight_view_{}.png", self.presented))
             } else {
                 self.args.screenshot.clone().unwrap()
             };
-            let bytes =
-                gpu::read_buffer::<u8>(&buffer, (4 * extent.width * extent.height) as usize);
-            gpu::destroy(&g.ctx, buffer);
-            let rgba: Vec<u8> = bytes?
+            let rgba: Vec<u8> = bytes
                 .chunks_exact(4)
                 .flat_map(|p| [p[2], p[1], p[0], 255])
                 .collect();
@@ -503,6 +487,44 @@ impl App {
 
 /// The render camera: the phone's pose and field of view, from the start pose's eye 1.2 m from
 /// the object (3-DoF: the phone turns in place).
+/// Submits the recorded frame and presents swapchain image `index`; with `shot` (the screenshot's
+/// readback buffer), waits for the frame and returns the buffer's first `bytes` bytes.
+fn submit_and_present(
+    g: &mut Gpu,
+    index: u32,
+    suboptimal: bool,
+    shot: Option<&gpu::Buffer>,
+    bytes: usize,
+) -> Result<Option<Vec<u8>>> {
+    let ctx = &g.ctx;
+    let sc = g.swapchain.as_ref().unwrap();
+    // The swapchain image is written once it is acquired; `rendered` lets the present go.
+    let acquired = (g.acquired, vk::PipelineStageFlags::COLOR_ATTACHMENT_OUTPUT);
+    g.slot.submit(ctx, &[acquired], &[g.rendered])?;
+    let swapchains = [sc.handle];
+    let indices = [index];
+    let waits = [g.rendered];
+    let present = vk::PresentInfoKHR::default()
+        .wait_semaphores(&waits)
+        .swapchains(&swapchains)
+        .image_indices(&indices);
+    // SAFETY: the image was acquired for this frame and `rendered` is signalled by its submission.
+    let presented = unsafe { sc.loader.queue_present(ctx.queue, &present) };
+    match presented {
+        Ok(false) if !suboptimal => {}
+        Ok(_) | Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
+            g.slot.wait(&g.ctx, FRAME_TIMEOUT_NS)?;
+            drop_swapchain(g);
+        }
+        Err(e) => bail!("presenting failed: {e}"),
+    }
+    let Some(buffer) = shot else {
+        return Ok(None);
+    };
+    g.slot.wait(&g.ctx, FRAME_TIMEOUT_NS)?;
+    Ok(Some(gpu::read_buffer::<u8>(buffer, bytes)?))
+}
+
 pub fn view_camera(cam: &capture::FrameCamera) -> Camera {
     let start_fwd = capture::world_from_panotools(0.0, START_PITCH, 0.0) * DVec3::Z;
     crate::session::phone_view(-1.2 * start_fwd, cam)
