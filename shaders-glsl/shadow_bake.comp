@@ -17,13 +17,14 @@ layout(set = 0, binding = 1) uniform samplerCube irradiance_cube;
 // F in every channel: RGBA16F is the smallest format Vulkan guarantees both as a storage image
 // and as linearly filtered (spec 34.3, mandatory format support); R16F needs an optional feature.
 layout(set = 0, binding = 4, rgba16f) uniform writeonly image2D shadow_texture;
-// The band of rows this dispatch writes starts here (a lighting change is spread over frames).
-layout(push_constant) uniform Push { uint first_row; } pc;
+// The band of rows this dispatch writes, [first_row, end_row) (a lighting change is spread over
+// frames; the workgroups past the band's end write nothing).
+layout(push_constant) uniform Push { uint first_row; uint end_row; } pc;
 
 void main() {
     ivec2 size = imageSize(shadow_texture);
     ivec2 t = ivec2(gl_GlobalInvocationID.xy + uvec2(0u, pc.first_row));
-    if (any(greaterThanEqual(t, size))) return;
+    if (any(greaterThanEqual(t, size)) || uint(t.y) >= pc.end_row) return;
     float l_hemi = shadow_luminance(textureLod(irradiance_cube, vec3(0.0, 1.0, 0.0), 0.0).rgb);
     vec3 p = vec3(shadow_texel_centre(t, size), shadow_data.params.x).xzy;
     imageStore(shadow_texture, t, vec4(ground_shadow(p, environment, l_hemi)));

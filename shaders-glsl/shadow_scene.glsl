@@ -177,6 +177,25 @@ float ground_shadow_pairwise(vec3 p, uint first, uint count, samplerCube environ
     return clamp(1.0 - blocked, 0.0, 1.0) * rest;
 }
 
+// A unit frame (t1, t2) orthogonal to unit `axis`, t1 along reference x axis (any unit vector
+// when they are parallel).
+void shadow_frame(vec3 axis, vec3 reference, out vec3 t1, out vec3 t2) {
+    t1 = cross(reference, axis);
+    float l1 = length(t1);
+    t1 = l1 > 1e-4 ? t1 / l1 : vec3(1.0, 0.0, 0.0);
+    t2 = cross(axis, t1);
+}
+
+// Direction k of n spread uniformly in solid angle over the cap around `axis` with
+// 1 - cos alpha = `one_minus_cos` (frame t1, t2): stratified in cos theta, a golden-angle spiral
+// in azimuth.
+vec3 shadow_spiral(vec3 axis, vec3 t1, vec3 t2, float one_minus_cos, uint k, uint n) {
+    float cos_t = 1.0 - (float(k) + 0.5) / float(n) * one_minus_cos;
+    float sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
+    float phi = float(k) * 2.39996323;
+    return cos_t * axis + sin_t * (cos(phi) * t1 + sin(phi) * t2);
+}
+
 // Directions per cap of the cap radiance (shadow_cap_radiance).
 #define SHADOW_CAP_SAMPLES 8
 
@@ -186,18 +205,13 @@ float ground_shadow_pairwise(vec3 p, uint first, uint count, samplerCube environ
 // lookup at the MIP level of its share of the cap, weighted by w.y. The cap-centre lookup when no
 // sample is above the horizon.
 float shadow_cap_radiance(vec3 a, float one_minus_cos, samplerCube environment) {
-    vec3 t1 = cross(vec3(0.0, 1.0, 0.0), a);
-    float l1 = length(t1);
-    t1 = l1 > 1e-4 ? t1 / l1 : vec3(1.0, 0.0, 0.0);
-    vec3 t2 = cross(a, t1);
+    vec3 t1, t2;
+    shadow_frame(a, vec3(0.0, 1.0, 0.0), t1, t2);
     float omega = 2.0 * SHADOW_PI * one_minus_cos;
     float lod = shadow_lod_of(omega / float(SHADOW_CAP_SAMPLES));
     float num = 0.0, den = 0.0;
     for (uint k = 0u; k < uint(SHADOW_CAP_SAMPLES); ++k) {
-        float cos_t = 1.0 - (float(k) + 0.5) / float(SHADOW_CAP_SAMPLES) * one_minus_cos;
-        float sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
-        float phi = float(k) * 2.39996323;
-        vec3 w = cos_t * a + sin_t * (cos(phi) * t1 + sin(phi) * t2);
+        vec3 w = shadow_spiral(a, t1, t2, one_minus_cos, k, uint(SHADOW_CAP_SAMPLES));
         if (w.y <= 0.0) continue;
         num += shadow_luminance(textureLod(environment, w, lod).rgb) * w.y;
         den += w.y;
@@ -210,13 +224,13 @@ float shadow_cap_radiance(vec3 a, float one_minus_cos, samplerCube environment) 
 #define SHADOW_CONE_SAMPLES 128
 
 // The cone-sampled union (shadows.rs `Combine::Cone`): eq. (4)'s blocked radiance summed over the
-// caps, sum_i occ_i L_i (occ_i the exact clipped cosine integral, L_i the cone-filtered cap
-// radiance), times the share of it that the union keeps once overlaps are counted once,
+// caps, sum_i occ_i L_i (occ_i the exact clipped cosine integral, L_i the cosine-weighted cap
+// radiance of shadow_cap_radiance), times the share of it that the union keeps once overlaps are counted once,
 //     R = integral over the union of L cos / integral of N L cos   (N: caps holding a direction),
 // estimated on SHADOW_CONE_SAMPLES directions spread uniformly in solid angle over the narrowest
-// cone around the caps' mean direction that holds them all. R is 1
-// for disjoint caps whatever their size, so a lone cap is exactly eq. (4); caps too small to hold a
-// sample leave R to the others. Every listed sphere takes part: the cost is (spheres + samples) ×
+// cone around the caps' mean direction that holds them all. R is 1 for disjoint caps whatever
+// their size, so a lone cap is eq. (4) with the cosine-weighted cap radiance; caps too small to
+// hold a sample leave R to the others. Every listed sphere takes part: the cost is (spheres + samples) ×
 // samples tests, no sphere pairs.
 float ground_shadow_cone(vec3 p, uint first, uint count, samplerCube environment, float l_hemi) {
     // The sampling cone: around the occ-weighted mean of the caps' directions, wide enough to
@@ -240,20 +254,14 @@ float ground_shadow_cone(vec3 p, uint first, uint count, samplerCube environment
     }
     theta = min(theta, SHADOW_PI);
     float one_minus_cos = 2.0 * sin(0.5 * theta) * sin(0.5 * theta);
-    vec3 t1 = cross(vec3(0.0, 0.0, 1.0), axis);
-    float l1 = length(t1);
-    t1 = l1 > 1e-4 ? t1 / l1 : vec3(1.0, 0.0, 0.0);
-    vec3 t2 = cross(axis, t1);
+    vec3 t1, t2;
+    shadow_frame(axis, vec3(0.0, 0.0, 1.0), t1, t2);
     float lod = shadow_lod_of(2.0 * SHADOW_PI * one_minus_cos / float(SHADOW_CONE_SAMPLES));
     // The sample directions w_k and g_k = L(w_k) cos(w_k), 0 below the horizon.
     vec3 w[SHADOW_CONE_SAMPLES];
     float g[SHADOW_CONE_SAMPLES];
-    const float golden = 2.39996323;
     for (uint k = 0u; k < uint(SHADOW_CONE_SAMPLES); ++k) {
-        float cos_t = 1.0 - (float(k) + 0.5) / float(SHADOW_CONE_SAMPLES) * one_minus_cos;
-        float sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
-        float phi = float(k) * golden;
-        w[k] = cos_t * axis + sin_t * (cos(phi) * t1 + sin(phi) * t2);
+        w[k] = shadow_spiral(axis, t1, t2, one_minus_cos, k, uint(SHADOW_CONE_SAMPLES));
         g[k] = w[k].y > 0.0 ? shadow_luminance(textureLod(environment, w[k], lod).rgb) * w[k].y : 0.0;
     }
     // Per sample, the product of (1 - m_i) over the caps, m_i its soft membership in cap i: 1
@@ -267,8 +275,7 @@ float ground_shadow_cone(vec3 p, uint first, uint count, samplerCube environment
     for (uint i = 0u; i < count; ++i) {
         vec4 s = shadow_data.spheres[shadow_cells.cell_data[first + i]];
         vec3 v = s.xyz - p;
-        float d2 = dot(v, v);
-        if (d2 <= s.w * s.w) return 0.0; // inside a sphere: every ray is blocked
+        float d2 = dot(v, v); // > r^2: a point inside a sphere returned 0 above
         float occ = cap_cosine_clipped(p, s.xyz, s.w);
         if (occ <= 0.0) continue;
         float s2 = min(s.w * s.w / d2, 1.0);

@@ -673,18 +673,18 @@ pub fn record_forward(
         }
         // The background after the opaque object (early depth rejects what the object hides),
         // with the ground's shadow when there is one.
-        if let Some(set) = shadow {
-            d.cmd_bind_descriptor_sets(
-                cmd,
-                vk::PipelineBindPoint::GRAPHICS,
-                pass.pipeline_layout,
-                2,
-                &[set],
-                &[],
-            );
-        }
         let background = match shadow {
-            Some(_) => pass.shadowed_background_pipeline,
+            Some(set) => {
+                d.cmd_bind_descriptor_sets(
+                    cmd,
+                    vk::PipelineBindPoint::GRAPHICS,
+                    pass.pipeline_layout,
+                    2,
+                    &[set],
+                    &[],
+                );
+                pass.shadowed_background_pipeline
+            }
             None => pass.background_pipeline,
         };
         d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, background);

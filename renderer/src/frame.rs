@@ -26,8 +26,8 @@ pub struct ForwardDraw<'a> {
 
 /// What one frame records. Stages without their inputs are skipped: no capture without a
 /// `Capture` (or without a submitted camera frame), no lighting work when no face changed, no
-/// shadow update unless `ShadowGpu::schedule` asks for one, no forward pass without a `ForwardDraw`, no
-/// readback without a buffer.
+/// shadow update unless `ShadowGpu::schedule` asks for one, no forward pass without a
+/// `ForwardDraw`, no readback without a buffer.
 pub struct FrameWork<'a> {
     pub capture: Option<&'a mut Capture>,
     pub lighting: &'a Lighting,

@@ -263,7 +263,7 @@ pub struct ShadowLayout {
 }
 
 impl ShadowLayout {
-    /// Cells that list at least one sphere (those drawn).
+    /// Cells that list at least one sphere.
     pub fn active_cells(&self) -> usize {
         self.cells.iter().filter(|c| !c.is_empty()).count()
     }

@@ -12,7 +12,6 @@ use renderer::forward::{Camera, OutputFormat};
 use renderer::model::load_model;
 use renderer::render::{self, FrameSettings, Shadows};
 use renderer::shadow_reference::{self as sref, Bvh, Occluder};
-use renderer::shadows::GroundValue::{Direct, Textured};
 use renderer::shadows::{self, Combine, LuminanceBound, ShadowSettings};
 use renderer::spheres::{self, Sphere, SphereRule};
 
@@ -66,16 +65,14 @@ fn bunny_shadow_against_ray_traced_truth() {
                 ..Default::default()
             };
             let layout = shadows::layout_shadows(&spheres, 0.0, &bound, &settings)?;
-            out.push(shadows::ground_factors(
-                ctx, &lighting, &layout, &settings, &points, Textured,
-            )?);
+            out.push(
+                shadows::ground_factors(ctx, &lighting, &layout, &settings, &points)?.textured,
+            );
         }
         // More spheres: the cone-sampled union must follow the mesh better, not worse.
         let settings = ShadowSettings::default();
         let layout = shadows::layout_shadows(&spheres_100, 0.0, &bound, &settings)?;
-        out.push(shadows::ground_factors(
-            ctx, &lighting, &layout, &settings, &points, Textured,
-        )?);
+        out.push(shadows::ground_factors(ctx, &lighting, &layout, &settings, &points)?.textured);
         renderer::gpu::destroy(ctx, lighting);
         Ok(out)
     });
@@ -154,8 +151,8 @@ fn culling_changes_f_by_at_most_epsilon() {
         let (lighting, _) = render::prepare_lighting(ctx, &courtyard, Some(64), small_ibl())?;
         let la = shadows::layout_shadows(&spheres, 0.0, &bound, &culled)?;
         let lb = shadows::layout_shadows(&spheres, 0.0, &bound, &everything)?;
-        let a = shadows::ground_factors(ctx, &lighting, &la, &culled, &points, Direct)?;
-        let b = shadows::ground_factors(ctx, &lighting, &lb, &everything, &points, Direct)?;
+        let a = shadows::ground_factors(ctx, &lighting, &la, &culled, &points)?.direct;
+        let b = shadows::ground_factors(ctx, &lighting, &lb, &everything, &points)?.direct;
         renderer::gpu::destroy(ctx, lighting);
         Ok((a, b, la, lb))
     });
@@ -218,10 +215,10 @@ fn hard_cases_of_the_scene() {
     let truth = sref::shadow_grid(&white, &points, Occluder::Spheres(&spheres));
     let (f_white, f_black, black_layout) = with_gpu(|ctx| {
         let (lw, _) = render::prepare_lighting(ctx, &white, Some(32), small_ibl())?;
-        let fw = shadows::ground_factors(ctx, &lw, &layout, &settings, &points, Direct)?;
+        let fw = shadows::ground_factors(ctx, &lw, &layout, &settings, &points)?.direct;
         renderer::gpu::destroy(ctx, lw);
         let (lb, _) = render::prepare_lighting(ctx, &black, Some(32), small_ibl())?;
-        let fb = shadows::ground_factors(ctx, &lb, &layout, &settings, &points, Textured)?;
+        let fb = shadows::ground_factors(ctx, &lb, &layout, &settings, &points)?.textured;
         renderer::gpu::destroy(ctx, lb);
         let black_layout = shadows::layout_shadows(
             &spheres,
@@ -302,8 +299,10 @@ fn ground_pixels(camera: Camera, spheres: &[Sphere]) -> Vec<(f64, f64, f64)> {
             }
         }
         let pts: Vec<DVec3> = hits.iter().map(|h| h.1).collect();
-        let direct = shadows::ground_factors(ctx, &lighting, &layout, &settings, &pts, Direct)?;
-        let tex = shadows::ground_factors(ctx, &lighting, &layout, &settings, &pts, Textured)?;
+        let shadows::GroundFactors {
+            direct,
+            textured: tex,
+        } = shadows::ground_factors(ctx, &lighting, &layout, &settings, &pts)?;
         renderer::gpu::destroy(ctx, lighting);
         Ok(hits
             .iter()
@@ -388,8 +387,10 @@ fn shadow_texture_against_f_at_the_point() {
                     DVec3::new(x0 + u * (x1 - x0), 0.0, z0 + v * (z1 - z0))
                 })
                 .collect();
-            let d = shadows::ground_factors(ctx, &lighting, &layout, &settings, &points, Direct)?;
-            let t = shadows::ground_factors(ctx, &lighting, &layout, &settings, &points, Textured)?;
+            let shadows::GroundFactors {
+                direct: d,
+                textured: t,
+            } = shadows::ground_factors(ctx, &lighting, &layout, &settings, &points)?;
             let (mean, max) = stats(&d, &t);
             let w = shadows::texture_warp(&layout, &settings);
             // F jumps to 0 across the circle where a sphere cuts the ground (inside it every
@@ -556,7 +557,8 @@ fn hard_scenes_against_the_ray_traced_spheres() {
         let truth = sref::shadow_grid(&map, &points, Occluder::Spheres(&spheres));
         let f = with_gpu(|ctx| {
             let (lighting, _) = render::prepare_lighting(ctx, &map, Some(128), small_ibl())?;
-            let f = shadows::ground_factors(ctx, &lighting, &layout, &settings, &points, Textured);
+            let f = shadows::ground_factors(ctx, &lighting, &layout, &settings, &points)
+                .map(|g| g.textured);
             renderer::gpu::destroy(ctx, lighting);
             f
         });

@@ -59,8 +59,9 @@ pub struct Record {
     pub shadow_update_ms: f64,
 }
 
-/// The shadow setup of `count` spheres of `model` under `eq` (the decomposition of `arlight
-/// render`: 20 000 surface samples, seed 1, the inset rule).
+/// The shadow setup of `count` spheres of `model` under `eq`: 20 000 surface samples, seed 1, the
+/// inset rule, the ground at y = 0 (`arlight render`'s `shadow_setup` takes 50 000 samples and
+/// the model's lowest point).
 pub fn shadows_for(model: &Model, eq: &Equirect, count: usize) -> Result<Shadows> {
     let d = spheres::decompose(
         model,

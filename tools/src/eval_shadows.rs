@@ -21,7 +21,7 @@ use renderer::forward::OutputFormat;
 use renderer::model::{self, Model};
 use renderer::render::{self, FrameSettings, Lighting, Shadows};
 use renderer::shadow_reference::{self as sref, Bvh, Occluder};
-use renderer::shadows::{self, Combine, GroundValue, LuminanceBound, ShadowSettings};
+use renderer::shadows::{self, Combine, LuminanceBound, ShadowSettings};
 use renderer::spheres::{self, SphereRule};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -252,14 +252,9 @@ pub fn run(args: EvalShadowsArgs) -> Result<()> {
                             ..Default::default()
                         };
                         let layout = shadows::layout_shadows(spheres, 0.0, &bound, &settings)?;
-                        let f = shadows::ground_factors(
-                            &ctx,
-                            &lighting,
-                            &layout,
-                            &settings,
-                            &points,
-                            GroundValue::Textured,
-                        )?;
+                        let f =
+                            shadows::ground_factors(&ctx, &lighting, &layout, &settings, &points)?
+                                .textured;
                         let sh = Shadows {
                             layout: layout.clone(),
                             settings,

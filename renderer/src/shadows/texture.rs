@@ -31,13 +31,6 @@ pub struct ShadowWarp {
 }
 
 impl ShadowWarp {
-    /// The texture coordinate q of ground point (x, z), as `shadow_uv` before its affine step.
-    pub fn q(&self, x: f64, z: f64) -> [f64; 2] {
-        let r = [x - self.centre[0], z - self.centre[1]];
-        let m = r[0].abs().max(r[1].abs());
-        [r[0] / (self.k + m), r[1] / (self.k + m)]
-    }
-
     /// The ground length that one texel spans at Chebyshev distance `m` from the centre.
     pub fn texel_at(&self, m: f64) -> f64 {
         2.0 * self.q_max / f64::from(self.texels) * (self.k + m).powi(2) / self.k
@@ -320,6 +313,7 @@ impl ShadowGpu {
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct UpdatePush {
     first_row: u32,
+    end_row: u32,
 }
 
 /// Records the shadow update of `rows` (from `ShadowGpu::schedule`): F of their texels from the
@@ -342,6 +336,7 @@ pub fn record_shadow_update(
     gpu::image_barrier(ctx, cmd, t, range, old, state::COMPUTE_WRITE);
     let push = UpdatePush {
         first_row: rows.start,
+        end_row: rows.end,
     };
     let (set, n) = (shadows.update_set, shadows.warp.texels);
     shadows
@@ -414,17 +409,16 @@ pub fn probe_ground(
     )
 }
 
-/// What [`ground_factors`] evaluates.
+/// F at ground `points` for `layout` (uploaded for the call, then freed), both ways at once:
+/// `direct`, `ground_shadow` at the point itself (what the shadow update stores per texel), and
+/// `textured`, the ground shadow texture's bilinear fetch (what the forward pass shades with).
 #[cfg(feature = "lab")]
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum GroundValue {
-    /// `ground_shadow` at the point itself (what the shadow update stores per texel).
-    Direct,
-    /// The ground shadow texture's bilinear fetch (what the forward pass shades with).
-    Textured,
+pub struct GroundFactors {
+    pub direct: Vec<f64>,
+    pub textured: Vec<f64>,
 }
 
-/// F at ground `points` for `layout` (uploaded for the call, then freed).
+/// [`GroundFactors`] of `points`.
 #[cfg(feature = "lab")]
 pub fn ground_factors(
     ctx: &Context,
@@ -432,17 +426,12 @@ pub fn ground_factors(
     layout: &ShadowLayout,
     settings: &ShadowSettings,
     points: &[DVec3],
-    value: GroundValue,
-) -> Result<Vec<f64>> {
+) -> Result<GroundFactors> {
     let mut g = gpu::guard(ctx, ShadowGpu::new(ctx, layout, lighting, settings)?);
     let pts: Vec<[f32; 3]> = points.iter().map(|p| p.as_vec3().into()).collect();
     let r = probe_ground(ctx, lighting, &mut g, &pts)?;
-    Ok(r.iter()
-        .map(|r| {
-            f64::from(match value {
-                GroundValue::Direct => r.f,
-                GroundValue::Textured => r.textured,
-            })
-        })
-        .collect())
+    Ok(GroundFactors {
+        direct: r.iter().map(|r| f64::from(r.f)).collect(),
+        textured: r.iter().map(|r| f64::from(r.textured)).collect(),
+    })
 }
