@@ -9,6 +9,7 @@
 #define SHADOW_SET 0
 #define SHADOW_SPHERES_BINDING 2
 #define SHADOW_CELLS_BINDING 3
+#define SHADOW_LIGHTS_BINDING 5
 #include "shadow_scene.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;

@@ -7,6 +7,7 @@
 #define SHADOW_SET 0
 #define SHADOW_SPHERES_BINDING 2
 #define SHADOW_CELLS_BINDING 3
+#define SHADOW_LIGHTS_BINDING 5
 #include "shadow_scene.glsl"
 
 layout(local_size_x = 64) in;
@@ -15,8 +16,8 @@ layout(set = 0, binding = 1) uniform samplerCube irradiance_cube;
 // Query: ground point (xyz). Result: F (x), the cell's sphere count (y), L(H^2) (z), the shadow
 // texture's F (w).
 layout(set = 0, binding = 4) uniform sampler2D shadow_texture;
-layout(std430, set = 0, binding = 5) readonly buffer Queries { vec4 queries[]; };
-layout(std430, set = 0, binding = 6) writeonly buffer Results { vec4 results[]; };
+layout(std430, set = 0, binding = 6) readonly buffer Queries { vec4 queries[]; };
+layout(std430, set = 0, binding = 7) writeonly buffer Results { vec4 results[]; };
 layout(push_constant) uniform Push { uint count; } pc;
 
 void main() {

@@ -298,18 +298,92 @@ float ground_shadow_cone(vec3 p, uint first, uint count, samplerCube environment
     return clamp(1.0 - blocked / l_hemi, 0.0, 1.0);
 }
 
+#ifdef SHADOW_LIGHTS_BINDING
+#include "lights.glsl"
+// The lighting stage's dominant lights (convolve/lights.rs; a count of 0 when its diffuse method
+// extracts none): they are not in `environment`, which is then the residual they leave.
+layout(std430, set = SHADOW_SET, binding = SHADOW_LIGHTS_BINDING) readonly buffer ShadowLights {
+    LIGHTS_BLOCK
+} shadow_lights;
+
+// Directions per light of the lights' visibility.
+#define SHADOW_LIGHT_SAMPLES 32
+
+// What the spheres hide of the dominant lights at p, in the units of l_hemi (E/pi): per light,
+// its irradiance at +Y times the cosine-weighted share of its cap inside the union of the
+// spheres' caps, on SHADOW_LIGHT_SAMPLES directions spread over the light (the cone union's soft
+// membership, with a band no narrower than 0.3°, about the real sun's radius, for a light of no
+// extent). A sun is handled exactly instead of through whichever MIP texel the caps' lookups
+// happen to meet: its shadow is one solid shape with a penumbra as wide as the sun.
+float ground_shadow_lights(vec3 p, uint first, uint count) {
+    const vec3 up = vec3(0.0, 1.0, 0.0);
+    float hidden = 0.0;
+    uint lights = min(shadow_lights.count.x, MAX_LIGHTS);
+    for (uint l = 0u; l < lights; ++l) {
+        Light light = shadow_lights.light[l];
+        float e = shadow_luminance(light_irradiance(light, up));
+        if (!(e > 0.0)) continue;
+        vec3 axis = light.dir_solid_angle.xyz;
+        float one_minus_cos = clamp(light.dir_solid_angle.w / (2.0 * SHADOW_PI), 0.0, 1.0);
+        float light_radius = acos(1.0 - one_minus_cos);
+        float spacing = max(sqrt(light.dir_solid_angle.w / float(SHADOW_LIGHT_SAMPLES)), 5e-3);
+        vec3 t1, t2;
+        shadow_frame(axis, vec3(0.0, 0.0, 1.0), t1, t2);
+        float outside[SHADOW_LIGHT_SAMPLES];
+        for (uint k = 0u; k < uint(SHADOW_LIGHT_SAMPLES); ++k) outside[k] = 1.0;
+        bool any_cap = false;
+        for (uint i = 0u; i < count; ++i) {
+            vec4 s = shadow_data.spheres[shadow_cells.cell_data[first + i]];
+            vec3 v = s.xyz - p;
+            float d2 = dot(v, v);
+            float s2 = min(s.w * s.w / d2, 1.0);
+            vec3 dir = v * inversesqrt(d2);
+            float cap_radius = asin(sqrt(s2));
+            // Caps that miss the light (beyond both radii and the membership band) change nothing.
+            if (acos(clamp(dot(dir, axis), -1.0, 1.0)) > cap_radius + light_radius + spacing) continue;
+            any_cap = true;
+            float cos_a = sqrt(max(1.0 - s2, 0.0));
+            float band = 1.0 / (max(sqrt(s2), 1e-6) * spacing);
+            for (uint k = 0u; k < uint(SHADOW_LIGHT_SAMPLES); ++k) {
+                vec3 w = shadow_spiral(axis, t1, t2, one_minus_cos, k, uint(SHADOW_LIGHT_SAMPLES));
+                float m = clamp(0.5 + (dot(w, dir) - cos_a) * band, 0.0, 1.0);
+                outside[k] *= 1.0 - m;
+            }
+        }
+        if (!any_cap) continue;
+        float num = 0.0, den = 0.0;
+        for (uint k = 0u; k < uint(SHADOW_LIGHT_SAMPLES); ++k) {
+            vec3 w = shadow_spiral(axis, t1, t2, one_minus_cos, k, uint(SHADOW_LIGHT_SAMPLES));
+            float c = max(w.y, 0.0);
+            num += c * (1.0 - outside[k]);
+            den += c;
+        }
+        if (den > 0.0) hidden += e * num / den;
+    }
+    return hidden;
+}
+#endif
+
 // F at ground point p (y = ground height) from the spheres of its cell. `environment` is the
-// captured cube with its MIP chain, `l_hemi` the luminance of the irradiance at +Y.
+// captured cube with its MIP chain (or, with dominant lights, the residual they leave), `l_hemi`
+// the luminance of the irradiance at +Y (lights included).
 float ground_shadow(vec3 p, samplerCube environment, float l_hemi) {
     int cell = shadow_cell(p);
     if (cell < 0 || !(l_hemi > 0.0)) return 1.0;
     uint first = shadow_cells.cell_data[2 * cell];
     uint count = shadow_cells.cell_data[2 * cell + 1];
-    if (shadow_data.counts.w == 2u)
-        return ground_shadow_cone(p, first, count, environment, l_hemi);
-    return shadow_data.counts.w == 1u
-        ? ground_shadow_pairwise(p, first, count, environment, l_hemi)
-        : ground_shadow_product(p, first, count, environment, l_hemi);
+    float f;
+    if (shadow_data.counts.w == 2u) {
+        f = ground_shadow_cone(p, first, count, environment, l_hemi);
+    } else {
+        f = shadow_data.counts.w == 1u
+            ? ground_shadow_pairwise(p, first, count, environment, l_hemi)
+            : ground_shadow_product(p, first, count, environment, l_hemi);
+    }
+#ifdef SHADOW_LIGHTS_BINDING
+    f -= ground_shadow_lights(p, first, count) / l_hemi;
+#endif
+    return clamp(f, 0.0, 1.0);
 }
 
 #endif

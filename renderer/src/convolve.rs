@@ -27,6 +27,11 @@ pub enum Diffuse {
     /// evaluated into the irradiance cube (sh_project.comp). `hanning` > 0: Hanning window of that
     /// width against ringing (Sloan 2008, "Stupid Spherical Harmonics Tricks"); 0: none.
     Sh9 { hanning: f32 },
+    /// The dominant lights, shaded exactly, plus the rest: its smooth part (SH bands 0-2, 4)
+    /// exactly, what that leaves by a coarse sum (convolve/lights.rs). Writes an irradiance cube
+    /// of at least LIGHTS_IRRADIANCE_SIZE² (the compose is cheap per texel, and a 32² cube's
+    /// interpolation of a bright light's lobe was most of the error: 0.47% RMS of 0.82% on night).
+    Lights(LightSettings),
 }
 
 /// Hanning window factors for bands 0..2: (1 + cos(pi l / w)) / 2 for l < w, 0 beyond; w <= 0: none.
@@ -99,7 +104,7 @@ pub enum SplitSum {
 impl Default for IblDesc {
     fn default() -> Self {
         IblDesc {
-            diffuse: Diffuse::BruteForce,
+            diffuse: Diffuse::Lights(LightSettings::DEFAULT),
             irradiance_size: 32,
             irradiance_source_size: 64,
             specular_size: 128,
@@ -116,12 +121,13 @@ impl Default for IblDesc {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Quality {
     /// SH9: a 9-coefficient reduction, 2.4 ms on lavapipe, but 12% mean RMS irradiance error over
-    /// the nine real maps (39% on sunrise): for environments that change every frame.
+    /// the nine real maps (39% on sunrise).
     Low,
-    /// Brute force over a 32² source level: 0.69% mean RMS (2.4% worst map) at a quarter of
-    /// `High`'s cost (326 ms against 1329 ms on lavapipe).
+    /// Brute force over a 32² source level: 0.69% mean RMS (2.4% worst map), 326 ms on lavapipe;
+    /// slower and less accurate than `High`, kept as the baseline it was.
     Medium,
-    /// Brute force over a 64² source level: 0.31% mean RMS, 1.0% on the worst map (the default).
+    /// Dominant lights plus the residual (the default): within 0.5% RMS on every real map at
+    /// about 1/40 of the 64² brute force's time (18-19 ms against ~800 ms on lavapipe).
     High,
 }
 
@@ -134,6 +140,7 @@ impl IblDesc {
                 ..d
             },
             Quality::Medium => IblDesc {
+                diffuse: Diffuse::BruteForce,
                 irradiance_source_size: 32,
                 ..d
             },
@@ -188,6 +195,7 @@ enum IrradianceDispatch {
     BruteForce(Convolution),
     AllFaces(vk::DescriptorSet, AllFacesPush),
     Sh9(Box<ShPath>),
+    Lights(Box<LightsPath>),
 }
 
 #[repr(C)]
@@ -203,6 +211,9 @@ enum SpecularLevel {
     Sampled(vk::DescriptorSet, PrefilterPush),
     BruteForce(Convolution),
 }
+
+/// The smallest irradiance cube of `Diffuse::Lights`.
+pub const LIGHTS_IRRADIANCE_SIZE: u32 = 64;
 
 /// Perceptual roughness from which a specular level is a brute-force sum rather than importance
 /// sampled: the lobe is then wide enough (alpha >= 0.09) for a source level of <= 64^2 texels.
@@ -269,6 +280,9 @@ impl Ibl {
             _ => None,
         };
         let mut desc = desc;
+        if let Diffuse::Lights(_) = desc.diffuse {
+            desc.irradiance_size = desc.irradiance_size.max(LIGHTS_IRRADIANCE_SIZE);
+        }
         desc.irradiance_source_size = desc.irradiance_source_size.min(env.size);
         desc.specular_size = desc.specular_size.min(env.size);
         desc.specular_levels = desc
@@ -306,6 +320,9 @@ impl Ibl {
         };
         // Source sizes of every brute-force dispatch, and one texel table for each.
         let mut sources = vec![desc.irradiance_source_size];
+        if let Diffuse::Lights(_) = desc.diffuse {
+            sources.push(lights::light_sizes(env.size).1);
+        }
         for level in 1..levels {
             let r = roughness_of(level);
             if r >= BRUTE_FORCE_MIN_ROUGHNESS {
@@ -444,6 +461,19 @@ impl Ibl {
                     push,
                 }))
             }
+            Diffuse::Lights(settings) => {
+                let residual = lights::light_sizes(env.size).1;
+                IrradianceDispatch::Lights(Box::new(LightsPath::new(
+                    ctx,
+                    env,
+                    settings,
+                    &convolve_kernel,
+                    &table,
+                    offsets[&residual],
+                    *sampler,
+                    (*irradiance_view, desc.irradiance_size),
+                )?))
+            }
         };
         let irradiance_dispatch = gpu::guard(ctx, irradiance_dispatch);
         let mut specular_views = gpu::guard(ctx, Vec::new());
@@ -507,6 +537,36 @@ impl Ibl {
         }
     }
 
+    /// The dominant lights' buffer (a uvec4 whose x is the count, then MAX_LIGHTS `GpuLight`s),
+    /// when the diffuse method extracts them.
+    pub fn lights(&self) -> Option<&Buffer> {
+        match &self.irradiance_dispatch {
+            IrradianceDispatch::Lights(p) => Some(&p.lights),
+            _ => None,
+        }
+    }
+
+    /// The residual the dominant lights leave, a LIGHT_RESIDUAL_SIZE² environment with its MIP
+    /// chain (SAMPLED after an update), when the diffuse method extracts them.
+    pub fn light_residual(&self) -> Option<&Environment> {
+        match &self.irradiance_dispatch {
+            IrradianceDispatch::Lights(p) => Some(&p.residual),
+            _ => None,
+        }
+    }
+
+    /// The lights of the last update, read on the host (after a submission that has finished).
+    pub fn read_lights(&self) -> Result<Option<Vec<GpuLight>>> {
+        let Some(buffer) = self.lights() else {
+            return Ok(None);
+        };
+        let words = gpu::read_buffer::<[u32; 4]>(buffer, 1 + 2 * MAX_LIGHTS as usize)?;
+        let count = (words[0][0] as usize).min(MAX_LIGHTS as usize);
+        let lights: &[GpuLight] = bytemuck::cast_slice(&words[1..]);
+        debug_assert_eq!(LIGHTS_BUFFER_BYTES, 16 * (1 + 2 * MAX_LIGHTS as u64 + 18));
+        Ok(Some(lights[..count].to_vec()))
+    }
+
     /// The largest LOD of the specular cube: roughness 1 samples it.
     pub fn specular_max_lod(&self) -> f32 {
         (self.desc.specular_levels - 1) as f32
@@ -530,6 +590,7 @@ impl Destroy for IrradianceDispatch {
                 p.partials.destroy(ctx);
                 p.coefficients.destroy(ctx);
             }
+            IrradianceDispatch::Lights(p) => p.destroy(ctx),
         }
     }
 }
@@ -641,6 +702,7 @@ pub fn record_irradiance(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
             p.kernel
                 .dispatch(ctx, cmd, p.set, &evaluate, [6 * n * n, 1, 1]);
         }
+        IrradianceDispatch::Lights(p) => p.record(ctx, cmd, &ibl.convolve_kernel),
     }
     gpu::image_barrier(
         ctx,
@@ -716,7 +778,11 @@ pub fn record_lighting_update(
 }
 
 pub mod dfg;
+mod lights;
 pub mod split_sum;
+use crate::shaders::config::MAX_LIGHTS;
+use lights::LightsPath;
+pub use lights::{light_sizes, GpuLight, LightSettings, LIGHTS_BUFFER_BYTES};
 // The GPU harness of the lab: the forward pass's IBL lookup and the all-faces sum at given
 // directions, for the tests and `arlight eval` (not linked by the Android app).
 #[cfg(feature = "lab")]

@@ -1,10 +1,11 @@
 //! Dominant lights: the bright, compact part of an environment taken out as a few lights (flux,
 //! mean direction, solid angle), each shaded as a uniform disc — a spherical cap — whose
 //! clamped-cosine integral is exact, horizon clipping included; what is left is smooth enough for
-//! a coarse sum. Float64 (this file, lab) first: the extraction and the cap irradiance that the
-//! GPU passes will reproduce.
+//! a coarse sum. Float64 (this file, lab): `extract` on any texels, and `extract_blocks`, the twin
+//! of the convolve stage's GPU passes (`Diffuse::Lights`, dominant_lights.comp), step for step.
 
 use crate::color::luminance;
+use crate::directions;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -141,6 +142,199 @@ pub fn extract(texels: &mut [Texel], settings: &ExtractSettings) -> Vec<Light> {
         });
     }
     lights
+}
+
+impl From<crate::convolve::LightSettings> for ExtractSettings {
+    fn from(s: crate::convolve::LightSettings) -> Self {
+        ExtractSettings {
+            threshold: s.threshold as f64,
+            max_lights: s.max_lights as usize,
+            cluster_radius: (s.cluster_radius_deg as f64).to_radians(),
+            min_share: s.min_share as f64,
+        }
+    }
+}
+
+/// What `extract_blocks` leaves: the lights, the residual radiance at `residual_size`² faces, and
+/// the residual's projection on the SH bands 0-2 and 4 (`sh`, radiance coefficients).
+#[derive(Clone, Debug)]
+pub struct BlockSplit {
+    pub lights: Vec<Light>,
+    pub residual: Vec<DVec3>,
+    pub residual_size: usize,
+    pub sh: [DVec3; 18],
+}
+
+/// Bands 0-2 and 4 at unit `d`, lights.glsl's `light_sh_basis` order.
+fn sh18(d: DVec3) -> [f64; 18] {
+    let (a, b) = (crate::sh::sh9_basis(d), crate::sh::sh_band4_basis(d));
+    std::array::from_fn(|k| if k < 9 { a[k] } else { b[k - 9] })
+}
+
+/// Â_l/π of coefficient k of `sh18`.
+fn sh18_factor(k: usize) -> f64 {
+    match k {
+        0 => 1.0,
+        1..=3 => 2.0 / 3.0,
+        4..=8 => 0.25,
+        _ => crate::sh::A4_OVER_PI,
+    }
+}
+
+impl BlockSplit {
+    /// E(n)/π as the GPU method computes it, without its cube's interpolation: the smooth part
+    /// through each band's clamped-cosine factor, the rest of the residual summed texel by
+    /// texel (exact solid angles, as convolve_cube.comp), the lights' exact cap integrals.
+    pub fn irradiance(&self, n: DVec3) -> DVec3 {
+        let r = self.residual_size;
+        let y = sh18(n);
+        let mut e = DVec3::ZERO;
+        for (k, (c, yk)) in self.sh.iter().zip(y).enumerate() {
+            e += *c * (sh18_factor(k) * yk);
+        }
+        let mut rest = DVec3::ZERO;
+        for (k, l) in self.residual.iter().enumerate() {
+            let (face, i, j) = (k / (r * r), k % r, (k / r) % r);
+            let d = directions::cube_texel_dir(face, r, i, j);
+            let yd = sh18(d);
+            let smooth: DVec3 = (0..18).map(|m| self.sh[m] * yd[m]).sum();
+            rest +=
+                (*l - smooth) * (n.dot(d).max(0.0) * directions::cube_texel_solid_angle(r, i, j));
+        }
+        e + rest / PI + self.lights.iter().map(|l| l.irradiance(n)).sum::<DVec3>()
+    }
+}
+
+/// One block of `extract_blocks`: the texels under one residual texel.
+#[derive(Clone, Copy, Default)]
+struct Block {
+    clamped: DVec3,
+    omega: f64,
+    excess: DVec3,
+    peak: f64,
+    peak_dir: DVec3,
+    moment: DVec3,
+    weight: f64,
+    centroid: DVec3,
+}
+
+/// The float64 twin of dominant_lights.comp, on the `n`² cube level `texels` (6·n² radiances,
+/// face-major, row-major). Each residual texel's block of (n / residual_size)² texels: texels
+/// above τ = threshold × the mean luminance are cut down to τ (hue kept) and their excess
+/// recorded (flux, luminance-weighted direction sum, brightest texel). Then, brightest first, the
+/// untaken block with the brightest texel seeds a light and every untaken block with excess
+/// whose mean direction lies within `cluster_radius` of that texel joins it, until `max_lights`,
+/// no excess, or a light under `min_share` of the map's flux. The residual is each block's
+/// clamped flux plus its excess where no light took it, per solid angle, and `sh` its projection
+/// (each block's flux at the residual texel's centre).
+pub fn extract_blocks(
+    texels: &[DVec3],
+    n: usize,
+    residual_size: usize,
+    settings: &ExtractSettings,
+) -> BlockSplit {
+    let r = residual_size;
+    let b = n / r;
+    let mut total = 0.0;
+    for (k, l) in texels.iter().enumerate() {
+        total += luminance(*l) * directions::cube_texel_solid_angle(n, k % n, (k / n) % n);
+    }
+    let tau = settings.threshold * total / (4.0 * PI);
+    let mut blocks = vec![Block::default(); 6 * r * r];
+    for (k, block) in blocks.iter_mut().enumerate() {
+        let (face, bx, by) = (k / (r * r), k % r, (k / r) % r);
+        for t in 0..b * b {
+            let (i, j) = (bx * b + t % b, by * b + t / b);
+            let l = texels[(face * n + j) * n + i];
+            let omega = directions::cube_texel_solid_angle(n, i, j);
+            let y = luminance(l);
+            block.omega += omega;
+            let d = directions::cube_texel_dir(face, n, i, j);
+            block.centroid += d * (y.min(tau) * omega);
+            if y > tau {
+                let cut = l * (tau / y);
+                block.clamped += cut * omega;
+                block.excess += (l - cut) * omega;
+                let w = (y - tau) * omega;
+                block.moment += d * w;
+                block.weight += w;
+                if y > block.peak {
+                    block.peak = y;
+                    block.peak_dir = d;
+                }
+            } else {
+                block.clamped += l * omega;
+            }
+        }
+    }
+    let mut owner = vec![0usize; blocks.len()];
+    let mut lights = Vec::new();
+    let cos_r = settings.cluster_radius.cos();
+    while lights.len()
+        < settings
+            .max_lights
+            .min(crate::shaders::config::MAX_LIGHTS as usize)
+    {
+        let Some(seed) = (0..blocks.len())
+            .filter(|&i| owner[i] == 0 && blocks[i].peak > 0.0)
+            .max_by(|&a, &b| blocks[a].peak.total_cmp(&blocks[b].peak).then(b.cmp(&a)))
+        else {
+            break;
+        };
+        let centre = blocks[seed].peak_dir;
+        let joins = |i: usize, owner: &[usize]| {
+            let x = &blocks[i];
+            owner[i] == 0
+                && x.peak > 0.0
+                && (i == seed || x.moment.normalize().dot(centre) >= cos_r)
+        };
+        let (mut flux, mut m, mut w) = (DVec3::ZERO, DVec3::ZERO, 0.0);
+        for (i, x) in blocks.iter().enumerate() {
+            if joins(i, &owner) {
+                flux += x.excess;
+                m += x.moment;
+                w += x.weight;
+            }
+        }
+        if luminance(flux) < settings.min_share * total {
+            break;
+        }
+        let members: Vec<usize> = (0..blocks.len()).filter(|&i| joins(i, &owner)).collect();
+        for i in members {
+            owner[i] = lights.len() + 1;
+        }
+        let mean = m / w;
+        lights.push(Light {
+            dir: mean.normalize(),
+            solid_angle: (4.0 * PI * (1.0 - mean.length())).clamp(0.0, 2.0 * PI),
+            flux,
+        });
+    }
+    let residual: Vec<DVec3> = blocks
+        .iter()
+        .zip(&owner)
+        .map(|(x, &o)| (x.clamped + if o == 0 { x.excess } else { DVec3::ZERO }) / x.omega)
+        .collect();
+    let mut sh = [DVec3::ZERO; 18];
+    for (k, ((l, x), &o)) in residual.iter().zip(&blocks).zip(&owner).enumerate() {
+        // At the block's luminance centroid (dominant_lights.comp says why).
+        let c = x.centroid + if o == 0 { x.moment } else { DVec3::ZERO };
+        let d = if c.length_squared() > 0.0 {
+            c.normalize()
+        } else {
+            directions::cube_texel_dir(k / (r * r), r, k % r, (k / r) % r)
+        };
+        let y = sh18(d);
+        for m in 0..18 {
+            sh[m] += *l * (x.omega * y[m]);
+        }
+    }
+    BlockSplit {
+        lights,
+        residual,
+        residual_size: r,
+        sh,
+    }
 }
 
 #[cfg(test)]

@@ -71,6 +71,29 @@ pub fn sh9_basis(d: DVec3) -> [f64; 9] {
     ]
 }
 
+/// The nine band-4 real SH functions at unit `d` (m = -4..4; the standard Cartesian forms):
+/// with bands 0-2 (`sh9_basis`) every band whose clamped-cosine factor is not 0 up to band 4
+/// (Â_3 = 0), what the dominant lights' residual is projected on (lights.glsl's twin).
+pub fn sh_band4_basis(d: DVec3) -> [f64; 9] {
+    let (x, y, z) = (d.x, d.y, d.z);
+    let pi = std::f64::consts::PI;
+    let (x2, y2, z2) = (x * x, y * y, z * z);
+    [
+        0.75 * (35.0 / pi).sqrt() * x * y * (x2 - y2),
+        0.75 * (35.0 / (2.0 * pi)).sqrt() * (3.0 * x2 - y2) * y * z,
+        0.75 * (5.0 / pi).sqrt() * x * y * (7.0 * z2 - 1.0),
+        0.75 * (5.0 / (2.0 * pi)).sqrt() * y * z * (7.0 * z2 - 3.0),
+        (3.0 / 16.0) * (1.0 / pi).sqrt() * (35.0 * z2 * z2 - 30.0 * z2 + 3.0),
+        0.75 * (5.0 / (2.0 * pi)).sqrt() * x * z * (7.0 * z2 - 3.0),
+        0.375 * (5.0 / pi).sqrt() * (x2 - y2) * (7.0 * z2 - 1.0),
+        0.75 * (35.0 / (2.0 * pi)).sqrt() * (x2 - 3.0 * y2) * x * z,
+        (3.0 / 16.0) * (35.0 / pi).sqrt() * (x2 * (x2 - 3.0 * y2) - y2 * (3.0 * x2 - y2)),
+    ]
+}
+
+/// Â_4/π: band 4's clamped-cosine factor (Ramamoorthi & Hanrahan 2001, eq. 8).
+pub const A4_OVER_PI: f64 = -1.0 / 24.0;
+
 fn to_sh9(acc: [DVec3; 9]) -> Sh9 {
     acc.map(|c| c.to_array())
 }

@@ -94,6 +94,7 @@ fn environment_and_convolve_free_everything_on_failure() {
             Diffuse::BruteForce,
             Diffuse::AllFaces { patches: 4 },
             Diffuse::Sh9 { hanning: 0.0 },
+            Diffuse::Lights(Default::default()),
         ] {
             let stage = format!("convolve ({diffuse:?})");
             fail_at_every_creation(ctx, &stage, |ctx| Ibl::new(ctx, &env, small_ibl(diffuse)));

@@ -6,7 +6,7 @@
 
 use arlight_tests::{shared_data, with_gpu};
 use glam::{DVec3, Vec3};
-use renderer::convolve::IblDesc;
+use renderer::convolve::{Diffuse, IblDesc};
 use renderer::envmap::{load_equirect, Equirect};
 use renderer::forward::{Camera, OutputFormat};
 use renderer::model::load_model;
@@ -555,16 +555,26 @@ fn hard_scenes_against_the_ray_traced_spheres() {
         let layout = shadows::layout_shadows(&spheres, 0.0, &bound, &settings).unwrap();
         let points: Vec<DVec3> = sref::ground_grid(0.8, 16);
         let truth = sref::shadow_grid(&map, &points, Occluder::Spheres(&spheres));
-        let f = with_gpu(|ctx| {
-            let (lighting, _) = render::prepare_lighting(ctx, &map, Some(128), small_ibl())?;
-            let f = shadows::ground_factors(ctx, &lighting, &layout, &settings, &points)
-                .map(|g| g.textured);
-            renderer::gpu::destroy(ctx, lighting);
-            f
-        });
+        // With the lighting stage's dominant lights (the default) and without (the caps see the
+        // whole environment, the sun through whichever MIP texel they meet).
+        let run = |diffuse: Diffuse| {
+            with_gpu(|ctx| {
+                let desc = IblDesc {
+                    diffuse,
+                    ..small_ibl()
+                };
+                let (lighting, _) = render::prepare_lighting(ctx, &map, Some(128), desc)?;
+                let f = shadows::ground_factors(ctx, &lighting, &layout, &settings, &points)
+                    .map(|g| g.textured);
+                renderer::gpu::destroy(ctx, lighting);
+                f
+            })
+        };
+        let f = run(Diffuse::Lights(Default::default()));
         let (mean, max) = stats(&f, &truth);
+        let (mean_caps, max_caps) = stats(&run(Diffuse::BruteForce), &truth);
         let darkest = truth.iter().cloned().fold(1.0, f64::min);
-        println!("{name}: |F − F_true| mean {mean:.4} max {max:.4} (darkest truth {darkest:.3})");
+        println!("{name}: |F − F_true| mean {mean:.4} max {max:.4}; without the lights {mean_caps:.4} / {max_caps:.4} (darkest truth {darkest:.3})");
         assert!(
             f.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)),
             "{name}"

@@ -254,7 +254,7 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
         &[32, 64, 128, 256, 512]
     };
     let mut csv = String::from(
-        "face,equirect_to_cube_ms,mip_ms,irradiance_brute_ms,irradiance_sh9_ms,prefilter_ms\n",
+        "face,equirect_to_cube_ms,mip_ms,irradiance_brute_ms,irradiance_sh9_ms,irradiance_lights_ms,prefilter_ms\n",
     );
     let mut conv_series = vec![
         Series {
@@ -263,6 +263,10 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
         },
         Series {
             name: "irradiance, SH9".into(),
+            points: Vec::new(),
+        },
+        Series {
+            name: "irradiance, dominant lights".into(),
             points: Vec::new(),
         },
         Series {
@@ -281,9 +285,13 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
             |t: &[(&'static str, f64)], n: &str| t.iter().find(|p| p.0 == n).map_or(0.0, |p| p.1);
         let mut brute = Vec::new();
         let mut sh = Vec::new();
+        let mut lit = Vec::new();
         for _ in 0..runs {
-            let (l, t) =
-                renderer::render::prepare_lighting(&ctx, &eq, Some(size), IblDesc::default())?;
+            let desc = IblDesc {
+                diffuse: Diffuse::BruteForce,
+                ..IblDesc::default()
+            };
+            let (l, t) = renderer::render::prepare_lighting(&ctx, &eq, Some(size), desc)?;
             gpu::destroy(&ctx, l);
             brute.push(t);
             let desc = IblDesc {
@@ -293,21 +301,32 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
             let (l, t) = renderer::render::prepare_lighting(&ctx, &eq, Some(size), desc)?;
             gpu::destroy(&ctx, l);
             sh.push(t);
+            let desc = IblDesc {
+                diffuse: Diffuse::Lights(Default::default()),
+                ..IblDesc::default()
+            };
+            let (l, t) = renderer::render::prepare_lighting(&ctx, &eq, Some(size), desc)?;
+            gpu::destroy(&ctx, l);
+            lit.push(t);
         }
         let m = |v: &[Vec<(&'static str, f64)>], n: &str| {
             median(v.iter().map(|t| pass(t, n)).collect())
         };
-        let (e2c, mip, irr, sh9, pre) = (
+        let (e2c, mip, irr, sh9, lights, pre) = (
             m(&brute, "equirect→cube"),
             m(&brute, "cube MIP chain"),
             m(&brute, "irradiance"),
             m(&sh, "irradiance"),
+            m(&lit, "irradiance"),
             m(&brute, "GGX prefilter"),
         );
         sh9_ms = sh9;
-        println!("  {size:>3}²: equirect→cube {e2c:.2}, MIP {mip:.2}, irradiance brute {irr:.2} / SH9 {sh9:.2}, prefilter {pre:.2} ms");
-        let _ = writeln!(csv, "{size},{e2c:.3},{mip:.3},{irr:.3},{sh9:.3},{pre:.3}");
-        for (s, v) in conv_series.iter_mut().zip([irr, sh9, pre, e2c]) {
+        println!("  {size:>3}²: equirect→cube {e2c:.2}, MIP {mip:.2}, irradiance brute {irr:.2} / SH9 {sh9:.2} / lights {lights:.2}, prefilter {pre:.2} ms");
+        let _ = writeln!(
+            csv,
+            "{size},{e2c:.3},{mip:.3},{irr:.3},{sh9:.3},{lights:.3},{pre:.3}"
+        );
+        for (s, v) in conv_series.iter_mut().zip([irr, sh9, lights, pre, e2c]) {
             s.points.push((f64::from(size), v.max(1e-3)));
         }
     }

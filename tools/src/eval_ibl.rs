@@ -238,6 +238,7 @@ fn evaluate_map(
                 "brute force",
                 format!("{src}² source"),
                 IblDesc {
+                    diffuse: Diffuse::BruteForce,
                     irradiance_source_size: src,
                     ..small
                 },
@@ -267,6 +268,15 @@ fn evaluate_map(
                 },
             ));
         }
+        diffuse_configs.push((
+            "dominant lights",
+            format!(
+                "≤{} lights + {}² residual",
+                convolve::LightSettings::default().max_lights,
+                convolve::light_sizes(env.size).1
+            ),
+            IblDesc { ..small },
+        ));
         let mut mcguire: Option<Vec<ProbeResult>> = None;
         for (method, setting, desc) in diffuse_configs {
             eprintln!("{map}: {method} {setting}");

@@ -147,7 +147,7 @@ pub fn run(args: ProfileArgs) -> Result<()> {
     }
     // Freed when this returns, on every path (after `session`'s frames are waited for).
     let env = gpu::guard(&ctx, Environment::new(&ctx, args.cube)?);
-    let ibl = Ibl::new(&ctx, &env, IblDesc::for_quality(Quality::Low))?;
+    let ibl = Ibl::new(&ctx, &env, IblDesc::for_quality(Quality::High))?;
     let env = env.keep();
     let mut lighting = gpu::guard(&ctx, Lighting { env, ibl });
     let cap = Capture::new(&ctx, &lighting.env, CaptureSettings::default())?;

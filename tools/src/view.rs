@@ -4,7 +4,7 @@
 //! runs, resolved into the swapchain image inside the pass (winit window, ash-window surface,
 //! FIFO present).
 //!
-//! Keys: 1–9 environment map (of `--env`), M diffuse method (brute force / all-faces / SH9),
+//! Keys: 1–9 environment map (of `--env`), M diffuse method (SH9 / all-faces / brute force / dominant lights),
 //! plus and minus double or halve the sphere count, S spheres shown (the seed's Fig. 1), C the
 //! captured cube behind the object instead of the camera frame, F freeze capture, P screenshot
 //! (PNG), Esc quit. The title bar shows the per-pass GPU times (read one frame later), the frame
@@ -123,16 +123,20 @@ struct App {
     screenshot_now: bool,
 }
 
-const DIFFUSE: [(&str, Diffuse); 3] = [
+const DIFFUSE: [(&str, Diffuse); 4] = [
     ("SH9", Diffuse::Sh9 { hanning: 0.0 }),
     ("all-faces", Diffuse::AllFaces { patches: 8 }),
     ("brute force", Diffuse::BruteForce),
+    (
+        "dominant lights",
+        Diffuse::Lights(renderer::convolve::LightSettings::DEFAULT),
+    ),
 ];
 
 fn ibl_desc(diffuse: usize) -> IblDesc {
     IblDesc {
         diffuse: DIFFUSE[diffuse].1,
-        ..IblDesc::for_quality(Quality::Low)
+        ..IblDesc::for_quality(Quality::High)
     }
 }
 
@@ -165,7 +169,7 @@ pub fn run(args: ViewArgs) -> Result<()> {
         show_cube: false,
         show_spheres: false,
         spheres,
-        diffuse: 0,
+        diffuse: 3,
         presented: 0,
         frame_index: 0,
         swapchains: 0,

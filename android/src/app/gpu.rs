@@ -23,8 +23,9 @@ use crate::scene::{ModelFrame, ViewMatrices, OBJECT_HEIGHT_M};
 
 /// Face size of the environment cube the camera fills.
 pub const ENV_FACE: u32 = 128;
-/// The convolution preset: SH9 for an environment that changes every frame (convolve::Quality).
-pub const QUALITY: Quality = Quality::Low;
+/// The convolution preset (convolve::Quality): dominant lights plus the residual, within 0.5% of
+/// the irradiance at a few percent of the frame; its lights also sharpen the sun's shadow.
+pub const QUALITY: Quality = Quality::High;
 /// Spheres the object is decomposed into for its shadow, and the surface samples they fit.
 const SPHERES: usize = 16;
 const SPHERE_SAMPLES: usize = 20_000;

@@ -571,3 +571,51 @@ fn sh9_error_against_reference_on_every_map() {
         println!("{line}");
     }
 }
+
+#[test]
+fn band_4_is_orthonormal_with_itself_and_bands_0_to_2() {
+    // A midpoint rule in (cos θ, φ): within 2e-4 here; a wrong constant is off by far more.
+    let (nt, np) = (400, 800);
+    let mut gram = [[0.0f64; 18]; 18];
+    for i in 0..nt {
+        let z = -1.0 + 2.0 * (i as f64 + 0.5) / nt as f64;
+        let r = (1.0 - z * z).sqrt();
+        for j in 0..np {
+            let phi = 2.0 * std::f64::consts::PI * (j as f64 + 0.5) / np as f64;
+            let d = glam::DVec3::new(r * phi.cos(), r * phi.sin(), z);
+            let y: Vec<f64> = sh9_basis(d).into_iter().chain(sh_band4_basis(d)).collect();
+            let w = 4.0 * std::f64::consts::PI / (nt * np) as f64;
+            for a in 0..18 {
+                for b in 0..18 {
+                    gram[a][b] += y[a] * y[b] * w;
+                }
+            }
+        }
+    }
+    for (a, row) in gram.iter().enumerate() {
+        for (b, g) in row.iter().enumerate() {
+            let want = if a == b { 1.0 } else { 0.0 };
+            assert!((g - want).abs() < 1e-3, "<Y{a}, Y{b}> = {g}");
+        }
+    }
+}
+
+#[test]
+fn band_4_irradiance_factor_matches_the_clamped_cosine() {
+    // ∫ max(0, cos θ) P4(cos θ) dω / ∫ P4² dω · (2l+1)/4π form: Â_l = 2π ∫_0^1 μ P_l(μ) dμ.
+    let p4 = |m: f64| (35.0 * m.powi(4) - 30.0 * m * m + 3.0) / 8.0;
+    let steps = 200_000;
+    let a4: f64 = (0..steps)
+        .map(|i| {
+            let m = (i as f64 + 0.5) / steps as f64;
+            m * p4(m)
+        })
+        .sum::<f64>()
+        * 2.0
+        * std::f64::consts::PI
+        / steps as f64;
+    assert!(
+        (a4 / std::f64::consts::PI - A4_OVER_PI).abs() < 1e-9,
+        "{a4}"
+    );
+}

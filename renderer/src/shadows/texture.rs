@@ -6,6 +6,7 @@
 use super::{Combine, ShadowLayout, ShadowSettings};
 use crate::context::Context;
 use crate::convolve::Lighting;
+use crate::convolve::LIGHTS_BUFFER_BYTES;
 use crate::environment::Faces;
 use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
 use anyhow::Result;
@@ -121,6 +122,8 @@ pub struct ShadowGpu {
     sampler: vk::Sampler,
     update: Kernel<UpdatePush>,
     update_set: vk::DescriptorSet,
+    /// A light count of 0, which the update reads when the lighting has no dominant lights.
+    no_lights: Buffer,
     /// How `texture` maps the ground, and its size ([`texture_warp`]).
     pub warp: ShadowWarp,
     /// Whether any cell lists a sphere; nothing is drawn otherwise.
@@ -138,6 +141,18 @@ pub struct ShadowGpu {
     set: Option<vk::DescriptorSet>,
 }
 
+/// What the caps of shadow_scene.glsl see: with dominant lights, the residual they leave (an
+/// environment of its own, with its MIP chain), whose lights `lights_bind` adds; without, the
+/// environment cube.
+fn cap_environment(lighting: &Lighting) -> &crate::environment::Environment {
+    lighting.ibl.light_residual().unwrap_or(&lighting.env)
+}
+
+/// The lighting's dominant lights, or `no_lights` (a count of 0) when it has none.
+fn lights_bind(lighting: &Lighting, no_lights: &Buffer) -> Bind {
+    Bind::StorageBuffer(lighting.ibl.lights().unwrap_or(no_lights).handle)
+}
+
 impl ShadowGpu {
     /// Uploads `layout` and makes its shadow texture and shadow update for `lighting`.
     pub fn new(
@@ -146,7 +161,8 @@ impl ShadowGpu {
         lighting: &Lighting,
         settings: &ShadowSettings,
     ) -> Result<ShadowGpu> {
-        let (env_size, env_levels) = (lighting.env.size, lighting.env.levels());
+        let caps = cap_environment(lighting);
+        let (env_size, env_levels) = (caps.size, caps.levels());
         let cell_count = layout.cells_x * layout.cells_z;
         let warp = texture_warp(layout, settings);
         let header = ShadowHeader {
@@ -217,18 +233,27 @@ impl ShadowGpu {
         )?;
         let sampler = gpu::guard(ctx, sampler);
         let update = gpu::guard(ctx, Kernel::new(ctx, &crate::shaders::SHADOW_BAKE_COMP)?);
+        let no_lights = gpu::create_buffer_with_data(
+            ctx,
+            &[0u32; (LIGHTS_BUFFER_BYTES / 4) as usize],
+            usage,
+            "no dominant lights",
+        )?;
+        let no_lights = gpu::guard(ctx, no_lights);
         let update_set = update.set(
             ctx,
             &[
-                Bind::Sampled(lighting.env.cube.view, lighting.env.sampler),
+                Bind::Sampled(caps.cube.view, caps.sampler),
                 Bind::Sampled(lighting.ibl.irradiance.view, lighting.ibl.sampler),
                 Bind::StorageBuffer(spheres.handle),
                 Bind::StorageBuffer(cells.handle),
                 Bind::StorageImage(texture.view),
+                lights_bind(lighting, &no_lights),
             ],
         )?;
         Ok(ShadowGpu {
             update_set,
+            no_lights: no_lights.keep(),
             update: update.keep(),
             sampler: sampler.keep(),
             texture: texture.keep(),
@@ -350,6 +375,7 @@ impl Destroy for ShadowGpu {
     unsafe fn destroy(self, ctx: &Context) {
         self.set.destroy(ctx);
         self.update_set.destroy(ctx);
+        self.no_lights.destroy(ctx);
         self.update.destroy(ctx);
         self.sampler.destroy(ctx);
         self.texture.destroy(ctx);
@@ -393,12 +419,14 @@ pub fn probe_ground(
     })?;
     let queries: Vec<[f32; 4]> = points.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
     let push = gpu::QueryCount::of(&queries);
+    let caps = cap_environment(lighting);
     let bound = [
-        Bind::Sampled(lighting.env.cube.view, lighting.env.sampler),
+        Bind::Sampled(caps.cube.view, caps.sampler),
         Bind::Sampled(lighting.ibl.irradiance.view, lighting.ibl.sampler),
         Bind::StorageBuffer(shadows.spheres.handle),
         Bind::StorageBuffer(shadows.cells.handle),
         Bind::Sampled(shadows.texture.view, shadows.sampler),
+        lights_bind(lighting, &shadows.no_lights),
     ];
     gpu::run_queries(
         ctx,

@@ -1,0 +1,289 @@
+//! Diffuse by dominant lights (`Diffuse::Lights`), three passes per update:
+//! 1. `dominant_lights.comp` takes at most MAX_LIGHTS lights (flux, direction, solid angle) out of
+//!    the environment cube's extraction level (at most LIGHT_SOURCE_SIZE²) and leaves the rest,
+//!    the residual, at LIGHT_RESIDUAL_SIZE², with its projection on SH bands 0-2 and 4 (the
+//!    smooth part);
+//! 2. `convolve_cube.comp` sums the irradiance of the residual less its smooth part at that coarse
+//!    size (all six faces, exact texel solid angles, as the brute force);
+//! 3. `lights_compose.comp` writes the irradiance cube: the smooth part evaluated per texel, the
+//!    rest filtered from the coarse sum, plus each light's exact clamped-cosine cap integral.
+//!
+//! Why the split: the coarse sum read through a 16² cube's bilinear filter alone was 0.4-0.7% RMS
+//! off the same residual summed exactly at each normal, and that exact coarse sum itself 0.25-0.5%
+//! off the truth (the clamped cosine's kink at the horizon, sampled at texel centres); the smooth
+//! part's irradiance has neither error, and what it leaves is small.
+//!
+//! The lights stay in a buffer, an output of the lighting stage (`Ibl::lights`). The float64 twin
+//! of pass 1 is `crate::lights::extract_blocks`.
+
+use super::*;
+use crate::shaders::config::{LIGHT_RESIDUAL_SIZE, LIGHT_SOURCE_SIZE, MAX_LIGHTS};
+
+/// How the lights are picked (the float64 twin takes the same numbers).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightSettings {
+    /// A texel is bright above this multiple of the map's mean luminance.
+    pub threshold: f32,
+    /// Blocks whose excess points within this angle of a light's brightest texel join it.
+    pub cluster_radius_deg: f32,
+    /// A light carries at least this share of the map's luminous flux.
+    pub min_share: f32,
+    /// At most this many lights (at most MAX_LIGHTS).
+    pub max_lights: u32,
+}
+
+impl LightSettings {
+    pub const DEFAULT: LightSettings = LightSettings {
+        threshold: 8.0,
+        cluster_radius_deg: 8.0,
+        min_share: 0.005,
+        max_lights: MAX_LIGHTS,
+    };
+}
+
+impl Default for LightSettings {
+    fn default() -> Self {
+        LightSettings::DEFAULT
+    }
+}
+
+/// One light as the lights buffer holds it (lights.glsl's `Light`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuLight {
+    /// Unit direction to the cap's centre (xyz) and its solid angle (w).
+    pub dir_solid_angle: [f32; 4],
+    /// Its flux, the integral of L over it (rgb).
+    pub flux: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct ExtractPush {
+    mode: u32,
+    src_size: u32,
+    block: u32,
+    table_offset: u32,
+    threshold: f32,
+    cos_radius: f32,
+    min_share: f32,
+    max_lights: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct ComposePush {
+    dst_size: u32,
+}
+
+/// Bytes of the lights buffer (lights.glsl's LIGHTS_BLOCK): a uvec4 count, MAX_LIGHTS lights and
+/// the residual's 18 SH irradiance coefficients (bands 0-2 and 4, vec4 each).
+pub const LIGHTS_BUFFER_BYTES: u64 = 16 + MAX_LIGHTS as u64 * 32 + 18 * 16;
+
+/// The face sizes of the extraction level and of the residual for a `env_size`² cube.
+pub fn light_sizes(env_size: u32) -> (u32, u32) {
+    let source = env_size.min(LIGHT_SOURCE_SIZE);
+    (source, source.min(LIGHT_RESIDUAL_SIZE))
+}
+
+pub(super) struct LightsPath {
+    extract: Kernel<ExtractPush>,
+    compose: Kernel<ComposePush>,
+    blocks: Buffer,
+    /// A uvec4 (count) and MAX_LIGHTS `GpuLight`s.
+    pub(super) lights: Buffer,
+    /// The residual as an environment of its own, with its MIP chain: what the shadows' caps
+    /// see once the lights are taken out.
+    pub(super) residual: Environment,
+    /// The residual less its smooth part, and that rest's coarse irradiance.
+    residual_high: Image,
+    residual_high_view: vk::ImageView,
+    residual_irradiance: Image,
+    residual_irradiance_view: vk::ImageView,
+    extract_set: vk::DescriptorSet,
+    compose_set: vk::DescriptorSet,
+    residual_sum: Convolution,
+    push: ExtractPush,
+    residual_size: u32,
+    dst_size: u32,
+}
+
+impl LightsPath {
+    /// `table_offset`: where the residual size's texel table starts in `table`; `dst` the
+    /// irradiance cube's level view.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn new(
+        ctx: &Context,
+        env: &Environment,
+        settings: LightSettings,
+        convolve: &Kernel<ConvolvePush>,
+        table: &Buffer,
+        table_offset: u32,
+        sampler: vk::Sampler,
+        dst: (vk::ImageView, u32),
+    ) -> Result<LightsPath> {
+        let (source, residual_size) = light_sizes(env.size);
+        let source_level = env.level_of_size(source).unwrap_or(0);
+        let top = env.levels() - 1;
+        let extract = gpu::guard(ctx, Kernel::new(ctx, &shaders::DOMINANT_LIGHTS_COMP)?);
+        let compose = gpu::guard(ctx, Kernel::new(ctx, &shaders::LIGHTS_COMPOSE_COMP)?);
+        let blocks = gpu::create_buffer(
+            ctx,
+            6 * (residual_size * residual_size) as u64 * 80,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            gpu_allocator::MemoryLocation::GpuOnly,
+            "light blocks",
+        )?;
+        let blocks = gpu::guard(ctx, blocks);
+        let lights = gpu::create_buffer(
+            ctx,
+            LIGHTS_BUFFER_BYTES,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            gpu_allocator::MemoryLocation::GpuToCpu,
+            "dominant lights",
+        )?;
+        let lights = gpu::guard(ctx, lights);
+        let usage = vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::SAMPLED;
+        let cube = |name, format| {
+            let desc = ImageDesc::new_cube(name, format, residual_size, 1, usage);
+            Ok::<_, anyhow::Error>(gpu::guard(ctx, gpu::create_image(ctx, &desc)?))
+        };
+        let residual = gpu::guard(ctx, Environment::new(ctx, residual_size)?);
+        let residual_view = residual.level_views[0];
+        let residual_high = cube("light residual less its SH part", CUBE_FORMAT)?;
+        let residual_irradiance = cube("light residual irradiance less its SH part", CUBE_FORMAT)?;
+        let residual_high_view = gpu::guard(ctx, gpu::cube_level_view(ctx, &residual_high, 0)?);
+        let residual_irradiance_view =
+            gpu::guard(ctx, gpu::cube_level_view(ctx, &residual_irradiance, 0)?);
+        let extract_set = extract.set(
+            ctx,
+            &[
+                Bind::Sampled(env.level_views[source_level as usize], env.sampler),
+                Bind::Sampled(env.level_views[top as usize], env.sampler),
+                Bind::StorageBuffer(env.solid_angles.handle),
+                Bind::StorageBuffer(blocks.handle),
+                Bind::StorageBuffer(lights.handle),
+                Bind::StorageImage(residual_view),
+                Bind::StorageImage(*residual_high_view),
+            ],
+        )?;
+        let extract_set = gpu::guard(ctx, extract_set);
+        let residual_set = convolve.set(
+            ctx,
+            &[
+                Bind::Sampled(*residual_high_view, sampler),
+                Bind::StorageBuffer(table.handle),
+                Bind::StorageImage(*residual_irradiance_view),
+            ],
+        )?;
+        let residual_sum = gpu::guard(
+            ctx,
+            Convolution {
+                set: residual_set,
+                push: ConvolvePush {
+                    src_size: residual_size,
+                    dst_size: residual_size,
+                    table_offset,
+                    mode: 0,
+                    alpha: 0.0,
+                },
+            },
+        );
+        let compose_set = compose.set(
+            ctx,
+            &[
+                Bind::Sampled(residual_irradiance.view, sampler),
+                Bind::StorageBuffer(lights.handle),
+                Bind::StorageImage(dst.0),
+            ],
+        )?;
+        let push = ExtractPush {
+            mode: 0,
+            src_size: source,
+            block: source / residual_size,
+            table_offset: env.solid_angle_offsets[source_level as usize],
+            threshold: settings.threshold,
+            cos_radius: settings.cluster_radius_deg.to_radians().cos(),
+            min_share: settings.min_share,
+            max_lights: settings.max_lights.min(MAX_LIGHTS),
+        };
+        Ok(LightsPath {
+            compose_set,
+            residual_sum: residual_sum.keep(),
+            extract_set: extract_set.keep(),
+            residual_irradiance_view: residual_irradiance_view.keep(),
+            residual_high_view: residual_high_view.keep(),
+            residual_high: residual_high.keep(),
+            residual_irradiance: residual_irradiance.keep(),
+            residual: residual.keep(),
+            lights: lights.keep(),
+            blocks: blocks.keep(),
+            compose: compose.keep(),
+            extract: extract.keep(),
+            push,
+            residual_size,
+            dst_size: dst.1,
+        })
+    }
+
+    /// Records the three passes; `dst` (the irradiance cube) is in COMPUTE_WRITE and stays there.
+    pub(super) fn record(
+        &self,
+        ctx: &Context,
+        cmd: vk::CommandBuffer,
+        convolve: &Kernel<ConvolvePush>,
+    ) {
+        let r = self.residual_size;
+        let barrier = |image: &Image, from, to| {
+            gpu::image_barrier(ctx, cmd, image.handle, gpu::full_range(image), from, to)
+        };
+        for image in [
+            &self.residual.cube,
+            &self.residual_high,
+            &self.residual_irradiance,
+        ] {
+            barrier(image, state::UNDEFINED, state::COMPUTE_WRITE);
+        }
+        let set = self.extract_set;
+        self.extract
+            .dispatch(ctx, cmd, set, &self.push, [6 * r * r, 1, 1]);
+        // The blocks, then the lights and the residual, are read by the next passes.
+        gpu::compute_barrier(ctx, cmd);
+        let cluster = ExtractPush {
+            mode: 1,
+            ..self.push
+        };
+        self.extract.dispatch(ctx, cmd, set, &cluster, [64, 1, 1]);
+        gpu::compute_barrier(ctx, cmd);
+        barrier(&self.residual_high, state::COMPUTE_WRITE, state::SAMPLED);
+        crate::environment::record_mip_chain(ctx, cmd, &self.residual);
+        let sum = &self.residual_sum;
+        convolve.dispatch(ctx, cmd, sum.set, &sum.push, [r, r, 6]);
+        barrier(
+            &self.residual_irradiance,
+            state::COMPUTE_WRITE,
+            state::SAMPLED,
+        );
+        let n = self.dst_size;
+        let push = ComposePush { dst_size: n };
+        self.compose
+            .dispatch(ctx, cmd, self.compose_set, &push, [n, n, 6]);
+    }
+}
+
+impl Destroy for LightsPath {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.compose_set.destroy(ctx);
+        self.residual_sum.destroy(ctx);
+        self.extract_set.destroy(ctx);
+        self.residual_irradiance_view.destroy(ctx);
+        self.residual_high_view.destroy(ctx);
+        self.residual_high.destroy(ctx);
+        self.residual_irradiance.destroy(ctx);
+        self.residual.destroy(ctx);
+        self.lights.destroy(ctx);
+        self.blocks.destroy(ctx);
+        self.compose.destroy(ctx);
+        self.extract.destroy(ctx);
+    }
+}
