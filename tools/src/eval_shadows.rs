@@ -44,7 +44,8 @@ pub struct EvalShadowsArgs {
     /// Ground points per side of the error grid (it spans twice the model's footprint).
     #[arg(long, default_value_t = 32)]
     grid: usize,
-    /// The truth sums over the map downsampled by this factor (radiance × solid angle kept).
+    /// The truth sums over the map downsampled by up to this factor (radiance × solid angle
+    /// kept), never below 256 columns: a small sun must stay a small sun in the truth.
     #[arg(long, default_value_t = 8)]
     downsample: usize,
     /// GPU runs per timing (the median is reported).
@@ -236,7 +237,7 @@ pub fn run(args: EvalShadowsArgs) -> Result<()> {
             let map_name = stem(map_path);
             let factor = (1..=args.downsample)
                 .rev()
-                .find(|f| map.width % f == 0 && map.height % f == 0)
+                .find(|f| map.width % f == 0 && map.height % f == 0 && map.width / f >= 256)
                 .unwrap_or(1);
             let small = sref::downsample_equirect(map, factor);
             let truth_mesh = sref::shadow_grid(&small, &points, Occluder::Mesh(&bvh));
@@ -395,7 +396,7 @@ fn write_outputs(
          through `shadow_ground.comp`) on a {g}×{g} ground grid spanning twice \
          the model's footprint; F_true is the float64 ray-traced eq. (1) against the sphere set \
          (error of eq. 4 and of combining spheres) and against the real mesh through a BVH \
-         (total error), summed over the map downsampled {ds}× (radiance × solid angle kept). \
+         (total error), summed over the map downsampled up to {ds}× and to no fewer than 256 columns (radiance × solid angle kept). \
          Decompositions: {s} surface samples, k-means++ seed 1, the inset rule. GPU ms: a frame \
          whose shadow changed, the shadow update (update ms) plus the forward pass with the \
          catcher minus without it, {w}×{h}, medians of {r} runs; a frame whose spheres and lighting \
