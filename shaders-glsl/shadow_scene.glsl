@@ -331,11 +331,14 @@ float ground_shadow_lights(vec3 p, uint first, uint count) {
         shadow_frame(axis, vec3(0.0, 0.0, 1.0), t1, t2);
         float outside[SHADOW_LIGHT_SAMPLES];
         for (uint k = 0u; k < uint(SHADOW_LIGHT_SAMPLES); ++k) outside[k] = 1.0;
-        bool any_cap = false;
+        bool any_cap = false, inside = false;
         for (uint i = 0u; i < count; ++i) {
             vec4 s = shadow_data.spheres[shadow_cells.cell_data[first + i]];
             vec3 v = s.xyz - p;
             float d2 = dot(v, v);
+            // Inside a sphere every ray is blocked (the cone union returns 0 there; product and
+            // pairwise do not, so the light must not shine through).
+            if (d2 <= s.w * s.w) { inside = true; break; }
             float s2 = min(s.w * s.w / d2, 1.0);
             vec3 dir = v * inversesqrt(d2);
             float cap_radius = asin(sqrt(s2));
@@ -350,6 +353,7 @@ float ground_shadow_lights(vec3 p, uint first, uint count) {
                 outside[k] *= 1.0 - m;
             }
         }
+        if (inside) { hidden += e; continue; }
         if (!any_cap) continue;
         float num = 0.0, den = 0.0;
         for (uint k = 0u; k < uint(SHADOW_LIGHT_SAMPLES); ++k) {

@@ -1,6 +1,9 @@
 //! Convolve stage: from the environment cube, the two things shading needs:
-//! - diffuse: an irradiance cube, brute force over all six faces of a reduced MIP level with exact
-//!   texel solid angles (`convolve_cube.comp`, mode 0);
+//! - diffuse: an irradiance cube. By default from the dominant lights, taken out of the cube and
+//!   shaded exactly, plus the residual they leave (`convolve/lights.rs`; the lights stay an output
+//!   of the stage, for the shadows); or brute force over all six faces of a reduced MIP level with
+//!   exact texel solid angles (`convolve_cube.comp`, mode 0), the seed's all-faces form factors,
+//!   or SH9 (`Diffuse`);
 //! - glossy: a GGX-prefiltered cube whose level m holds perceptual roughness m / (levels - 1):
 //!   filtered importance sampling for the narrow lobes (`prefilter_ggx.comp`), the same brute-force
 //!   sum as the diffuse for the wide ones (`convolve_cube.comp`, mode 1, from a source level whose

@@ -15,7 +15,7 @@
 //! The lab (feature `lab`, which the CLI and the tests turn on; the app does not link it): the
 //! float64 truths the GPU stages are tested against (`reference`, `sh`, `shadow_reference`), the
 //! virtual phone that films a map (`virtual_phone`), Hugin panorama inputs (`hugin`), the dominant
-//! lights' float64 method (`lights`), and the GPU probe harnesses (`convolve::probe`,
+//! lights' float64 method and its GPU passes' twin (`lights`), and the GPU probe harnesses (`convolve::probe`,
 //! `shadows::probe_ground`, `capture::probe_projection`).
 
 /// The ash version the renderer's handles come from, for callers that record commands.
@@ -39,7 +39,7 @@ pub mod swapchain;
 
 #[cfg(feature = "lab")]
 pub mod hugin;
-/// The dominant lights' float64 method (the lighting stage's GPU passes will reproduce it).
+/// The dominant lights' float64 method and the twin of the lighting stage's GPU passes.
 #[cfg(feature = "lab")]
 pub mod lights;
 #[cfg(feature = "lab")]

@@ -133,6 +133,9 @@ const DIFFUSE: [(&str, Diffuse); 4] = [
     ),
 ];
 
+/// The entry of `DIFFUSE` the window starts with: the dominant lights, the default method.
+const DEFAULT_DIFFUSE: usize = 3;
+
 fn ibl_desc(diffuse: usize) -> IblDesc {
     IblDesc {
         diffuse: DIFFUSE[diffuse].1,
@@ -169,7 +172,7 @@ pub fn run(args: ViewArgs) -> Result<()> {
         show_cube: false,
         show_spheres: false,
         spheres,
-        diffuse: 3,
+        diffuse: DEFAULT_DIFFUSE,
         presented: 0,
         frame_index: 0,
         swapchains: 0,
@@ -295,7 +298,15 @@ impl App {
                         renderer::convolve::record_prefilter(ctx, cmd, &l.ibl);
                         Ok(())
                     })?;
-                    rebuild_pass(g, &self.model, self.show_spheres)?;
+                    // The shadow update reads the lighting's cubes and lights: made anew for
+                    // the new convolutions (with the pass).
+                    rebuild_scene(
+                        g,
+                        &self.model,
+                        self.spheres,
+                        self.show_spheres,
+                        &self.maps[self.map],
+                    )?;
                 }
                 d if d.len() == 1 && d.as_bytes()[0].is_ascii_digit() && d != "0" => {
                     let i = (d.as_bytes()[0] - b'1') as usize;
@@ -584,7 +595,7 @@ fn create_gpu(
     let parts = (|| {
         let c = &ctx;
         let env = gpu::guard(c, Environment::new(c, args.cube)?);
-        let ibl = Ibl::new(c, &env, ibl_desc(0))?;
+        let ibl = Ibl::new(c, &env, ibl_desc(DEFAULT_DIFFUSE))?;
         let lighting = gpu::guard(
             c,
             Lighting {

@@ -530,7 +530,7 @@ fn the_window_presents_what_the_headless_session_renders_and_survives_resizes() 
                 "--session-cube",
                 "16",
             ])
-            .args(["--quality", "low"])
+            .args(["--quality", "high"])
             .args(common)
             .arg("--out")
             .arg(&headless),

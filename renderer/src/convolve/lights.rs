@@ -255,6 +255,10 @@ impl LightsPath {
         };
         self.extract.dispatch(ctx, cmd, set, &cluster, [64, 1, 1]);
         gpu::compute_barrier(ctx, cmd);
+        // `Ibl::read_lights` reads the lights on the host after the fence: a fence signal's memory
+        // dependency has an empty second access scope (Vulkan spec, "Fence Signaling"), so host
+        // reads need this barrier to VK_PIPELINE_STAGE_HOST_BIT / VK_ACCESS_HOST_READ_BIT.
+        gpu::compute_to_host_barrier(ctx, cmd);
         barrier(&self.residual_high, state::COMPUTE_WRITE, state::SAMPLED);
         crate::environment::record_mip_chain(ctx, cmd, &self.residual);
         let sum = &self.residual_sum;
