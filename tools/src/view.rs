@@ -274,8 +274,9 @@ impl App {
         let Some(g) = self.gpu.as_mut() else {
             return Ok(());
         };
-        // The keys that change the spheres rebuild the scene once, below.
+        // The keys that change the spheres or the lighting rebuild the scene once, below.
         let (spheres, show_spheres) = (self.spheres, self.show_spheres);
+        let mut relit = false;
         match key.as_ref() {
             Key::Named(NamedKey::Escape) => event_loop.exit(),
             Key::Character(c) => match c {
@@ -299,14 +300,8 @@ impl App {
                         Ok(())
                     })?;
                     // The shadow update reads the lighting's cubes and lights: made anew for
-                    // the new convolutions (with the pass).
-                    rebuild_scene(
-                        g,
-                        &self.model,
-                        self.spheres,
-                        self.show_spheres,
-                        &self.maps[self.map],
-                    )?;
+                    // the new convolutions (with the pass), below.
+                    relit = true;
                 }
                 d if d.len() == 1 && d.as_bytes()[0].is_ascii_digit() && d != "0" => {
                     let i = (d.as_bytes()[0] - b'1') as usize;
@@ -318,7 +313,7 @@ impl App {
             },
             _ => {}
         }
-        if (spheres, show_spheres) != (self.spheres, self.show_spheres) {
+        if relit || (spheres, show_spheres) != (self.spheres, self.show_spheres) {
             rebuild_scene(
                 g,
                 &self.model,
