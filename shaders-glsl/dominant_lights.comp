@@ -38,7 +38,7 @@ layout(std430, set = 0, binding = 3) buffer Blocks { Block block[]; } blocks;
 layout(std430, set = 0, binding = 4) buffer Lights { LIGHTS_BLOCK } lights;
 // RGBA16F like the cube it comes from: a block's mean is at most its brightest texel.
 layout(set = 0, binding = 5, rgba16f) uniform writeonly image2DArray residual;
-// The residual less its SH9 part, which convolve_cube.comp sums.
+// The residual less its smooth part (SH bands 0-2 and 4), which convolve_cube.comp sums.
 layout(set = 0, binding = 6, rgba16f) uniform writeonly image2DArray residual_high;
 layout(push_constant) uniform Push {
     uint mode; uint src_size; uint block; uint table_offset;
@@ -174,8 +174,8 @@ void cluster_pass(uint local, float total) {
     }
     barrier();
     if (local == 0u) lights.count = uvec4(found, 0u, 0u, 0u);
-    // The residual, and its projection on light_sh_basis (its flux per block at the residual
-    // texel's centre, as convolve_cube.comp sums it).
+    // The residual, and its projection on light_sh_basis (each block's flux at its luminance
+    // centroid).
     vec3 sh[LIGHT_SH];
     for (int k = 0; k < LIGHT_SH; ++k) sh[k] = vec3(0.0);
     for (uint i = local; i < count; i += 64u) {
@@ -184,8 +184,8 @@ void cluster_pass(uint local, float total) {
         uint face = i / (n * n), r = i - face * n * n;
         uvec2 texel = uvec2(r % n, r / n);
         imageStore(residual, ivec3(texel, face), nearest_half(vec4(flux / b.clamped.w, 1.0)));
-        // At the block's luminance centroid, not its centre: a texel's worth of offset of a
-        // textured block's flux is what a coarse sum gets wrong (0.25% RMS on the courtyard).
+        // At the block's luminance centroid rather than its centre (measured: no change at the
+        // 0.001% level on the courtyard, where the exact 16² sum is 0.25% off the truth).
         vec3 c = b.mean_dir.xyz + (s_owner[i] == 0u ? b.moment.xyz : vec3(0.0));
         vec3 d = dot(c, c) > 0.0 ? normalize(c) : cube_texel_dir(face, texel, n);
         float y[LIGHT_SH];
@@ -203,11 +203,9 @@ void cluster_pass(uint local, float total) {
         projected[k + 1] = s_b[0].rgb;
         projected[k + 2] = s_c[0].rgb;
     }
-    // What the smooth part leaves, for the coarse sum. The clamped cosine's kink at the horizon is
-    // what a coarse sum gets wrong (each texel counted at its centre); the smooth part's
-    // irradiance has none (A_l per band, exact) and is evaluated at every irradiance texel
-    // (lights_compose.comp), so the coarse sum and the cube's interpolation only see the rest,
-    // which is small.
+    // What the smooth part leaves, for the coarse sum. The smooth part's irradiance (A_l per
+    // band, exact) is evaluated at every irradiance texel (lights_compose.comp), so the 16²
+    // cube's interpolation only sees the rest, which is small.
     for (uint i = local; i < count; i += 64u) {
         uint face = i / (n * n), r = i - face * n * n;
         uvec2 texel = uvec2(r % n, r / n);

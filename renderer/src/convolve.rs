@@ -182,6 +182,8 @@ pub struct Ibl {
     allfaces_kernel: Kernel<AllFacesPush>,
     /// Stands in for the probe buffers of allfaces_irradiance.comp when it writes a cube.
     dummy: Buffer,
+    /// A light count of 0: the lights output of a diffuse method that extracts none.
+    no_lights: Buffer,
     irradiance_view: vk::ImageView,
     specular_views: Vec<vk::ImageView>,
     /// Per specular level: how it is computed.
@@ -387,6 +389,13 @@ impl Ibl {
             "dummy",
         )?;
         let dummy = gpu::guard(ctx, dummy);
+        let no_lights = gpu::create_buffer_with_data(
+            ctx,
+            &[0u32; (LIGHTS_BUFFER_BYTES / 4) as usize],
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            "no dominant lights",
+        )?;
+        let no_lights = gpu::guard(ctx, no_lights);
         let irradiance_dispatch = match desc.diffuse {
             Diffuse::BruteForce => IrradianceDispatch::BruteForce(
                 convolution(
@@ -516,6 +525,7 @@ impl Ibl {
             specular_views: specular_views.keep(),
             irradiance_dispatch: irradiance_dispatch.keep(),
             dummy: dummy.keep(),
+            no_lights: no_lights.keep(),
             allfaces_kernel: allfaces_kernel.keep(),
             irradiance_view: irradiance_view.keep(),
             prefilter_kernel: prefilter_kernel.keep(),
@@ -538,36 +548,6 @@ impl Ibl {
             }
             _ => Ok(None),
         }
-    }
-
-    /// The dominant lights' buffer (a uvec4 whose x is the count, then MAX_LIGHTS `GpuLight`s),
-    /// when the diffuse method extracts them.
-    pub fn lights(&self) -> Option<&Buffer> {
-        match &self.irradiance_dispatch {
-            IrradianceDispatch::Lights(p) => Some(&p.lights),
-            _ => None,
-        }
-    }
-
-    /// The residual the dominant lights leave, a LIGHT_RESIDUAL_SIZE² environment with its MIP
-    /// chain (SAMPLED after an update), when the diffuse method extracts them.
-    pub fn light_residual(&self) -> Option<&Environment> {
-        match &self.irradiance_dispatch {
-            IrradianceDispatch::Lights(p) => Some(&p.residual),
-            _ => None,
-        }
-    }
-
-    /// The lights of the last update, read on the host (after a submission that has finished).
-    pub fn read_lights(&self) -> Result<Option<Vec<GpuLight>>> {
-        let Some(buffer) = self.lights() else {
-            return Ok(None);
-        };
-        let words = gpu::read_buffer::<[u32; 4]>(buffer, 1 + 2 * MAX_LIGHTS as usize)?;
-        let count = (words[0][0] as usize).min(MAX_LIGHTS as usize);
-        let lights: &[GpuLight] = bytemuck::cast_slice(&words[1..]);
-        debug_assert_eq!(LIGHTS_BUFFER_BYTES, 16 * (1 + 2 * MAX_LIGHTS as u64 + 18));
-        Ok(Some(lights[..count].to_vec()))
     }
 
     /// The largest LOD of the specular cube: roughness 1 samples it.
@@ -613,6 +593,7 @@ impl Destroy for Ibl {
         self.specular_views.destroy(ctx);
         self.irradiance_dispatch.destroy(ctx);
         self.dummy.destroy(ctx);
+        self.no_lights.destroy(ctx);
         self.allfaces_kernel.destroy(ctx);
         self.irradiance_view.destroy(ctx);
         self.prefilter_kernel.destroy(ctx);
@@ -783,7 +764,6 @@ pub fn record_lighting_update(
 pub mod dfg;
 mod lights;
 pub mod split_sum;
-use crate::shaders::config::MAX_LIGHTS;
 use lights::LightsPath;
 pub use lights::{light_sizes, GpuLight, LightSettings, LIGHTS_BUFFER_BYTES};
 // The GPU harness of the lab: the forward pass's IBL lookup and the all-faces sum at given

@@ -9,9 +9,9 @@
 //!    rest filtered from the coarse sum, plus each light's exact clamped-cosine cap integral.
 //!
 //! Why the split: the coarse sum read through a 16² cube's bilinear filter alone was 0.4-0.7% RMS
-//! off the same residual summed exactly at each normal, and that exact coarse sum itself 0.25-0.5%
-//! off the truth (the clamped cosine's kink at the horizon, sampled at texel centres); the smooth
-//! part's irradiance has neither error, and what it leaves is small.
+//! off the same residual summed exactly at each normal; evaluating the smooth part per texel and
+//! interpolating only the small rest halved that. (The exact 16² sum itself stays 0.25-0.5% off
+//! the truth, split or not: that is the residual's resolution, 0.04% at 32² in float64.)
 //!
 //! The lights stay in a buffer, an output of the lighting stage (`Ibl::lights`). The float64 twin
 //! of pass 1 is `crate::lights::extract_blocks`.
@@ -78,7 +78,9 @@ struct ComposePush {
 
 /// Bytes of the lights buffer (lights.glsl's LIGHTS_BLOCK): a uvec4 count, MAX_LIGHTS lights and
 /// the residual's 18 SH irradiance coefficients (bands 0-2 and 4, vec4 each).
-pub const LIGHTS_BUFFER_BYTES: u64 = 16 + MAX_LIGHTS as u64 * 32 + 18 * 16;
+pub const LIGHTS_BUFFER_BYTES: u64 = 16 + MAX_LIGHTS as u64 * GPU_LIGHT_BYTES + 18 * 16;
+const GPU_LIGHT_BYTES: u64 = std::mem::size_of::<GpuLight>() as u64;
+const _: () = assert!(GPU_LIGHT_BYTES == 32, "GpuLight is lights.glsl's two vec4s");
 
 /// The face sizes of the extraction level and of the residual for a `env_size`² cube.
 pub fn light_sizes(env_size: u32) -> (u32, u32) {
@@ -90,7 +92,7 @@ pub(super) struct LightsPath {
     extract: Kernel<ExtractPush>,
     compose: Kernel<ComposePush>,
     blocks: Buffer,
-    /// A uvec4 (count) and MAX_LIGHTS `GpuLight`s.
+    /// LIGHTS_BLOCK: a uvec4 (count), MAX_LIGHTS `GpuLight`s, the residual's SH coefficients.
     pub(super) lights: Buffer,
     /// The residual as an environment of its own, with its MIP chain: what the shadows' caps
     /// see once the lights are taken out.
@@ -272,6 +274,38 @@ impl LightsPath {
         let push = ComposePush { dst_size: n };
         self.compose
             .dispatch(ctx, cmd, self.compose_set, &push, [n, n, 6]);
+    }
+}
+
+/// The lights output of the lighting stage.
+impl Ibl {
+    /// The dominant lights' buffer (lights.glsl's LIGHTS_BLOCK: the count, the lights, the
+    /// residual's SH coefficients); a count of 0 when the diffuse method extracts none.
+    pub fn lights(&self) -> &Buffer {
+        match &self.irradiance_dispatch {
+            IrradianceDispatch::Lights(p) => &p.lights,
+            _ => &self.no_lights,
+        }
+    }
+
+    /// The residual the dominant lights leave, a LIGHT_RESIDUAL_SIZE² environment with its MIP
+    /// chain (SAMPLED after an update), when the diffuse method extracts them.
+    pub fn light_residual(&self) -> Option<&Environment> {
+        match &self.irradiance_dispatch {
+            IrradianceDispatch::Lights(p) => Some(&p.residual),
+            _ => None,
+        }
+    }
+
+    /// The lights of the last update, read on the host (after a submission that has finished).
+    pub fn read_lights(&self) -> Result<Option<Vec<GpuLight>>> {
+        let IrradianceDispatch::Lights(p) = &self.irradiance_dispatch else {
+            return Ok(None);
+        };
+        let words = gpu::read_buffer::<[u32; 4]>(&p.lights, 1 + 2 * MAX_LIGHTS as usize)?;
+        let count = (words[0][0] as usize).min(MAX_LIGHTS as usize);
+        let lights: &[GpuLight] = bytemuck::cast_slice(&words[1..]);
+        Ok(Some(lights[..count].to_vec()))
     }
 }
 

@@ -6,7 +6,6 @@
 use super::{Combine, ShadowLayout, ShadowSettings};
 use crate::context::Context;
 use crate::convolve::Lighting;
-use crate::convolve::LIGHTS_BUFFER_BYTES;
 use crate::environment::Faces;
 use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
 use anyhow::Result;
@@ -122,8 +121,6 @@ pub struct ShadowGpu {
     sampler: vk::Sampler,
     update: Kernel<UpdatePush>,
     update_set: vk::DescriptorSet,
-    /// A light count of 0, which the update reads when the lighting has no dominant lights.
-    no_lights: Buffer,
     /// How `texture` maps the ground, and its size ([`texture_warp`]).
     pub warp: ShadowWarp,
     /// Whether any cell lists a sphere; nothing is drawn otherwise.
@@ -142,15 +139,10 @@ pub struct ShadowGpu {
 }
 
 /// What the caps of shadow_scene.glsl see: with dominant lights, the residual they leave (an
-/// environment of its own, with its MIP chain), whose lights `lights_bind` adds; without, the
-/// environment cube.
+/// environment of its own, with its MIP chain), the lights (`Ibl::lights`) added exactly;
+/// without, the environment cube.
 fn cap_environment(lighting: &Lighting) -> &crate::environment::Environment {
     lighting.ibl.light_residual().unwrap_or(&lighting.env)
-}
-
-/// The lighting's dominant lights, or `no_lights` (a count of 0) when it has none.
-fn lights_bind(lighting: &Lighting, no_lights: &Buffer) -> Bind {
-    Bind::StorageBuffer(lighting.ibl.lights().unwrap_or(no_lights).handle)
 }
 
 impl ShadowGpu {
@@ -233,13 +225,6 @@ impl ShadowGpu {
         )?;
         let sampler = gpu::guard(ctx, sampler);
         let update = gpu::guard(ctx, Kernel::new(ctx, &crate::shaders::SHADOW_BAKE_COMP)?);
-        let no_lights = gpu::create_buffer_with_data(
-            ctx,
-            &[0u32; (LIGHTS_BUFFER_BYTES / 4) as usize],
-            usage,
-            "no dominant lights",
-        )?;
-        let no_lights = gpu::guard(ctx, no_lights);
         let update_set = update.set(
             ctx,
             &[
@@ -248,12 +233,11 @@ impl ShadowGpu {
                 Bind::StorageBuffer(spheres.handle),
                 Bind::StorageBuffer(cells.handle),
                 Bind::StorageImage(texture.view),
-                lights_bind(lighting, &no_lights),
+                Bind::StorageBuffer(lighting.ibl.lights().handle),
             ],
         )?;
         Ok(ShadowGpu {
             update_set,
-            no_lights: no_lights.keep(),
             update: update.keep(),
             sampler: sampler.keep(),
             texture: texture.keep(),
@@ -375,7 +359,6 @@ impl Destroy for ShadowGpu {
     unsafe fn destroy(self, ctx: &Context) {
         self.set.destroy(ctx);
         self.update_set.destroy(ctx);
-        self.no_lights.destroy(ctx);
         self.update.destroy(ctx);
         self.sampler.destroy(ctx);
         self.texture.destroy(ctx);
@@ -426,7 +409,7 @@ pub fn probe_ground(
         Bind::StorageBuffer(shadows.spheres.handle),
         Bind::StorageBuffer(shadows.cells.handle),
         Bind::Sampled(shadows.texture.view, shadows.sampler),
-        lights_bind(lighting, &shadows.no_lights),
+        Bind::StorageBuffer(lighting.ibl.lights().handle),
     ];
     gpu::run_queries(
         ctx,
