@@ -6,4 +6,5 @@
 #define MAX_LIGHTS 8u // dominant lights one update extracts at most (lights.glsl)
 #define LIGHT_RESIDUAL_SIZE 16u // face size of the lights' residual (dominant_lights.comp's blocks)
 #define LIGHT_SOURCE_SIZE 256u // the largest level the lights are extracted from
+#define GROUND_ALBEDO 0.3 // capture fill: the ground of a hemisphere not yet seen (0.2/0.3/0.4 measured: 0.3 best on 6 maps)
 #endif

@@ -528,3 +528,115 @@ fn ar_background_is_the_camera_frame() {
     // pixel fetched from the wrong place would be off by far more (the frame has gradients).
     assert!(worst < 1e-3, "{worst}");
 }
+
+/// One frame at the AR view pose (30° down, 5.5% of the sphere seen) leaves no direction black:
+/// every texel is finite and lit; the unseen zenith is one constant, the seen ground's mean radiance over GROUND_ALBEDO (capture_fill.comp), checked
+/// against the mean of the seen texels below the horizon read back; and the irradiance the
+/// lighting stage then gives is within the measured 52% (`arlight render --session 12
+/// --session-path still --json`) of the whole map's float64 irradiance, not the black sky's 95%.
+#[test]
+fn first_frame_leaves_no_direction_black() {
+    let courtyard = load_equirect(&shared_data().join("env/courtyard.hdr")).unwrap();
+    let map = downsample_equirect(&courtyard, 4);
+    let size = 32u32;
+    let phone = PhoneSettings {
+        width: 320,
+        height: 240,
+        format: PhoneFormat::Nv21 { padding: 0 },
+        ..Default::default()
+    };
+    let pose = capture::world_from_panotools(0.0, -30.0, 0.0);
+    let normals = reference::fibonacci_sphere(200);
+    let (level0, irradiance, cam) = with_gpu(|ctx| {
+        let env = Environment::new(ctx, size)?;
+        let ibl = renderer::convolve::Ibl::new(ctx, &env, IblDesc::default());
+        let mut cap = Capture::new(ctx, &env, CaptureSettings::default());
+        let result = (|| {
+            let (ibl, cap) = (
+                ibl.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?,
+                cap.as_mut().map_err(|e| anyhow::anyhow!("{e}"))?,
+            );
+            let f = virtual_phone::capture_frame(&map, pose, &phone, 0);
+            cap.submit_frame(ctx, "still frame", &f.desc, &f.planes(), &f.camera)?;
+            ctx.run_commands(|cmd| {
+                let changed = capture::record_capture(ctx, cmd, cap, &env);
+                environment::record_mip_update(ctx, cmd, &env, changed);
+                renderer::convolve::record_irradiance(ctx, cmd, ibl);
+                renderer::convolve::record_prefilter(ctx, cmd, ibl);
+                Ok(())
+            })?;
+            let probes = arlight_tests::probes(&normals);
+            let got = renderer::convolve::probe(ctx, &env, ibl, &probes)?;
+            Ok((
+                environment::read_cube_level(ctx, &env.cube, 0)?,
+                got.iter()
+                    .map(|g| arlight_tests::rgb(g.irradiance))
+                    .collect::<Vec<_>>(),
+                f.camera,
+            ))
+        })();
+        if let Ok(c) = cap {
+            renderer::gpu::destroy(ctx, c);
+        }
+        if let Ok(i) = ibl {
+            renderer::gpu::destroy(ctx, i);
+        }
+        renderer::gpu::destroy(ctx, env);
+        result
+    });
+    let n = size as usize;
+    let (mut ground, mut ground_n, mut sky) = (DVec3::ZERO, 0usize, Vec::new());
+    for face in 0..6 {
+        for j in 0..n {
+            for i in 0..n {
+                let g = level0[(face * n + j) * n + i];
+                let c = DVec3::new(g[0] as f64, g[1] as f64, g[2] as f64);
+                assert!(
+                    c.is_finite() && c.min_element() > 0.0,
+                    "face {face} ({i}, {j}): {c}"
+                );
+                let dir = reference::cube_texel_dir(face, n, i, j);
+                if cam.sees(dir) && dir.y < 0.0 {
+                    ground += c;
+                    ground_n += 1;
+                } else if dir.y > 0.9 {
+                    // The middle of +Y: no coverage level there reaches 1/8 seen (the viewed
+                    // side face's coarse levels fill its own upper half with its mean).
+                    sky.push(c);
+                }
+            }
+        }
+    }
+    let ground = ground / ground_n as f64;
+    let albedo = f64::from(renderer::shaders::config::GROUND_ALBEDO);
+    let (lo, hi) = sky
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(lo, hi), c| (lo.min(c.y), hi.max(c.y)));
+    println!(
+        "{ground_n} seen ground texels, mean {ground:.4}; unseen sky {:.4}..{:.4} (ground / albedo {:.4})",
+        lo,
+        hi,
+        ground.y / albedo
+    );
+    // The fill's mean weighs each texel by its seen share in the coverage pyramid (partly seen
+    // texels at the frame's edge count less), this one whole texels: measured 11% apart.
+    assert!(hi / lo < 1.002, "sky not constant: {lo}..{hi}");
+    assert!(
+        (lo / (ground.y / albedo) - 1.0).abs() < 0.15,
+        "sky {lo}, ground {} / {albedo}",
+        ground.y
+    );
+    let truth = reference::irradiance_many(&map, &normals);
+    let rms = (irradiance
+        .iter()
+        .zip(&truth)
+        .map(|(g, t)| ((*g - *t).length() / t.length()).powi(2))
+        .sum::<f64>()
+        / normals.len() as f64)
+        .sqrt();
+    println!(
+        "irradiance against the whole map: {:.1}% relative RMS",
+        rms * 100.0
+    );
+    assert!(rms < 0.6, "irradiance rel RMS {rms}");
+}

@@ -172,9 +172,14 @@ pub(crate) struct RenderArgs {
     /// Face size of the session's captured cube map.
     #[arg(long, default_value_t = 64)]
     pub(crate) session_cube: u32,
+    /// With --session: write {frames, coverage, irradiance_rel_rms, curve} here, the irradiance
+    /// the object is lit by against the float64 irradiance of the whole map (400 spread normals),
+    /// after the last frame and after every frame (`curve`).
+    #[arg(long)]
+    pub(crate) json: Option<PathBuf>,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum SessionPath {
     Scan,
     Horizon,

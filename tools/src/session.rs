@@ -10,17 +10,35 @@ use anyhow::{bail, Result};
 use glam::{DVec3, Vec3};
 use renderer::capture::{self, Capture, CaptureSettings};
 use renderer::context::Context;
-use renderer::convolve::{Ibl, IblDesc};
+use renderer::convolve::{self, Ibl, IblDesc, Probe, ProbeResult};
 use renderer::environment::Environment;
 use renderer::envmap::Equirect;
 use renderer::forward::{Camera, OutputFormat};
 use renderer::frame::{self, FrameWork};
 use renderer::gpu::{self, Timestamps};
 use renderer::model::Model;
+use renderer::reference;
 use renderer::render::{self, FrameSettings, Lighting};
 use renderer::shadows::LuminanceBound;
 use renderer::virtual_phone::{self, PhoneSettings};
 use std::time::Instant;
+
+/// Relative RMS over normals of the probed irradiance against `truth` (E/π both).
+fn irradiance_rel_rms(got: &[ProbeResult], truth: &[DVec3]) -> f64 {
+    let sum: f64 = got
+        .iter()
+        .zip(truth)
+        .map(|(g, t)| {
+            let g = DVec3::new(
+                g.irradiance[0].into(),
+                g.irradiance[1].into(),
+                g.irradiance[2].into(),
+            );
+            ((g - *t).length() / t.length().max(1e-12)).powi(2)
+        })
+        .sum();
+    (sum / truth.len().max(1) as f64).sqrt()
+}
 
 /// The render camera of an AR frame: at `eye`, looking where the phone `cam` looks, with its
 /// vertical field of view (the camera frame is the background, so the two must agree). Straight
@@ -105,6 +123,20 @@ fn session(
     poses.push(view_pose);
     let (mut capture_ms, mut update_ms) = (Vec::new(), Vec::new());
     let mut last = None;
+    // --json: the float64 irradiance of the whole map, and the session's after every frame.
+    let normals = reference::fibonacci_sphere(400);
+    let truth = match args.json {
+        Some(_) => reference::irradiance_many(eq, &normals),
+        None => Vec::new(),
+    };
+    let probes: Vec<Probe> = normals
+        .iter()
+        .map(|n| Probe {
+            n_roughness: [n.x as f32, n.y as f32, n.z as f32, 0.0],
+            ..Default::default()
+        })
+        .collect();
+    let mut curve = Vec::new();
     for (i, q) in poses.iter().enumerate() {
         let frame = virtual_phone::capture_frame(eq, *q, &phone, i as u64);
         let report = cap.submit_frame(
@@ -138,6 +170,17 @@ fn session(
             update_ms[update_ms.len() - 1]
         );
         last = Some(frame);
+        if args.json.is_some() {
+            cap.read_counters()?;
+            let got = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes)?;
+            let rms = irradiance_rel_rms(&got, &truth);
+            let coverage = cap.coverage_fraction().0;
+            curve.push(serde_json::json!({
+                "frames": i + 1,
+                "coverage": coverage,
+                "irradiance_rel_rms": rms,
+            }));
+        }
     }
     cap.read_counters()?;
     let (sr, _) = cap.coverage_fraction();
@@ -178,6 +221,22 @@ fn session(
     );
     println!("final frame GPU time per pass:");
     print_times(&times);
+    if let (Some(path), Some(end)) = (&args.json, curve.last()) {
+        let summary = serde_json::json!({
+            "frames": poses.len(),
+            "coverage": sr,
+            "irradiance_rel_rms": end["irradiance_rel_rms"],
+            "path": format!("{:?}", args.session_path).to_lowercase(),
+            "cube": args.session_cube,
+            "curve": curve,
+        });
+        crate::json::write(path, &summary)?;
+        println!(
+            "irradiance against the whole map's float64: {:.1}% relative RMS; wrote {}",
+            100.0 * end["irradiance_rel_rms"].as_f64().unwrap_or(f64::NAN),
+            path.display()
+        );
+    }
     crate::print_wrote(&args.out, &frame, t0);
     Ok(())
 }
