@@ -43,7 +43,13 @@ vec3 unseen_estimate(vec3 dir) {
     hemispheres(upper, lower);
     if (upper.a + lower.a <= 0.0) return vec3(0.0);
     vec3 up = upper.a > 0.0 ? upper.rgb / upper.a : lower.rgb / lower.a / GROUND_ALBEDO;
-    vec3 down = lower.a > 0.0 ? lower.rgb / lower.a : upper.rgb / upper.a * GROUND_ALBEDO;
+    // Below the horizon the unseen part is mostly the ground: once sky was seen, no brighter
+    // than the Lambertian ground it lights (the seen lower band may be walls near the horizon).
+    vec3 down = upper.a > 0.0 ? upper.rgb / upper.a * GROUND_ALBEDO : vec3(0.0);
+    if (lower.a > 0.0) {
+        vec3 seen = lower.rgb / lower.a;
+        down = upper.a > 0.0 && dot(down, vec3(1.0)) < dot(seen, vec3(1.0)) ? down : seen;
+    }
     // Over +-10 degrees of elevation, so the estimate has no edge at the horizon.
     return mix(down, up, smoothstep(-0.17, 0.17, dir.y));
 }
