@@ -548,41 +548,30 @@ fn first_frame_leaves_no_direction_black() {
     let pose = capture::world_from_panotools(0.0, -30.0, 0.0);
     let normals = reference::fibonacci_sphere(200);
     let (level0, irradiance, cam) = with_gpu(|ctx| {
-        let env = Environment::new(ctx, size)?;
-        let ibl = renderer::convolve::Ibl::new(ctx, &env, IblDesc::default());
-        let mut cap = Capture::new(ctx, &env, CaptureSettings::default());
-        let result = (|| {
-            let (ibl, cap) = (
-                ibl.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?,
-                cap.as_mut().map_err(|e| anyhow::anyhow!("{e}"))?,
-            );
-            let f = virtual_phone::capture_frame(&map, pose, &phone, 0);
-            cap.submit_frame(ctx, "still frame", &f.desc, &f.planes(), &f.camera)?;
-            ctx.run_commands(|cmd| {
-                let changed = capture::record_capture(ctx, cmd, cap, &env);
-                environment::record_mip_update(ctx, cmd, &env, changed);
-                renderer::convolve::record_irradiance(ctx, cmd, ibl);
-                renderer::convolve::record_prefilter(ctx, cmd, ibl);
-                Ok(())
-            })?;
-            let probes = arlight_tests::probes(&normals);
-            let got = renderer::convolve::probe(ctx, &env, ibl, &probes)?;
-            Ok((
-                environment::read_cube_level(ctx, &env.cube, 0)?,
-                got.iter()
-                    .map(|g| arlight_tests::rgb(g.irradiance))
-                    .collect::<Vec<_>>(),
-                f.camera,
-            ))
-        })();
-        if let Ok(c) = cap {
-            renderer::gpu::destroy(ctx, c);
-        }
-        if let Ok(i) = ibl {
-            renderer::gpu::destroy(ctx, i);
-        }
-        renderer::gpu::destroy(ctx, env);
-        result
+        // Freed when the closure returns, on every path.
+        let env = renderer::gpu::guard(ctx, Environment::new(ctx, size)?);
+        let ibl = renderer::convolve::Ibl::new(ctx, &env, IblDesc::default())?;
+        let ibl = renderer::gpu::guard(ctx, ibl);
+        let cap = Capture::new(ctx, &env, CaptureSettings::default())?;
+        let mut cap = renderer::gpu::guard(ctx, cap);
+        let f = virtual_phone::capture_frame(&map, pose, &phone, 0);
+        cap.submit_frame(ctx, "still frame", &f.desc, &f.planes(), &f.camera)?;
+        ctx.run_commands(|cmd| {
+            let changed = capture::record_capture(ctx, cmd, &mut cap, &env);
+            environment::record_mip_update(ctx, cmd, &env, changed);
+            renderer::convolve::record_irradiance(ctx, cmd, &ibl);
+            renderer::convolve::record_prefilter(ctx, cmd, &ibl);
+            Ok(())
+        })?;
+        let probes = arlight_tests::probes(&normals);
+        let got = renderer::convolve::probe(ctx, &env, &ibl, &probes)?;
+        Ok((
+            environment::read_cube_level(ctx, &env.cube, 0)?,
+            got.iter()
+                .map(|g| arlight_tests::rgb(g.irradiance))
+                .collect::<Vec<_>>(),
+            f.camera,
+        ))
     });
     let n = size as usize;
     let (mut ground, mut ground_n, mut sky) = (DVec3::ZERO, 0usize, Vec::new());

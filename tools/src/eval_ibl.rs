@@ -58,11 +58,12 @@ struct Record {
     seam: Option<f64>,
 }
 
-fn rgb(v: [f32; 4]) -> DVec3 {
+pub(crate) fn rgb(v: [f32; 4]) -> DVec3 {
     DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
 }
 
-fn errors(got: impl Iterator<Item = DVec3>, truth: &[DVec3]) -> (f64, f64) {
+/// (relative RMS, largest relative error) of `got` against `truth`.
+pub(crate) fn errors(got: impl Iterator<Item = DVec3>, truth: &[DVec3]) -> (f64, f64) {
     let (mut sum2, mut max, mut n) = (0.0, 0.0f64, 0usize);
     for (g, t) in got.zip(truth) {
         let e = (g - *t).length() / t.length().max(1e-12);
@@ -80,7 +81,7 @@ pub fn edge_pairs() -> Vec<DVec3> {
 
 use reference::largest_jump;
 
-fn probes_of(dirs: &[DVec3], roughness: f64) -> Vec<Probe> {
+pub(crate) fn probes_of(dirs: &[DVec3], roughness: f64) -> Vec<Probe> {
     dirs.iter()
         .map(|n| {
             let (x, y, z) = (n.x as f32, n.y as f32, n.z as f32);

@@ -4,13 +4,14 @@
 //! frame — the phone looking down at the object on the ground — is the background of the render,
 //! with the object lit by what was captured and its shadow on the real ground.
 
+use crate::eval_ibl::{errors, probes_of, rgb};
 use crate::stats::median;
 use crate::{print_times, shadow_setup, RenderArgs, SessionPath};
 use anyhow::{bail, Result};
 use glam::{DVec3, Vec3};
 use renderer::capture::{self, Capture, CaptureSettings};
 use renderer::context::Context;
-use renderer::convolve::{self, Ibl, IblDesc, Probe, ProbeResult};
+use renderer::convolve::{self, Ibl, IblDesc};
 use renderer::environment::Environment;
 use renderer::envmap::Equirect;
 use renderer::forward::{Camera, OutputFormat};
@@ -22,23 +23,6 @@ use renderer::render::{self, FrameSettings, Lighting};
 use renderer::shadows::LuminanceBound;
 use renderer::virtual_phone::{self, PhoneSettings};
 use std::time::Instant;
-
-/// Relative RMS over normals of the probed irradiance against `truth` (E/π both).
-fn irradiance_rel_rms(got: &[ProbeResult], truth: &[DVec3]) -> f64 {
-    let sum: f64 = got
-        .iter()
-        .zip(truth)
-        .map(|(g, t)| {
-            let g = DVec3::new(
-                g.irradiance[0].into(),
-                g.irradiance[1].into(),
-                g.irradiance[2].into(),
-            );
-            ((g - *t).length() / t.length().max(1e-12)).powi(2)
-        })
-        .sum();
-    (sum / truth.len().max(1) as f64).sqrt()
-}
 
 /// The render camera of an AR frame: at `eye`, looking where the phone `cam` looks, with its
 /// vertical field of view (the camera frame is the background, so the two must agree). Straight
@@ -129,13 +113,7 @@ fn session(
         Some(_) => reference::irradiance_many(eq, &normals),
         None => Vec::new(),
     };
-    let probes: Vec<Probe> = normals
-        .iter()
-        .map(|n| Probe {
-            n_roughness: [n.x as f32, n.y as f32, n.z as f32, 0.0],
-            ..Default::default()
-        })
-        .collect();
+    let probes = probes_of(&normals, 0.0);
     let mut curve = Vec::new();
     for (i, q) in poses.iter().enumerate() {
         let frame = virtual_phone::capture_frame(eq, *q, &phone, i as u64);
@@ -173,7 +151,7 @@ fn session(
         if args.json.is_some() {
             cap.read_counters()?;
             let got = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes)?;
-            let rms = irradiance_rel_rms(&got, &truth);
+            let rms = errors(got.iter().map(|g| rgb(g.irradiance)), &truth).0;
             let coverage = cap.coverage_fraction().0;
             curve.push(serde_json::json!({
                 "frames": i + 1,
