@@ -11,7 +11,7 @@
 
 use crate::context::Context;
 use crate::environment::{self, Environment, Faces};
-use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
+use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel, Pass};
 use crate::shaders;
 use anyhow::{bail, Result};
 use ash::vk;
@@ -20,9 +20,13 @@ use gpu_allocator::MemoryLocation;
 
 mod camera;
 mod frame;
+#[cfg(feature = "lab")]
+mod probe;
 
 pub use camera::*;
 pub use frame::*;
+#[cfg(feature = "lab")]
+pub use probe::probe_projection;
 
 // ---------------------------------------------------------------------------------------------
 // On the GPU
@@ -164,11 +168,13 @@ pub struct Capture {
     counters: Buffer,
     decode: Kernel,
     project: Kernel<ProjectPush>,
-    cover: Kernel<FacePush>,
-    fill: Kernel<FillPush>,
+    /// One set per face.
+    cover: Pass<FacePush>,
+    fill: Pass<FillPush>,
+    hemispheres: Pass<FillPush>,
+    /// capture_hemispheres.comp's estimate of what is unseen, above and below the horizon.
+    estimate: Buffer,
     frame_sets: Option<[vk::DescriptorSet; 2]>,
-    cover_sets: Vec<vk::DescriptorSet>,
-    fill_sets: Vec<vk::DescriptorSet>,
     pending: Option<Pending>,
     /// Texels seen so far per face, and their solid angle (sr).
     seen: [u64; 6],
@@ -198,7 +204,8 @@ struct FacePush {
     size: u32,
 }
 
-/// `capture_fill.comp`: one face, pulled through the coverage cube's `levels` levels.
+/// `capture_fill.comp`: one face, pulled through the coverage cube's `levels` levels (and
+/// `capture_hemispheres.comp`, which reads `levels`).
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct FillPush {
@@ -247,8 +254,6 @@ const GENERAL_RW: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags) = (
 impl Destroy for Capture {
     unsafe fn destroy(self, ctx: &Context) {
         self.frame_sets.destroy(ctx);
-        self.fill_sets.destroy(ctx);
-        self.cover_sets.destroy(ctx);
         self.counters.destroy(ctx);
         self.env_face_views.destroy(ctx);
         self.coverage_face_views.destroy(ctx);
@@ -259,6 +264,8 @@ impl Destroy for Capture {
         self.frame.destroy(ctx);
         self.params.destroy(ctx);
         self.fill.destroy(ctx);
+        self.hemispheres.destroy(ctx);
+        self.estimate.destroy(ctx);
         self.cover.destroy(ctx);
         self.project.destroy(ctx);
         self.decode.destroy(ctx);
@@ -280,8 +287,6 @@ impl Capture {
         let size = env.size;
         let decode = gpu::guard(ctx, Kernel::new(ctx, &shaders::CAPTURE_DECODE_COMP)?);
         let project = gpu::guard(ctx, Kernel::new(ctx, &shaders::CAPTURE_PROJECT_COMP)?);
-        let cover = gpu::guard(ctx, Kernel::new(ctx, &shaders::CAPTURE_COVER_COMP)?);
-        let fill = gpu::guard(ctx, Kernel::new(ctx, &shaders::CAPTURE_FILL_COMP)?);
         let params = gpu::create_buffer(
             ctx,
             std::mem::size_of::<CaptureParams>() as u64,
@@ -339,30 +344,46 @@ impl Capture {
             "capture counters",
         )?;
         let counters = gpu::guard(ctx, counters);
-        let mut cover_sets = gpu::guard(ctx, Vec::new());
-        let mut fill_sets = gpu::guard(ctx, Vec::new());
-        for f in 0..6 {
-            cover_sets.push(cover.set(
-                ctx,
-                &[
+        let cover_sets: Vec<_> = (0..6)
+            .map(|f| {
+                [
                     Bind::StorageImage(*accum_view),
                     Bind::StorageImage(coverage_face_views[f]),
-                ],
-            )?);
-            fill_sets.push(fill.set(
-                ctx,
-                &[
+                ]
+            })
+            .collect();
+        let cover = Pass::new(ctx, &shaders::CAPTURE_COVER_COMP, &cover_sets)?;
+        let cover = gpu::guard(ctx, cover);
+        let estimate = gpu::create_buffer(
+            ctx,
+            32,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuOnly,
+            "capture unseen estimate",
+        )?;
+        let estimate = gpu::guard(ctx, estimate);
+        let fill_sets: Vec<_> = (0..6)
+            .map(|f| {
+                [
                     Bind::StorageImage(*accum_view),
                     Bind::Sampled(coverage.cube.view, coverage.sampler),
                     Bind::StorageImage(env_face_views[f]),
-                ],
-            )?);
-        }
+                    Bind::StorageBuffer(estimate.handle),
+                ]
+            })
+            .collect();
+        let fill = gpu::guard(
+            ctx,
+            Pass::new(ctx, &shaders::CAPTURE_FILL_COMP, &fill_sets)?,
+        );
+        let binds = [[
+            Bind::Sampled(coverage.cube.view, coverage.sampler),
+            Bind::StorageBuffer(estimate.handle),
+        ]];
+        let hemispheres = Pass::new(ctx, &shaders::CAPTURE_HEMISPHERES_COMP, &binds)?;
         let cap = Capture {
             size,
             settings,
-            fill_sets: fill_sets.keep(),
-            cover_sets: cover_sets.keep(),
             counters: counters.keep(),
             env_face_views: env_face_views.keep(),
             coverage_face_views: coverage_face_views.keep(),
@@ -373,6 +394,8 @@ impl Capture {
             frame: frame.keep(),
             params: params.keep(),
             fill: fill.keep(),
+            hemispheres,
+            estimate: estimate.keep(),
             cover: cover.keep(),
             project: project.keep(),
             decode: decode.keep(),
@@ -630,24 +653,24 @@ impl Capture {
         for f in 0..6u32 {
             if faces.0 & (1 << f) != 0 {
                 let push = FacePush { face: f, size: n };
-                let set = self.cover_sets[f as usize];
-                self.cover.dispatch(ctx, cmd, set, &push, [n, n, 1]);
+                self.cover.dispatch(ctx, cmd, f as usize, &push, [n, n, 1]);
             }
         }
     }
 
     fn record_fill(&self, ctx: &Context, cmd: vk::CommandBuffer, faces: Faces) {
         let n = self.size;
-        let levels = self.coverage.levels();
+        let mut push = FillPush {
+            face: 0,
+            size: n,
+            levels: self.coverage.levels(),
+        };
+        self.hemispheres.dispatch(ctx, cmd, 0, &push, [32, 1, 1]);
+        gpu::compute_barrier(ctx, cmd);
         for f in 0..6u32 {
             if faces.0 & (1 << f) != 0 {
-                let push = FillPush {
-                    face: f,
-                    size: n,
-                    levels,
-                };
-                let set = self.fill_sets[f as usize];
-                self.fill.dispatch(ctx, cmd, set, &push, [n, n, 1]);
+                push.face = f;
+                self.fill.dispatch(ctx, cmd, f as usize, &push, [n, n, 1]);
             }
         }
     }
@@ -748,38 +771,6 @@ pub fn record_capture(
     }
     capture.record_fill(ctx, cmd, changed);
     changed
-}
-
-/// Runs `capture_probe.comp`: camera.glsl's projection of `dirs` for `camera`, as (pixel x, pixel
-/// y, 1 if in front and unfolded else 0).
-#[cfg(feature = "lab")]
-pub fn probe_projection(
-    ctx: &Context,
-    camera: &FrameCamera,
-    dirs: &[glam::DVec3],
-) -> Result<Vec<[f32; 4]>> {
-    let desc = FrameDesc::rgba8(camera.width, camera.height);
-    let params = CaptureParams::new(&desc, camera, &CaptureSettings::default(), [0; 3]);
-    let ubo = gpu::create_buffer_with_data(
-        ctx,
-        std::slice::from_ref(&params),
-        vk::BufferUsageFlags::UNIFORM_BUFFER,
-        "capture probe params",
-    )?;
-    let queries: Vec<[f32; 4]> = dirs
-        .iter()
-        .map(|d| [d.x as f32, d.y as f32, d.z as f32, 0.0])
-        .collect();
-    let push = gpu::QueryCount::of(&queries);
-    let r = gpu::run_queries(
-        ctx,
-        &shaders::CAPTURE_PROBE_COMP,
-        &[Bind::UniformBuffer(ubo.handle)],
-        &queries,
-        &push,
-    );
-    gpu::destroy(ctx, ubo);
-    r
 }
 
 #[cfg(test)]

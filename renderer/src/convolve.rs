@@ -12,7 +12,7 @@
 
 use crate::context::Context;
 use crate::environment::{Environment, CUBE_FORMAT};
-use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
+use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel, Pass};
 use crate::{directions, shaders};
 use anyhow::{Context as _, Result};
 use ash::vk;
@@ -65,11 +65,10 @@ struct ShPush {
 
 /// The SH9 path's kernel, buffers and set.
 struct ShPath {
-    kernel: Kernel<ShPush>,
+    pass: Pass<ShPush>,
     partials: Buffer,
     /// The 9 premultiplied RGB coefficients (vec4 each): E(n)/pi = sum c_i Y_i(n).
     coefficients: Buffer,
-    set: vk::DescriptorSet,
     push: ShPush,
 }
 
@@ -429,7 +428,6 @@ impl Ibl {
                 )
             }
             Diffuse::Sh9 { hanning } => {
-                let kernel = gpu::guard(ctx, Kernel::new(ctx, &shaders::SH_PROJECT_COMP)?);
                 let partials = gpu::create_buffer(
                     ctx,
                     (SH_GROUPS * 9 * 16) as u64,
@@ -447,16 +445,14 @@ impl Ibl {
                 )?;
                 let coefficients = gpu::guard(ctx, coefficients);
                 let level = irradiance_source_level;
-                let set = kernel.set(
-                    ctx,
-                    &[
-                        Bind::Sampled(env.level_views[level as usize], env.sampler),
-                        Bind::StorageBuffer(env.solid_angles.handle),
-                        Bind::StorageBuffer(partials.handle),
-                        Bind::StorageBuffer(coefficients.handle),
-                        Bind::StorageImage(*irradiance_view),
-                    ],
-                )?;
+                let binds = [
+                    Bind::Sampled(env.level_views[level as usize], env.sampler),
+                    Bind::StorageBuffer(env.solid_angles.handle),
+                    Bind::StorageBuffer(partials.handle),
+                    Bind::StorageBuffer(coefficients.handle),
+                    Bind::StorageImage(*irradiance_view),
+                ];
+                let pass = Pass::new(ctx, &shaders::SH_PROJECT_COMP, &[binds])?;
                 let w = hanning_window(hanning);
                 let push = ShPush {
                     mode: 0,
@@ -466,10 +462,9 @@ impl Ibl {
                     window: [w[0], w[1], w[2], 0.0],
                 };
                 IrradianceDispatch::Sh9(Box::new(ShPath {
-                    kernel: kernel.keep(),
+                    pass,
                     partials: partials.keep(),
                     coefficients: coefficients.keep(),
-                    set,
                     push,
                 }))
             }
@@ -568,8 +563,7 @@ impl Destroy for IrradianceDispatch {
             IrradianceDispatch::BruteForce(c) => c.destroy(ctx),
             IrradianceDispatch::AllFaces(set, _) => set.destroy(ctx),
             IrradianceDispatch::Sh9(p) => {
-                p.set.destroy(ctx);
-                p.kernel.destroy(ctx);
+                p.pass.destroy(ctx);
                 p.partials.destroy(ctx);
                 p.coefficients.destroy(ctx);
             }
@@ -675,16 +669,15 @@ pub fn record_irradiance(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
         IrradianceDispatch::Sh9(p) => {
             // Mode 0: SH_GROUPS workgroups of partial sums; 1: one workgroup adds them; 2: one
             // invocation per irradiance texel.
-            let group = p.kernel.shader.local_size[0];
-            p.kernel
-                .dispatch(ctx, cmd, p.set, &p.push, [SH_GROUPS * group, 1, 1]);
+            let group = p.pass.kernel.shader.local_size[0];
+            p.pass
+                .dispatch(ctx, cmd, 0, &p.push, [SH_GROUPS * group, 1, 1]);
             gpu::compute_barrier(ctx, cmd);
             let sum = ShPush { mode: 1, ..p.push };
-            p.kernel.dispatch(ctx, cmd, p.set, &sum, [group, 1, 1]);
+            p.pass.dispatch(ctx, cmd, 0, &sum, [group, 1, 1]);
             gpu::compute_barrier(ctx, cmd);
             let evaluate = ShPush { mode: 2, ..p.push };
-            p.kernel
-                .dispatch(ctx, cmd, p.set, &evaluate, [6 * n * n, 1, 1]);
+            p.pass.dispatch(ctx, cmd, 0, &evaluate, [6 * n * n, 1, 1]);
         }
         IrradianceDispatch::Lights(p) => p.record(ctx, cmd, &ibl.convolve_kernel),
     }

@@ -37,6 +37,20 @@ pub struct Equirect {
     pub name: String,
 }
 
+/// The nine real maps of `../shared/data/env` that the evaluations and the accuracy tests run
+/// over (file names in that folder).
+pub const REAL_MAPS: [&str; 9] = [
+    "city.hdr",
+    "courtyard.hdr",
+    "forest.hdr",
+    "grace_latlong.exr",
+    "interior.hdr",
+    "night.hdr",
+    "studio.hdr",
+    "sunrise.hdr",
+    "sunset.hdr",
+];
+
 /// Loads a `.hdr` (Radiance RGBE) or `.exr` equirect map. Every error message names the file.
 pub fn load_equirect(path: &Path) -> Result<Equirect> {
     let name = path.display().to_string();

@@ -25,17 +25,7 @@ fn lights_plus_a_coarse_residual_on_the_real_maps() {
     let normals = reference::fibonacci_sphere(400);
     let mut worst_map = 0.0f64;
     let mut worst_gpu = 0.0f64;
-    for name in [
-        "city.hdr",
-        "courtyard.hdr",
-        "forest.hdr",
-        "grace_latlong.exr",
-        "interior.hdr",
-        "night.hdr",
-        "studio.hdr",
-        "sunrise.hdr",
-        "sunset.hdr",
-    ] {
+    for name in renderer::envmap::REAL_MAPS {
         let e = load_equirect(&shared_data().join("env").join(name)).unwrap();
         let truth = reference::irradiance_many(&e, &normals);
         // The residual at 64x32 (2048 texels, the cost of a 6x18² cube sum).

@@ -38,22 +38,6 @@ enum Marker {
 }
 const MARKERS: [Marker; 3] = [Marker::Circle, Marker::Square, Marker::Triangle];
 
-/// Writes an 800×500 SVG scatter chart of `series` to `path`. On a log axis, points with a
-/// non-positive coordinate cannot be placed and are left out (as are non-finite points); the line
-/// then joins the remaining points.
-pub fn scatter_svg(
-    path: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    log_x: bool,
-    log_y: bool,
-    series: &[Series],
-) -> Result<()> {
-    let svg = render_svg(title, x_label, y_label, log_x, log_y, series);
-    std::fs::write(path, svg).with_context(|| format!("{}: cannot write the plot", path.display()))
-}
-
 /// One axis: the data range it shows and where its ticks go.
 struct Axis {
     log: bool,
@@ -218,14 +202,18 @@ fn marker_svg(out: &mut String, marker: Marker, x: f64, y: f64, colour: &str) {
     };
 }
 
-fn render_svg(
+/// Writes an 800×500 SVG scatter chart of `series` to `path`. On a log axis, points with a
+/// non-positive coordinate cannot be placed and are left out (as are non-finite points); the line
+/// then joins the remaining points.
+pub fn scatter_svg(
+    path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
     log_x: bool,
     log_y: bool,
     series: &[Series],
-) -> String {
+) -> Result<()> {
     // Only points that can be placed on both axes set the ranges.
     let placeable = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);
     let shown = |s: &Series| -> Vec<(f64, f64)> {
@@ -376,7 +364,7 @@ fn render_svg(
         );
     }
     s.push_str("</svg>\n");
-    s
+    std::fs::write(path, s).with_context(|| format!("{}: cannot write the plot", path.display()))
 }
 
 #[cfg(test)]

@@ -92,20 +92,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
     let models = |m: &str| text(&data.join("models").join(m));
     let durlach = data.join("camera/durlach");
     let bunny = text(&renderer::default_model_path());
-    let all_maps: Vec<String> = [
-        "city.hdr",
-        "courtyard.hdr",
-        "forest.hdr",
-        "grace_latlong.exr",
-        "interior.hdr",
-        "night.hdr",
-        "studio.hdr",
-        "sunrise.hdr",
-        "sunset.hdr",
-    ]
-    .iter()
-    .map(|m| env(m))
-    .collect();
+    let all_maps: Vec<String> = renderer::envmap::REAL_MAPS.iter().map(|m| env(m)).collect();
     let device: Vec<String> = crate::gpu_options()
         .device
         .iter()

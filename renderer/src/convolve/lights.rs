@@ -89,8 +89,8 @@ pub fn light_sizes(env_size: u32) -> (u32, u32) {
 }
 
 pub(super) struct LightsPath {
-    extract: Kernel<ExtractPush>,
-    compose: Kernel<ComposePush>,
+    extract: Pass<ExtractPush>,
+    compose: Pass<ComposePush>,
     blocks: Buffer,
     /// LIGHTS_BLOCK: a uvec4 (count), MAX_LIGHTS `GpuLight`s, the residual's SH coefficients.
     pub(super) lights: Buffer,
@@ -102,8 +102,6 @@ pub(super) struct LightsPath {
     residual_high_view: vk::ImageView,
     residual_irradiance: Image,
     residual_irradiance_view: vk::ImageView,
-    extract_set: vk::DescriptorSet,
-    compose_set: vk::DescriptorSet,
     residual_sum: Convolution,
     push: ExtractPush,
     residual_size: u32,
@@ -127,8 +125,6 @@ impl LightsPath {
         let (source, residual_size) = light_sizes(env.size);
         let source_level = env.level_of_size(source).unwrap_or(0);
         let top = env.levels() - 1;
-        let extract = gpu::guard(ctx, Kernel::new(ctx, &shaders::DOMINANT_LIGHTS_COMP)?);
-        let compose = gpu::guard(ctx, Kernel::new(ctx, &shaders::LIGHTS_COMPOSE_COMP)?);
         let blocks = gpu::create_buffer(
             ctx,
             6 * (residual_size * residual_size) as u64 * 80,
@@ -157,19 +153,17 @@ impl LightsPath {
         let residual_high_view = gpu::guard(ctx, gpu::cube_level_view(ctx, &residual_high, 0)?);
         let residual_irradiance_view =
             gpu::guard(ctx, gpu::cube_level_view(ctx, &residual_irradiance, 0)?);
-        let extract_set = extract.set(
-            ctx,
-            &[
-                Bind::Sampled(env.level_views[source_level as usize], env.sampler),
-                Bind::Sampled(env.level_views[top as usize], env.sampler),
-                Bind::StorageBuffer(env.solid_angles.handle),
-                Bind::StorageBuffer(blocks.handle),
-                Bind::StorageBuffer(lights.handle),
-                Bind::StorageImage(residual_view),
-                Bind::StorageImage(*residual_high_view),
-            ],
-        )?;
-        let extract_set = gpu::guard(ctx, extract_set);
+        let extract_binds = [
+            Bind::Sampled(env.level_views[source_level as usize], env.sampler),
+            Bind::Sampled(env.level_views[top as usize], env.sampler),
+            Bind::StorageBuffer(env.solid_angles.handle),
+            Bind::StorageBuffer(blocks.handle),
+            Bind::StorageBuffer(lights.handle),
+            Bind::StorageImage(residual_view),
+            Bind::StorageImage(*residual_high_view),
+        ];
+        let extract = Pass::new(ctx, &shaders::DOMINANT_LIGHTS_COMP, &[extract_binds])?;
+        let extract = gpu::guard(ctx, extract);
         let residual_set = convolve.set(
             ctx,
             &[
@@ -191,14 +185,12 @@ impl LightsPath {
                 },
             },
         );
-        let compose_set = compose.set(
-            ctx,
-            &[
-                Bind::Sampled(residual_irradiance.view, sampler),
-                Bind::StorageBuffer(lights.handle),
-                Bind::StorageImage(dst.0),
-            ],
-        )?;
+        let compose_binds = [
+            Bind::Sampled(residual_irradiance.view, sampler),
+            Bind::StorageBuffer(lights.handle),
+            Bind::StorageImage(dst.0),
+        ];
+        let compose = Pass::new(ctx, &shaders::LIGHTS_COMPOSE_COMP, &[compose_binds])?;
         let push = ExtractPush {
             mode: 0,
             src_size: source,
@@ -210,9 +202,7 @@ impl LightsPath {
             max_lights: settings.max_lights.min(MAX_LIGHTS),
         };
         Ok(LightsPath {
-            compose_set,
             residual_sum: residual_sum.keep(),
-            extract_set: extract_set.keep(),
             residual_irradiance_view: residual_irradiance_view.keep(),
             residual_high_view: residual_high_view.keep(),
             residual_high: residual_high.keep(),
@@ -220,7 +210,7 @@ impl LightsPath {
             residual: residual.keep(),
             lights: lights.keep(),
             blocks: blocks.keep(),
-            compose: compose.keep(),
+            compose,
             extract: extract.keep(),
             push,
             residual_size,
@@ -246,16 +236,15 @@ impl LightsPath {
         ] {
             barrier(image, state::UNDEFINED, state::COMPUTE_WRITE);
         }
-        let set = self.extract_set;
         self.extract
-            .dispatch(ctx, cmd, set, &self.push, [6 * r * r, 1, 1]);
+            .dispatch(ctx, cmd, 0, &self.push, [6 * r * r, 1, 1]);
         // The blocks, then the lights and the residual, are read by the next passes.
         gpu::compute_barrier(ctx, cmd);
         let cluster = ExtractPush {
             mode: 1,
             ..self.push
         };
-        self.extract.dispatch(ctx, cmd, set, &cluster, [64, 1, 1]);
+        self.extract.dispatch(ctx, cmd, 0, &cluster, [64, 1, 1]);
         gpu::compute_barrier(ctx, cmd);
         // `Ibl::read_lights` reads the lights on the host after the fence: a fence signal's memory
         // dependency has an empty second access scope (Vulkan spec, "Fence Signaling"), so host
@@ -272,8 +261,7 @@ impl LightsPath {
         );
         let n = self.dst_size;
         let push = ComposePush { dst_size: n };
-        self.compose
-            .dispatch(ctx, cmd, self.compose_set, &push, [n, n, 6]);
+        self.compose.dispatch(ctx, cmd, 0, &push, [n, n, 6]);
     }
 }
 
@@ -311,9 +299,7 @@ impl Ibl {
 
 impl Destroy for LightsPath {
     unsafe fn destroy(self, ctx: &Context) {
-        self.compose_set.destroy(ctx);
         self.residual_sum.destroy(ctx);
-        self.extract_set.destroy(ctx);
         self.residual_irradiance_view.destroy(ctx);
         self.residual_high_view.destroy(ctx);
         self.residual_high.destroy(ctx);

@@ -1,8 +1,8 @@
 //! Compute kernels that describe themselves: `renderer/build.rs` reflects every compiled module into
 //! a [`Shader`] (its set-0 bindings, push-constant size and local size), so creating a kernel takes
 //! its shader's entry and a push type, binding a set is checked against the bindings the GLSL
-//! declares, and a dispatch takes a thread count. Adding a pass is its push struct, one
-//! `Kernel::new`, one `set` and one `dispatch`.
+//! declares, and a dispatch takes a thread count. A stage's pass is a [`Pass`]: the kernel with
+//! its sets, created, dispatched and freed as one.
 
 use super::{
     compute_to_host_barrier, create_buffer, create_buffer_with_data, guard, read_buffer, Destroy,
@@ -214,6 +214,55 @@ impl<P> Destroy for Kernel<P> {
         self.pipeline.destroy(ctx);
         self.layout.destroy(ctx);
         self.set_layout.destroy(ctx);
+    }
+}
+
+/// A compute pass of a stage: its kernel and the descriptor sets it is dispatched with, created,
+/// recorded and freed together. Adding a pass to a stage is its push struct, one field, one
+/// `Pass::new` with its bindings, one `dispatch` and one line in the stage's `destroy`.
+pub struct Pass<P = ()> {
+    pub kernel: Kernel<P>,
+    /// One set per bind list given to `new`, in that order.
+    pub sets: Vec<vk::DescriptorSet>,
+}
+
+impl<P: Pod> Pass<P> {
+    /// The kernel of `shader` and one set for each of `sets` (checked as `Kernel::set` checks
+    /// them); nothing is left allocated on any error.
+    pub fn new<S: AsRef<[Bind]>>(
+        ctx: &Context,
+        shader: &'static Shader,
+        sets: &[S],
+    ) -> Result<Pass<P>> {
+        let kernel = guard(ctx, Kernel::<P>::new(ctx, shader)?);
+        let mut made = guard(ctx, Vec::with_capacity(sets.len()));
+        for binds in sets {
+            made.push(kernel.set(ctx, binds.as_ref())?);
+        }
+        Ok(Pass {
+            sets: made.keep(),
+            kernel: kernel.keep(),
+        })
+    }
+
+    /// Records one dispatch with set `set` (its index in `new`'s list), as `Kernel::dispatch`.
+    pub fn dispatch(
+        &self,
+        ctx: &Context,
+        cmd: vk::CommandBuffer,
+        set: usize,
+        push: &P,
+        threads: [u32; 3],
+    ) {
+        self.kernel
+            .dispatch(ctx, cmd, self.sets[set], push, threads);
+    }
+}
+
+impl<P> Destroy for Pass<P> {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.sets.destroy(ctx);
+        self.kernel.destroy(ctx);
     }
 }
 
