@@ -1,10 +1,11 @@
 //! The shipped environment map and model (CC0, `renderer/assets/LICENSE.md`), built into the
 //! binary: `arlight render` with no arguments works wherever the binary is, not only in a checkout.
 
+use anyhow::Context as _;
 use anyhow::Result;
 use renderer::envmap::{self, Equirect};
 use renderer::model::{self, Model};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 const COURTYARD_HDR: &[u8] = include_bytes!("../../renderer/assets/courtyard.hdr");
 const BUNNY_GLB: &[u8] = include_bytes!("../../renderer/assets/pmndrs_bunny.glb");
@@ -28,4 +29,32 @@ pub fn model(path: Option<&Path>) -> Result<Model> {
         Some(p) => model::load_model(p),
         None => model::load_model_from_slice(BUNNY_GLB, DEFAULT_MODEL_NAME, None),
     }
+}
+
+/// `path`, or a file holding the built-in courtyard (written once into the temp folder), for what
+/// takes a file name: the evaluations name their outputs after it, cmgen reads it.
+pub fn environment_file(path: Option<&Path>) -> Result<PathBuf> {
+    built_in_file(path, "courtyard.hdr", COURTYARD_HDR)
+}
+
+/// `path`, or a file holding the built-in bunny, as `environment_file`.
+pub fn model_file(path: Option<&Path>) -> Result<PathBuf> {
+    built_in_file(path, "pmndrs_bunny.glb", BUNNY_GLB)
+}
+
+fn built_in_file(path: Option<&Path>, name: &str, bytes: &[u8]) -> Result<PathBuf> {
+    if let Some(p) = path {
+        return Ok(p.to_path_buf());
+    }
+    let dir = std::env::temp_dir().join("arlight-built-in");
+    let file = dir.join(name);
+    let current = std::fs::metadata(&file).is_ok_and(|m| m.len() == bytes.len() as u64);
+    if !current {
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        // Written beside and renamed, so a concurrent run never reads half a file.
+        let part = dir.join(format!("{name}.{}", std::process::id()));
+        std::fs::write(&part, bytes).with_context(|| format!("writing {}", part.display()))?;
+        std::fs::rename(&part, &file).with_context(|| format!("writing {}", file.display()))?;
+    }
+    Ok(file)
 }

@@ -5,7 +5,7 @@
 
 use crate::bench_forward;
 use crate::stats::median;
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use ash::vk;
 use renderer::ash;
 use renderer::capture::{self, Capture, CaptureSettings};
@@ -14,7 +14,7 @@ use renderer::environment::{self, Environment};
 use renderer::gpu::{self, Bind, Timestamps};
 use renderer::virtual_phone::{self, PhoneFormat, PhoneSettings};
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
 pub struct BenchCaptureArgs {
@@ -178,6 +178,38 @@ pub struct BenchAllArgs {
     /// Where the CSVs and plots go (`arlight report` passes docs/report).
     #[arg(long, default_value = ".")]
     docs: PathBuf,
+    /// Also write every table as JSON here: {device, tables: {name: [row, ...]}}, a row per CSV
+    /// line keyed by its header (name: the CSV's file stem, e.g. bench_forward_spheres).
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+/// Writes one table of `bench all` as `<name>.csv` in `--docs` and keeps it for `--json`.
+fn write_table(
+    docs: &Path,
+    tables: &mut serde_json::Map<String, serde_json::Value>,
+    name: &str,
+    csv: &str,
+) -> Result<()> {
+    let path = docs.join(format!("{name}.csv"));
+    std::fs::write(&path, csv).with_context(|| format!("writing {}", path.display()))?;
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    // Every field this command writes is a number (no quoting needed or used).
+    let rows = lines
+        .map(|line| {
+            let row = header.iter().zip(line.split(',')).map(|(key, field)| {
+                let value = field
+                    .parse::<f64>()
+                    .map(serde_json::Value::from)
+                    .unwrap_or_else(|_| field.into());
+                (key.to_string(), value)
+            });
+            serde_json::Value::Object(row.collect())
+        })
+        .collect();
+    tables.insert(name.to_string(), serde_json::Value::Array(rows));
+    Ok(())
 }
 
 /// Every scaling curve, each stage as a ratio to a baseline measured in the same run:
@@ -196,6 +228,7 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
     let eq = crate::assets::environment(None)?;
     let model = crate::assets::model(None)?;
     let runs = if args.quick { 1 } else { 3 };
+    let mut tables = serde_json::Map::new();
 
     // 1. Capture against the copy kernel, per frame size.
     let sizes: &[(u32, u32)] = if args.quick {
@@ -236,7 +269,7 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
             points,
         });
     }
-    std::fs::write(args.docs.join("bench_capture_scaling.csv"), &csv)?;
+    write_table(&args.docs, &mut tables, "bench_capture_scaling", &csv)?;
     scatter_svg(
         &args.docs.join("bench_capture_scaling.svg"),
         "Capture per frame as a ratio to a copy of the same bytes",
@@ -330,7 +363,7 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
             s.points.push((f64::from(size), v.max(1e-3)));
         }
     }
-    std::fs::write(args.docs.join("bench_cube_scaling.csv"), &csv)?;
+    write_table(&args.docs, &mut tables, "bench_cube_scaling", &csv)?;
     scatter_svg(
         &args.docs.join("bench_cube_scaling.svg"),
         "Environment and convolution passes per cube face size",
@@ -352,7 +385,7 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
         let out = std::process::Command::new("cmgen")
             .arg("--sh=3")
             .arg(format!("--sh-output={}", dir.join("sh.txt").display()))
-            .arg(renderer::default_environment_path())
+            .arg(crate::assets::environment_file(None)?)
             .current_dir(&dir)
             .output()?;
         let cmgen_ms = t.elapsed().as_secs_f64() * 1e3;
@@ -362,13 +395,11 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
                 "  SH9 on the GPU {sh9_ms:.2} ms against cmgen --sh=3 (CPU, same map, whole process) {cmgen_ms:.0} ms: ratio {:.2e}",
                 sh9_ms / cmgen_ms
             );
-            std::fs::write(
-                args.docs.join("bench_sh9_vs_cmgen.csv"),
-                format!(
-                    "sh9_gpu_ms,cmgen_ms,ratio\n{sh9_ms:.3},{cmgen_ms:.1},{:.4}\n",
-                    sh9_ms / cmgen_ms
-                ),
-            )?;
+            let csv = format!(
+                "sh9_gpu_ms,cmgen_ms,ratio\n{sh9_ms:.3},{cmgen_ms:.1},{:.4}\n",
+                sh9_ms / cmgen_ms
+            );
+            write_table(&args.docs, &mut tables, "bench_sh9_vs_cmgen", &csv)?;
         } else {
             println!(
                 "  cmgen failed: {}",
@@ -412,7 +443,7 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
             points.push((r.spheres as f64, r.ratio));
             updates.push((r.spheres as f64, r.shadow_update_ms / r.unlit_ms.max(1e-9)));
         }
-        std::fs::write(args.docs.join("bench_forward_spheres.csv"), &csv)?;
+        write_table(&args.docs, &mut tables, "bench_forward_spheres", &csv)?;
         scatter_svg(
             &args.docs.join("bench_forward_spheres.svg"),
             "Forward pass with IBL and shadows as a ratio to the same pass unlit, 1280×720",
@@ -450,7 +481,7 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
             let _ = writeln!(csv, "{w},{h},{f:.3},{u:.3},{:.3}", f / u.max(1e-9));
             points.push((f64::from(h), f / u.max(1e-9)));
         }
-        std::fs::write(args.docs.join("bench_forward_sizes.csv"), &csv)?;
+        write_table(&args.docs, &mut tables, "bench_forward_sizes", &csv)?;
         scatter_svg(
             &args.docs.join("bench_forward_sizes.svg"),
             "Forward pass (IBL, 16 shadow spheres) as a ratio to the same pass unlit",
@@ -471,5 +502,10 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
         "\nwrote the bench_*.csv and bench_*.svg files in {} ({device})",
         args.docs.display()
     );
+    if let Some(path) = &args.json {
+        let record = serde_json::json!({ "device": device, "tables": tables });
+        crate::json::write(path, &record)?;
+        println!("wrote {}", path.display());
+    }
     Ok(())
 }

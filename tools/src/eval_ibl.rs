@@ -527,7 +527,7 @@ fn fig4(ctx: &Context, docs: &Path) -> Result<(f64, f64)> {
 
 pub fn run(args: EvalIblArgs) -> Result<()> {
     let maps = if args.env.is_empty() {
-        vec![renderer::default_environment_path()]
+        vec![crate::assets::environment_file(None)?]
     } else {
         args.env.clone()
     };

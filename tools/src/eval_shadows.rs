@@ -182,12 +182,12 @@ fn json(records: &[Record], device: &str) -> serde_json::Value {
 
 pub fn run(args: EvalShadowsArgs) -> Result<()> {
     let models = if args.model.is_empty() {
-        vec![renderer::default_model_path()]
+        vec![crate::assets::model_file(None)?]
     } else {
         args.model.clone()
     };
     let envs = if args.env.is_empty() {
-        vec![renderer::default_environment_path()]
+        vec![crate::assets::environment_file(None)?]
     } else {
         args.env.clone()
     };

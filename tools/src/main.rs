@@ -172,7 +172,9 @@ pub(crate) struct RenderArgs {
     /// Face size of the session's captured cube map.
     #[arg(long, default_value_t = 64)]
     pub(crate) session_cube: u32,
-    /// With --session: write {frames, coverage, irradiance_rel_rms, curve} here, the irradiance
+    /// Also write the run's numbers here as JSON. A render: {device, environment, model, width,
+    /// height, cube_face, passes: [{name, ms}], total_gpu_ms, out} (passes empty without
+    /// timestamps). With --session: {frames, coverage, irradiance_rel_rms, curve}, the irradiance
     /// the object is lit by against the float64 irradiance of the whole map (400 spread normals),
     /// after the last frame and after every frame (`curve`).
     #[arg(long)]
@@ -282,6 +284,27 @@ fn render(args: RenderArgs) -> Result<()> {
         println!("this device's queue has no timestamps: no GPU times");
     }
     print_wrote(&args.out, &frame, t0);
+    if let Some(path) = &args.json {
+        let timed = ctx.timestamp_period_ns.is_some();
+        let passes: Vec<_> = times
+            .iter()
+            .filter(|_| timed)
+            .map(|(name, ms)| serde_json::json!({ "name": name, "ms": ms }))
+            .collect();
+        let record = serde_json::json!({
+            "device": ctx.device_description(),
+            "environment": eq.name,
+            "model": model.name,
+            "width": frame.width,
+            "height": frame.height,
+            "cube_face": face,
+            "passes": passes,
+            "total_gpu_ms": if timed { Some(times.iter().map(|t| t.1).sum::<f64>()) } else { None },
+            "out": args.out.display().to_string(),
+        });
+        json::write(path, &record)?;
+        println!("wrote {}", path.display());
+    }
     Ok(())
 }
 

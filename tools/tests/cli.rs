@@ -31,12 +31,33 @@ fn shared(rel: &str) -> std::path::PathBuf {
 #[test]
 fn default_render_writes_a_png_and_prints_pass_times() {
     let out = std::env::temp_dir().join(format!("arlight-cli-{}.png", std::process::id()));
+    let json = out.with_extension("json");
     let stdout = run_clean(
         arlight()
             .args(["render", "--width", "160", "--height", "120", "--out"])
-            .arg(&out),
+            .arg(&out)
+            .arg("--json")
+            .arg(&json),
         "arlight render failed",
     );
+    // The same numbers as JSON: every pass printed is listed, the total is their sum.
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap())
+        .unwrap_or_else(|e| panic!("render --json is not strict JSON: {e}"));
+    let _ = std::fs::remove_file(&json);
+    assert_eq!(
+        (v["width"].as_u64(), v["cube_face"].as_u64()),
+        (Some(160), Some(128))
+    );
+    let passes = v["passes"].as_array().unwrap();
+    let sum: f64 = passes.iter().map(|p| p["ms"].as_f64().unwrap()).sum();
+    assert!(
+        (sum - v["total_gpu_ms"].as_f64().unwrap()).abs() < 1e-6,
+        "{v}"
+    );
+    for p in passes {
+        let name = p["name"].as_str().unwrap();
+        assert!(stdout.contains(name), "{name} in the JSON, not on stdout");
+    }
     for pass in [
         "equirect→cube",
         "irradiance",
@@ -454,6 +475,16 @@ fn a_quick_report_regenerates_every_section() {
             docs.join("report").join(file).is_file(),
             "{file} not written"
         );
+    }
+    // Every JSON it wrote parses with a strict parser (serde_json: no NaN, no bare infinities).
+    for entry in std::fs::read_dir(docs.join("report")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "json") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            if let Err(e) = serde_json::from_str::<serde_json::Value>(&text) {
+                panic!("{} is not strict JSON: {e}", path.display());
+            }
+        }
     }
     let _ = std::fs::remove_dir_all(&docs);
 }
