@@ -6,7 +6,7 @@
 //   mode 1, GGX prefilter (Karis 2013, n = v = r):
 //            P(n) = sum_t L_t D(n.h_t) max(0, n.w_t) Omega_t / sum_t D(n.h_t) max(0, n.w_t) Omega_t,
 //            h_t = normalize(n + w_t)
-// with the exact texel solid angles Omega_t computed on the CPU in float64 (reference.rs). Sources
+// with the exact texel solid angles Omega_t computed on the CPU in float64 (convolve/reference.rs). Sources
 // are solid-angle-weighted MIP levels, so sum_t L_t Omega_t equals that of the full map. Tiles of 64
 // source texels are staged in shared memory: each is read once per workgroup, not once per output.
 #include "cube.glsl"

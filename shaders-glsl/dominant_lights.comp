@@ -3,7 +3,7 @@
 // Convolve stage, diffuse by dominant lights: the bright compact part of the environment taken
 // out as at most MAX_LIGHTS lights (lights.glsl), and what is left, the residual, written at
 // LIGHT_RESIDUAL_SIZE² for a coarse brute-force sum (convolve_cube.comp). Two modes; the float64
-// twin is renderer/src/lights.rs (extract_blocks), which follows these steps exactly.
+// twin is renderer/src/convolve/dominant_lights.rs (extract_blocks), which follows these steps exactly.
 //  0: one invocation per block, the src texels under one residual texel (block x block of them; a
 //     loop, not a workgroup reduction: on lavapipe a workgroup's barriers cost more than the
 //     reads, 20 of the path's 35 ms). A texel is bright above tau = threshold x the map's mean luminance (from the 1x1 level: the

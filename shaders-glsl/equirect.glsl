@@ -1,6 +1,6 @@
 // Equirectangular (lat-long) mapping, +Y up. For (u, v) in [0,1]^2: theta = pi v from +Y,
 // phi = 2 pi (u - 0.5), d = (sin theta sin phi, cos theta, -sin theta cos phi): the image centre looks
-// along -Z and u grows towards +X. renderer/src/reference.rs holds the float64 twin.
+// along -Z and u grows towards +X. renderer/src/convolve/reference.rs holds the float64 twin.
 #ifndef EQUIRECT_GLSL
 #define EQUIRECT_GLSL
 

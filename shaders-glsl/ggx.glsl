@@ -1,5 +1,5 @@
 // GGX (Trowbridge-Reitz) microfacet distribution and its importance sampling, alpha = roughness^2
-// (glTF's perceptual roughness). renderer/src/reference.rs holds the float64 twins.
+// (glTF's perceptual roughness). renderer/src/convolve/reference.rs holds the float64 twins.
 #ifndef GGX_GLSL
 #define GGX_GLSL
 

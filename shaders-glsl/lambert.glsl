@@ -7,7 +7,7 @@
 // theta_i the edge's arc length, after clipping the polygon to n . w >= 0 (the horizon is a great
 // circle too, so the clipped polygon still has great-circle edges). F is (1/pi) of the integral of
 // max(0, n.w) over the patch: a patch of constant radiance L contributes L * F to E(n)/pi.
-// renderer/src/reference.rs holds the float64 twin (reference::polygon_form_factor).
+// renderer/src/convolve/reference.rs holds the float64 twin (reference::polygon_form_factor).
 #ifndef LAMBERT_GLSL
 #define LAMBERT_GLSL
 

@@ -2,7 +2,7 @@
 // uniform spherical cap (flux, direction to its centre, solid angle) that dominant_lights.comp
 // takes out of the environment cube, and light_irradiance shades it exactly: the clamped-cosine
 // integral of the cap, clipped at the normal's horizon (shadow.glsl's cap_cosine_clipped, with the
-// cap as a sphere of radius sin(alpha) at unit distance). renderer/src/lights.rs is the float64
+// cap as a sphere of radius sin(alpha) at unit distance). renderer/src/convolve/dominant_lights.rs is the float64
 // twin (Light::irradiance, extract_blocks).
 #ifndef LIGHTS_GLSL
 #define LIGHTS_GLSL

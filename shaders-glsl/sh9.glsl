@@ -1,6 +1,6 @@
 // Real spherical harmonics to band 2 (Ramamoorthi & Hanrahan 2001, eq. 3), evaluated directly in
 // arlight's world frame (x, y, z) = (d.x, d.y, d.z); any orthonormal frame serves for irradiance.
-// Order: L00, L1-1, L10, L11, L2-2, L2-1, L20, L21, L22. renderer/src/sh.rs holds the float64 twin.
+// Order: L00, L1-1, L10, L11, L2-2, L2-1, L20, L21, L22. renderer/src/convolve/sh.rs holds the float64 twin.
 #ifndef SH9_GLSL
 #define SH9_GLSL
 

@@ -6,7 +6,7 @@
 // Eq. (3) holds only while the cap is entirely above the horizon (beta + alpha <= 90 deg); past it
 // the printed formula over-counts (and goes negative below the horizon), so cap_cosine_clipped
 // integrates over the cap CLIPPED to the upper hemisphere, exactly (closed form below).
-// renderer/src/shadow_reference.rs holds the float64 twins (cap_cosine_integral_clipped, seed_eq4,
+// renderer/src/shadows/reference.rs holds the float64 twins (cap_cosine_integral_clipped, seed_eq4,
 // luminance); tests/tests/shadow_math.rs checks these functions against them through
 // shadow_probe.comp.
 //

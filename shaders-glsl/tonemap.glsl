@@ -1,6 +1,6 @@
 // Khronos PBR Neutral tone mapping (Khronos 3D Commerce, 2024): hue-preserving, identity-like below
 // the compression start, so base colours under neutral light come out as authored.
-// renderer/src/reference.rs holds the float64 twin.
+// renderer/src/convolve/reference.rs holds the float64 twin.
 #ifndef TONEMAP_GLSL
 #define TONEMAP_GLSL
 

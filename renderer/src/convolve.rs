@@ -756,6 +756,13 @@ pub fn record_lighting_update(
 
 pub mod dfg;
 mod lights;
+// The float64 twins of this stage (lab): the truths its GPU passes are tested against.
+#[cfg(feature = "lab")]
+pub mod dominant_lights;
+#[cfg(feature = "lab")]
+pub mod reference;
+#[cfg(feature = "lab")]
+pub mod sh;
 pub mod split_sum;
 use lights::LightsPath;
 pub use lights::{light_sizes, GpuLight, LightSettings, LIGHTS_BUFFER_BYTES};

@@ -13,10 +13,11 @@
 //! conventions every stage shares) and `render` (headless runs of the whole pipeline).
 //!
 //! The lab (feature `lab`, which the CLI and the tests turn on; the app does not link it): the
-//! float64 truths the GPU stages are tested against (`reference`, `sh`, `shadow_reference`), the
-//! virtual phone that films a map (`virtual_phone`), Hugin panorama inputs (`hugin`), the dominant
-//! lights' float64 method and its GPU passes' twin (`lights`), and the GPU probe harnesses (`convolve::probe`,
-//! `shadows::probe_ground`, `capture::probe_projection`).
+//! float64 truths the GPU stages are tested against, each beside its stage with its tests
+//! (`convolve::reference`, `convolve::sh`, `convolve::dominant_lights`, `shadows::reference`;
+//! also at the short paths `reference`, `sh`, `lights`, `shadow_reference`), the GPU probe
+//! harnesses (`convolve::probe`, `shadows::probe_ground`, `capture::probe_projection`), the
+//! virtual phone that films a map (`virtual_phone`) and Hugin panorama inputs (`hugin`).
 
 /// The ash version the renderer's handles come from, for callers that record commands.
 pub use ash;
@@ -39,17 +40,18 @@ pub mod swapchain;
 
 #[cfg(feature = "lab")]
 pub mod hugin;
-/// The dominant lights' float64 method and the twin of the lighting stage's GPU passes.
-#[cfg(feature = "lab")]
-pub mod lights;
-#[cfg(feature = "lab")]
-pub mod reference;
-#[cfg(feature = "lab")]
-pub mod sh;
-#[cfg(feature = "lab")]
-pub mod shadow_reference;
 #[cfg(feature = "lab")]
 pub mod virtual_phone;
+
+// The float64 twins live beside their stages (`convolve/reference.rs`, `convolve/sh.rs`,
+// `convolve/dominant_lights.rs`, `shadows/reference.rs`); these are their short paths.
+/// The dominant lights' float64 method and the twin of the lighting stage's GPU passes.
+#[cfg(feature = "lab")]
+pub use convolve::dominant_lights as lights;
+#[cfg(feature = "lab")]
+pub use convolve::{reference, sh};
+#[cfg(feature = "lab")]
+pub use shadows::reference as shadow_reference;
 
 /// Every stage in `shaders-glsl/`, compiled and reflected by build.rs: a `gpu::Shader` each (its
 /// SPIR-V, bindings, push-constant size, local size), and `config`, the constants GLSL and Rust

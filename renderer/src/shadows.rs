@@ -385,5 +385,8 @@ pub fn layout_shadows(
     Ok(layout)
 }
 
+/// The float64 twin of this stage (lab): ray-traced spheres and meshes, eq. 4 in float64.
+#[cfg(feature = "lab")]
+pub mod reference;
 mod texture;
 pub use texture::*;

@@ -8,8 +8,8 @@ use crate::capture::{
     Exposure, FrameCamera, FrameDesc, Intrinsics, PanoToolsRadial, PixelLayout, PlaneLayout,
     Response, YuvRange,
 };
+use crate::convolve::reference::{sample_equirect_bilinear, srgb_encode};
 use crate::envmap::Equirect;
-use crate::reference::{sample_equirect_bilinear, srgb_encode};
 use crate::spheres::Rng;
 use glam::{DQuat, DVec2, DVec3};
 
@@ -363,7 +363,7 @@ mod tests {
         assert!((38..=44).contains(&path.len()), "{}", path.len());
         let s = PhoneSettings::default();
         // Every direction of a coarse sphere sampling is seen by some frame.
-        for d in crate::reference::fibonacci_sphere(500) {
+        for d in crate::convolve::reference::fibonacci_sphere(500) {
             assert!(
                 path.iter().any(|q| phone_camera(&s, *q).sees(d)),
                 "{d} unseen"

@@ -2,7 +2,7 @@
 //! the lights buy over a coarse brute-force sum of the same 2048 texels in float64, and the GPU
 //! method (`Diffuse::Lights`) against the truth; on hard cases, the GPU passes against their
 //! float64 twin (`lights::extract_blocks`). The float64 method's own hard cases are unit tests in
-//! renderer/src/lights.
+//! renderer/src/convolve/dominant_lights.
 
 use arlight_tests::shared_data;
 use glam::DVec3;

@@ -14,7 +14,7 @@
 //! the truth, split or not: that is the residual's resolution, 0.04% at 32² in float64.)
 //!
 //! The lights stay in a buffer, an output of the lighting stage (`Ibl::lights`). The float64 twin
-//! of pass 1 is `crate::lights::extract_blocks`.
+//! of pass 1 is `crate::convolve::dominant_lights::extract_blocks`.
 
 use super::*;
 use crate::shaders::config::{LIGHT_RESIDUAL_SIZE, LIGHT_SOURCE_SIZE, MAX_LIGHTS};

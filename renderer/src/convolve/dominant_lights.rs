@@ -45,7 +45,7 @@ pub fn cap_cosine_integral(cos_theta: f64, solid_angle: f64) -> f64 {
     let sin_a = (one_minus_cos * (2.0 - one_minus_cos)).sqrt();
     let cos_t = cos_theta.clamp(-1.0, 1.0);
     let centre = DVec3::new((1.0 - cos_t * cos_t).sqrt(), cos_t, 0.0);
-    PI * crate::shadow_reference::cap_cosine_integral_clipped(DVec3::ZERO, centre, sin_a)
+    PI * crate::convolve::reference::cap_cosine_integral_clipped(DVec3::ZERO, centre, sin_a)
 }
 
 /// How `extract` picks its lights.
@@ -72,7 +72,7 @@ impl Default for ExtractSettings {
     }
 }
 
-pub use crate::reference::{texels, Texel};
+pub use crate::convolve::reference::{texels, Texel};
 
 /// E(n)/π of `texels` by direct summation (the brute force the residual takes).
 pub fn sum_irradiance(texels: &[Texel], n: DVec3) -> DVec3 {
@@ -167,7 +167,10 @@ pub struct BlockSplit {
 
 /// Bands 0-2 and 4 at unit `d`, lights.glsl's `light_sh_basis` order.
 fn sh18(d: DVec3) -> [f64; 18] {
-    let (a, b) = (crate::sh::sh9_basis(d), crate::sh::sh_band4_basis(d));
+    let (a, b) = (
+        crate::convolve::sh::sh9_basis(d),
+        crate::convolve::sh::sh_band4_basis(d),
+    );
     std::array::from_fn(|k| if k < 9 { a[k] } else { b[k - 9] })
 }
 
@@ -177,7 +180,7 @@ fn sh18_factor(k: usize) -> f64 {
         0 => 1.0,
         1..=3 => 2.0 / 3.0,
         4..=8 => 0.25,
-        _ => crate::sh::A4_OVER_PI,
+        _ => crate::convolve::sh::A4_OVER_PI,
     }
 }
 

@@ -1,6 +1,6 @@
 use super::*;
+use crate::convolve::reference::{cube_texel_from_equirect, irradiance_many};
 use crate::envmap::load_equirect;
-use crate::reference::{cube_texel_from_equirect, irradiance_many};
 use glam::DMat3;
 use std::path::{Path, PathBuf};
 
@@ -73,7 +73,7 @@ fn sh_basis_constants_and_orthonormality() {
     for row in 0..h {
         let omega = equirect_texel_solid_angle(w, h, row);
         for col in 0..w {
-            let d = crate::reference::equirect_dir(
+            let d = crate::convolve::reference::equirect_dir(
                 (col as f64 + 0.5) / w as f64,
                 (row as f64 + 0.5) / h as f64,
             );
@@ -107,7 +107,7 @@ fn sh_exact_texel_integrals_match_the_midpoint_rule() {
             let p0 = 2.0 * PI * (col as f64 / w as f64 - 0.5);
             let p1 = 2.0 * PI * ((col + 1) as f64 / w as f64 - 0.5);
             let exact = texel_basis_integrals(&t, &definite(phi_antiderivatives, p0, p1));
-            let d = crate::reference::equirect_dir(
+            let d = crate::convolve::reference::equirect_dir(
                 (col as f64 + 0.5) / w as f64,
                 (row as f64 + 0.5) / h as f64,
             );

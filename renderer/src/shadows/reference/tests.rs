@@ -1,6 +1,6 @@
 use super::*;
-use crate::reference::equirect_texel_solid_angle;
-use crate::reference::fibonacci_sphere;
+use crate::convolve::reference::equirect_texel_solid_angle;
+use crate::convolve::reference::fibonacci_sphere;
 use crate::spheres::{self, Rng, SphereRule};
 use std::path::Path;
 use std::time::Instant;

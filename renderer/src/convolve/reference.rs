@@ -358,6 +358,53 @@ pub fn pbr_neutral(rgb: DVec3) -> DVec3 {
     c * (p_n / p * g) + DVec3::splat(p_n * (1.0 - g))
 }
 
+/// (1/π)∫_{cap ∩ H²} (ω·n) dω exactly, for the cap of directions from `p` that hit the sphere,
+/// n = +Y: the fraction of a constant environment's irradiance the sphere blocks.
+///
+/// Derivation. ∫ (ω·n) dω over a region of the upper hemisphere is the area of its orthographic
+/// projection onto the plane ⟂ n (the unit disk). Put the centre direction at angle β from n
+/// (the seed's ω) in the x–n plane; the cap's boundary circle (centre cos α·axis, radius sin α)
+/// projects to an ellipse with centre x_c = sin β cos α and semi-axes a_x = sin α cos β (along x)
+/// and a_y = sin α.
+/// - β + α ≤ 90°: the cap is above the horizon and projects onto the whole ellipse,
+///   area π sin²α cos β: eq. (3).
+/// - β − α ≥ 90°: the cap is below the horizon: 0.
+/// - Otherwise the cap crosses the horizon. On the horizon (|ω| = 1 in the disk) the cap is
+///   x ≥ x₀ = cos α / sin β, and the ellipse touches the unit circle at x = x₀. The projected
+///   region is bounded by the part of the ellipse on the zenith side of x = x₀ and by the unit
+///   circle for x ≥ x₀, so its area is
+///   a_x a_y [π − acos u + u√(1 − u²)] + [acos x₀ − x₀√(1 − x₀²)], u = (x₀ − x_c)/a_x = cot α cot β
+///   (the first term an ellipse segment with signed a_x: for β > 90° it subtracts the part of
+///   the disk segment that lies outside the cap; the second the unit disk's segment x ≥ x₀).
+///   Both terms are continuous at the case boundaries (u = x₀ = 1 at β + α = 90°).
+///
+/// Inside or on the sphere (d ≤ r) every ray is blocked: 1.
+pub fn cap_cosine_integral_clipped(p: DVec3, centre: DVec3, radius: f64) -> f64 {
+    let v = centre - p;
+    let d2 = v.length_squared();
+    if d2 <= radius * radius {
+        return 1.0;
+    }
+    let d = d2.sqrt();
+    let sin_a = radius / d;
+    let sin2_a = radius * radius / d2;
+    let cos_a = (1.0 - sin2_a).sqrt();
+    let cos_b = v.dot(DVec3::Y) / d;
+    if cos_b >= sin_a {
+        return cos_b * sin2_a;
+    }
+    if cos_b <= -sin_a {
+        return 0.0;
+    }
+    // Crossing the horizon: sin β > cos α ≥ 0, so sin β > 0.
+    let sin_b = (v - DVec3::Y * v.dot(DVec3::Y)).length() / d;
+    let x0 = (cos_a / sin_b).clamp(-1.0, 1.0);
+    let u = (cos_a * cos_b / (sin_a * sin_b)).clamp(-1.0, 1.0);
+    let ellipse = sin2_a * cos_b * (PI - u.acos() + u * (1.0 - u * u).sqrt());
+    let disk = x0.acos() - x0 * (1.0 - x0 * x0).sqrt();
+    ((ellipse + disk) / PI).clamp(0.0, 1.0)
+}
+
 pub mod split_sum_fit;
 
 #[cfg(test)]

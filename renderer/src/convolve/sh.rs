@@ -13,7 +13,7 @@
 //!   (1/(2√π), √3/(2√π), √15/(2√π), √5/(4√π), √15/(4√π), which round to the printed ones): with
 //!   the 6-digit values a constant map would come back 1.5e-6 too bright.
 //! - Axis mapping: the identity. (x, y, z) in those polynomials are the WORLD direction's
-//!   components as they are (right-handed, +Y up, see [`crate::reference`]), so Y1-1 ∝ world y
+//!   components as they are (right-handed, +Y up, see [`crate::convolve::reference`]), so Y1-1 ∝ world y
 //!   (up), and the zonal Y10 and Y20 have their axis along world +Z (horizontal), not up. This
 //!   keeps the shader a literal transcription of the paper's eq. 13 with the world normal, with no
 //!   swizzle to get wrong.
@@ -29,10 +29,10 @@ use std::f64::consts::PI;
 
 use glam::DVec3;
 
-use crate::envmap::Equirect;
-use crate::reference::{
+use crate::convolve::reference::{
     cube_texel_dir, cube_texel_solid_angle, equirect_texel_solid_angle, fibonacci_sphere,
 };
+use crate::envmap::Equirect;
 
 /// Nine RGB coefficients in the paper's order L00, L1-1, L10, L11, L2-2, L2-1, L20, L21, L22.
 pub type Sh9 = [[f64; 3]; 9];
