@@ -77,7 +77,8 @@ fn main() {
 }
 
 /// The `bindings`, `push_bytes` and `local_size` fields of a module's `Shader`. A compute kernel
-/// must keep its resources in set 0 (the one `gpu::Kernel` creates); graphics stages list set 0.
+/// must keep its resources in set 0 (the one `gpu::Kernel` creates); graphics stages list every
+/// set, ordered by set then binding.
 fn reflect(file: &str, spirv: &[u8], compute: bool) -> String {
     let r = rspirv_reflect::Reflection::new_from_spirv(spirv)
         .unwrap_or_else(|e| panic!("reflecting shaders-glsl/{file}: {e:?}"));
@@ -88,7 +89,10 @@ fn reflect(file: &str, spirv: &[u8], compute: bool) -> String {
         panic!("shaders-glsl/{file} uses descriptor set {set}: compute kernels use set 0 only");
     }
     let mut bindings = String::new();
-    for (binding, info) in sets.get(&0).into_iter().flatten() {
+    for (set, binding, info) in sets
+        .iter()
+        .flat_map(|(set, b)| b.iter().map(move |(binding, info)| (set, binding, info)))
+    {
         let count = match info.binding_count {
             rspirv_reflect::BindingCount::One => 1,
             rspirv_reflect::BindingCount::StaticSized(n) => n,
@@ -98,7 +102,7 @@ fn reflect(file: &str, spirv: &[u8], compute: bool) -> String {
         };
         let _ = write!(
             bindings,
-            "Binding {{ binding: {binding}, ty: {}, count: {count} }}, ",
+            "Binding {{ set: {set}, binding: {binding}, ty: {}, count: {count} }}, ",
             info.ty.0
         );
     }

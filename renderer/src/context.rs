@@ -311,7 +311,7 @@ impl Context {
         let debug_utils =
             debug_instance.map(|di| (di, ext::debug_utils::Device::new(&instance, &device)));
 
-        Ok(Context {
+        let ctx = Context {
             entry,
             instance,
             physical_device,
@@ -331,7 +331,11 @@ impl Context {
             device_extensions: desc.device_extensions.clone(),
             creations_left: AtomicI64::new(-1),
             live_sets: AtomicI64::new(0),
-        })
+        };
+        ctx.name(ctx.queue, "the queue");
+        ctx.name(ctx.command_pool, "the context's command pool");
+        ctx.name(ctx.descriptor_pool, "the context's descriptor pool");
+        Ok(ctx)
     }
 
     fn pick_device(

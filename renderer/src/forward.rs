@@ -161,7 +161,6 @@ struct MaterialPush {
     emissive_normal_scale: [f32; 4],
     metal_rough_occ_cutoff: [f32; 4],
     flags: u32,
-    _pad: [u32; 3],
 }
 
 /// Attachments and framebuffer of one output size.
@@ -276,31 +275,39 @@ impl ForwardPass {
             let l = gpu::create_set_layout(ctx, bindings, stages)?;
             Ok::<_, anyhow::Error>(gpu::guard(ctx, l))
         };
-        let frame_layout = layout(
-            &[
-                D::UNIFORM_BUFFER,
-                D::COMBINED_IMAGE_SAMPLER,
-                D::COMBINED_IMAGE_SAMPLER,
-                D::COMBINED_IMAGE_SAMPLER,
-                D::COMBINED_IMAGE_SAMPLER,
-                D::COMBINED_IMAGE_SAMPLER,
-            ],
-            vs_fs,
+        // Sets 0 (frame), 1 (material), 2 (shadow), checked against what the stages declare.
+        let (sampler, storage) = (D::COMBINED_IMAGE_SAMPLER, D::STORAGE_BUFFER);
+        let frame_set = [
+            D::UNIFORM_BUFFER,
+            sampler,
+            sampler,
+            sampler,
+            sampler,
+            sampler,
+        ];
+        let material_set = [sampler; 5];
+        let shadow_set = [storage, storage, sampler];
+        let stages = [
+            &shaders::FORWARD_VERT,
+            &shaders::FORWARD_FRAG,
+            &shaders::BACKGROUND_VERT,
+            &shaders::BACKGROUND_FRAG,
+            &shaders::BACKGROUND_SHADOW_FRAG,
+        ];
+        let push_bytes = std::mem::size_of::<MaterialPush>() as u32;
+        gpu::check_graphics_layout(
+            &stages,
+            &[&frame_set, &material_set, &shadow_set],
+            push_bytes,
         )?;
-        let material_layout = layout(&[D::COMBINED_IMAGE_SAMPLER; 5], fs)?;
-        let shadow_layout = layout(
-            &[
-                D::STORAGE_BUFFER,
-                D::STORAGE_BUFFER,
-                D::COMBINED_IMAGE_SAMPLER,
-            ],
-            fs,
-        )?;
+        let frame_layout = layout(&frame_set, vs_fs)?;
+        let material_layout = layout(&material_set, fs)?;
+        let shadow_layout = layout(&shadow_set, fs)?;
         let set_layouts = [*frame_layout, *material_layout, *shadow_layout];
         let ranges = [vk::PushConstantRange {
             stage_flags: fs,
             offset: 0,
-            size: std::mem::size_of::<MaterialPush>() as u32,
+            size: push_bytes,
         }];
         ctx.creating("the forward pipeline layout")?;
         let pipeline_layout = unsafe {
@@ -314,13 +321,7 @@ impl ForwardPass {
         let pipeline_layout = gpu::guard(ctx, pipeline_layout);
         // Only needed while the pipelines are created: the guard frees them on every path.
         let mut modules = gpu::guard(ctx, Vec::new());
-        for shader in [
-            &shaders::FORWARD_VERT,
-            &shaders::FORWARD_FRAG,
-            &shaders::BACKGROUND_VERT,
-            &shaders::BACKGROUND_FRAG,
-            &shaders::BACKGROUND_SHADOW_FRAG,
-        ] {
+        for shader in stages {
             modules.push(gpu::shader_module(ctx, shader)?);
         }
         let pipeline = |spec: &PipelineSpec| {

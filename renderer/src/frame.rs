@@ -219,6 +219,24 @@ impl FrameSlot {
     }
 }
 
+impl FrameSlot {
+    /// The one-shot use of a slot (headless renders, the virtual phone's session): begins,
+    /// records with `record` (the command buffer and the slot's timestamps), submits, waits and
+    /// returns the pass times.
+    pub fn run(
+        &mut self,
+        ctx: &Context,
+        record: impl FnOnce(vk::CommandBuffer, &mut Timestamps) -> Result<()>,
+    ) -> Result<Vec<(&'static str, f64)>> {
+        let cmd = self.begin(ctx)?;
+        record(cmd, &mut self.ts)?;
+        self.submit(ctx, &[], &[])?;
+        // As long as a one-time submission may take (`Context::run_commands`).
+        self.wait(ctx, 120_000_000_000)?;
+        self.ts.read(ctx)
+    }
+}
+
 impl Destroy for FrameSlot {
     /// Waits for the slot's last submission first, so only the caller's other uses of its
     /// objects matter.

@@ -6,7 +6,7 @@ use crate::convolve::{self, Ibl, IblDesc};
 use crate::environment::{self, Environment};
 use crate::envmap::Equirect;
 use crate::forward::{self, Camera, ForwardPass, FrameUniforms, OutputFormat, SceneGpu, Target};
-use crate::frame::{self, ForwardDraw, FrameWork};
+use crate::frame::{self, ForwardDraw, FrameSlot, FrameWork};
 use crate::gpu::{self, Timestamps};
 use crate::model::Model;
 use crate::shadows::{ShadowGpu, ShadowLayout, ShadowSettings};
@@ -222,7 +222,8 @@ pub fn render_frame_with(
             settings.height
         );
     }
-    // Everything below is this call's own, freed when it returns (run_commands waits).
+    // Everything below is this call's own, freed when it returns (the slot waits first: it is
+    // created last, so freed first).
     let mut pass = gpu::guard(
         ctx,
         ForwardPass::new(
@@ -275,9 +276,8 @@ pub fn render_frame_with(
     if settings.unlit {
         uniforms.unlit = 1;
     }
-    let mut ts = gpu::guard(ctx, Timestamps::new(ctx, 4)?);
-    ctx.run_commands(|cmd| {
-        ts.reset(ctx, cmd);
+    let mut slot = gpu::guard(ctx, FrameSlot::new(ctx, "headless frame")?);
+    let times = slot.run(ctx, |cmd, ts| {
         let work = FrameWork {
             capture: None,
             lighting,
@@ -290,10 +290,9 @@ pub fn render_frame_with(
             }),
             readback: Some(&readback),
         };
-        frame::record_frame(ctx, cmd, &mut ts, work, &mut |_| {})?;
+        frame::record_frame(ctx, cmd, ts, work, &mut |_| {})?;
         Ok(())
     })?;
-    let times = ts.read(ctx)?;
     let n = (settings.width * settings.height) as usize;
     let (rgba8, linear) = match settings.format {
         OutputFormat::Srgb8 | OutputFormat::Bgra8Srgb => {

@@ -215,17 +215,14 @@ pub fn write_cross(path: &Path, texels: &[[f32; 4]], n: usize) -> Result<PathBuf
     image::DynamicImage::ImageRgb32F(exr)
         .save(path)
         .with_context(|| format!("writing {}", path.display()))?;
-    let mut lums: Vec<f64> = texels
+    let lums: Vec<f64> = texels
         .iter()
         .map(|t| 0.2126 * t[0] as f64 + 0.7152 * t[1] as f64 + 0.0722 * t[2] as f64)
         .filter(|l| *l > 0.0)
         .collect();
-    lums.sort_by(f64::total_cmp);
-    let k = if lums.is_empty() {
-        1.0
-    } else {
-        0.18 / lums[lums.len() / 2]
-    };
+    // Exposed so the median lit texel is mid-grey (none lit: as it is).
+    let middle = crate::stats::median(lums);
+    let k = if middle.is_nan() { 1.0 } else { 0.18 / middle };
     let png: Vec<u8> = rgb
         .chunks_exact(3)
         .flat_map(|c| {
@@ -311,8 +308,6 @@ fn capture_all(
     let texels = environment::read_cube_level(ctx, &env.cube, 0)?;
     let seen = cap.read_seen(ctx)?;
     let png = write_cross(&args.out, &texels, args.size as usize)?;
-    let mut sorted = times.clone();
-    sorted.sort_by(f64::total_cmp);
     println!(
         "{} frames into {}² faces: coverage {:.1}% of the sphere ({:.1}% of texels); capture GPU \
          time per frame median {:.2} ms",
@@ -320,7 +315,7 @@ fn capture_all(
         args.size,
         100.0 * sr,
         100.0 * texel_fraction,
-        sorted.get(sorted.len() / 2).copied().unwrap_or(0.0)
+        crate::stats::median(times.clone())
     );
     println!("wrote {} and {}", args.out.display(), png.display());
     let mut summary = serde_json::json!({

@@ -15,8 +15,8 @@ use renderer::convolve::{self, Ibl, IblDesc};
 use renderer::environment::Environment;
 use renderer::envmap::Equirect;
 use renderer::forward::{Camera, OutputFormat};
-use renderer::frame::{self, FrameWork};
-use renderer::gpu::{self, Timestamps};
+use renderer::frame::{self, FrameSlot, FrameWork};
+use renderer::gpu;
 use renderer::model::Model;
 use renderer::reference;
 use renderer::render::{self, FrameSettings, Lighting};
@@ -115,6 +115,7 @@ fn session(
     };
     let probes = probes_of(&normals, 0.0);
     let mut curve = Vec::new();
+    let mut slot = gpu::guard(ctx, FrameSlot::new(ctx, "session frame")?);
     for (i, q) in poses.iter().enumerate() {
         let frame = virtual_phone::capture_frame(eq, *q, &phone, i as u64);
         let report = cap.submit_frame(
@@ -124,20 +125,16 @@ fn session(
             &frame.planes(),
             &frame.camera,
         )?;
-        // Freed when the iteration ends (run_commands waited).
-        let mut ts = gpu::guard(ctx, Timestamps::new(ctx, 4)?);
-        let run = ctx.run_commands(|cmd| {
-            ts.reset(ctx, cmd);
+        let times = slot.run(ctx, |cmd, ts| {
             let work = FrameWork {
                 capture: Some(&mut *cap),
                 lighting,
                 forward: None,
                 readback: None,
             };
-            frame::record_frame(ctx, cmd, &mut ts, work, &mut |_| {})?;
+            frame::record_frame(ctx, cmd, ts, work, &mut |_| {})?;
             Ok(())
-        });
-        let times = run.and_then(|_| ts.read(ctx))?;
+        })?;
         capture_ms.push(times[0].1);
         update_ms.push(times[1..].iter().map(|t| t.1).sum::<f64>());
         println!(

@@ -98,6 +98,7 @@ impl Gpu {
                 c.device
                     .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
             };
+            c.name(acquired, "the acquire semaphore");
             anyhow::Ok((
                 lighting.keep(),
                 pass.keep(),
@@ -146,6 +147,7 @@ impl Gpu {
             ctx.device
                 .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)?
         };
+        ctx.name(new, "the acquire semaphore");
         unsafe { std::mem::replace(&mut self.acquired, new).destroy(ctx) };
         Ok(())
     }

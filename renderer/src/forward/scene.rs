@@ -203,7 +203,6 @@ impl SceneGpu {
                             cutoff,
                         ],
                         flags: m.normal_texture.is_some() as u32,
-                        _pad: [0; 3],
                     },
                     double_sided: m.double_sided,
                     blend: m.alpha_mode == AlphaMode::Blend,

@@ -20,7 +20,7 @@ pub struct Shader {
     /// The GLSL file, e.g. `equirect_to_cube.comp`: also the Vulkan objects' debug name.
     pub name: &'static str,
     pub spirv: &'static [u8],
-    /// Set-0 bindings in binding order (graphics stages may use other sets: not listed).
+    /// Descriptor bindings ordered by set, then binding (compute kernels: set 0 only).
     pub bindings: &'static [Binding],
     /// Size of the push-constant block in bytes (0: none).
     pub push_bytes: u32,
@@ -31,6 +31,7 @@ pub struct Shader {
 /// One reflected descriptor binding.
 #[derive(Clone, Copy, Debug)]
 pub struct Binding {
+    pub set: u32,
     pub binding: u32,
     /// The raw `VkDescriptorType`.
     pub ty: i32,
@@ -264,6 +265,39 @@ impl<P> Destroy for Pass<P> {
         self.sets.destroy(ctx);
         self.kernel.destroy(ctx);
     }
+}
+
+/// Checks a graphics pipeline layout written by hand against what its stages declare: every
+/// binding a stage reflects exists in `sets[set]` with that descriptor type, and every stage's
+/// push-constant block is `push_bytes` or absent. An error names the shader and the binding.
+pub fn check_graphics_layout(
+    stages: &[&Shader],
+    sets: &[&[vk::DescriptorType]],
+    push_bytes: u32,
+) -> Result<()> {
+    for shader in stages {
+        let name = shader.name;
+        if shader.push_bytes != 0 && shader.push_bytes != push_bytes {
+            bail!(
+                "{name}: the push-constant block is {} bytes in GLSL, the layout's range {push_bytes}",
+                shader.push_bytes
+            );
+        }
+        for b in shader.bindings {
+            let given = sets
+                .get(b.set as usize)
+                .and_then(|set| set.get(b.binding as usize));
+            if given != Some(&b.descriptor_type()) {
+                bail!(
+                    "{name}: set {} binding {} is {:?} in GLSL, the layout has {given:?}",
+                    b.set,
+                    b.binding,
+                    b.descriptor_type()
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The module of one stage (compute or graphics), named after its GLSL file.
