@@ -354,13 +354,7 @@ impl Capture {
             .collect();
         let cover = Pass::new(ctx, &shaders::CAPTURE_COVER_COMP, &cover_sets)?;
         let cover = gpu::guard(ctx, cover);
-        let estimate = gpu::create_buffer(
-            ctx,
-            32,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            MemoryLocation::GpuOnly,
-            "capture unseen estimate",
-        )?;
+        let estimate = gpu::create_storage_buffer(ctx, 32, "capture unseen estimate")?;
         let estimate = gpu::guard(ctx, estimate);
         let fill_sets: Vec<_> = (0..6)
             .map(|f| {

@@ -428,13 +428,8 @@ impl Ibl {
                 )
             }
             Diffuse::Sh9 { hanning } => {
-                let partials = gpu::create_buffer(
-                    ctx,
-                    (SH_GROUPS * 9 * 16) as u64,
-                    vk::BufferUsageFlags::STORAGE_BUFFER,
-                    gpu_allocator::MemoryLocation::GpuOnly,
-                    "sh9 partials",
-                )?;
+                let partials =
+                    gpu::create_storage_buffer(ctx, (SH_GROUPS * 9 * 16) as u64, "sh9 partials")?;
                 let partials = gpu::guard(ctx, partials);
                 let coefficients = gpu::create_buffer(
                     ctx,

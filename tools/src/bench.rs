@@ -123,13 +123,7 @@ fn measure(
                 "copy src",
             )?;
             let src = gpu::guard(ctx, src);
-            let dst = gpu::create_buffer(
-                ctx,
-                dst_bytes,
-                vk::BufferUsageFlags::STORAGE_BUFFER,
-                gpu::MemoryLocation::GpuOnly,
-                "copy dst",
-            )?;
+            let dst = gpu::create_storage_buffer(ctx, dst_bytes, "copy dst")?;
             let dst = gpu::guard(ctx, dst);
             let set = kernel.set(
                 ctx,

@@ -125,11 +125,9 @@ impl LightsPath {
         let (source, residual_size) = light_sizes(env.size);
         let source_level = env.level_of_size(source).unwrap_or(0);
         let top = env.levels() - 1;
-        let blocks = gpu::create_buffer(
+        let blocks = gpu::create_storage_buffer(
             ctx,
             6 * (residual_size * residual_size) as u64 * 80,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            gpu_allocator::MemoryLocation::GpuOnly,
             "light blocks",
         )?;
         let blocks = gpu::guard(ctx, blocks);

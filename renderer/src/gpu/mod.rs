@@ -41,6 +41,13 @@ pub struct Image {
     pub layers: u32,
 }
 
+/// A storage buffer of `size` bytes that only the GPU reads and writes: a pass's scratch or its
+/// output for the next pass.
+pub fn create_storage_buffer(ctx: &Context, size: u64, name: &str) -> Result<Buffer> {
+    let usage = vk::BufferUsageFlags::STORAGE_BUFFER;
+    create_buffer(ctx, size, usage, MemoryLocation::GpuOnly, name)
+}
+
 pub enum ImageMemory {
     Allocator(Allocation),
     /// Lazily allocated memory (tile memory on mobile GPUs) bound by hand: gpu-allocator does not
