@@ -7,4 +7,15 @@
 #define LIGHT_RESIDUAL_SIZE 16u // face size of the lights' residual (dominant_lights.comp's blocks)
 #define LIGHT_SOURCE_SIZE 256u // the largest level the lights are extracted from
 #define GROUND_ALBEDO 0.3 // capture fill: the ground of a hemisphere not yet seen (0.2/0.3/0.4 measured: 0.3 best on 6 maps)
+#define GLOSSY_TAPS 32u // taps per texel of the fitted glossy filter (glossy_taps.comp)
+#define GLOSSY_STEPS 10u // fitted glossy levels after the first, up to roughness 1 (glossy.glsl)
+#define GLOSSY_FIRST_ROUGHNESS 0.2 // roughness of the first fitted glossy level after the mirror
+#define GLOSSY_NARROW 6u // glossy indices 0..5 in two interleaved cubes of 3 MIP levels, the rest 16² each
+#define GLOSSY_NARROW_LEVELS 3u // MIP levels of the two narrow glossy cubes
+#define GLOSSY_WIDE_SIZE 16u // face size of the wide glossy levels (indices GLOSSY_NARROW on)
+#define GLOSSY_FIRST_SUM 6u // from this index (roughness 0.447) the glossy levels sum the 16² residual
+#define GLOSSY_CAP_RHO 17u // a glossy level's cap table: cap radius 0..8 median angles in steps of half of one
+#define GLOSSY_CAP_D 33u // and the cap's distance from n, 0..16 median angles
+#define SPECULAR_CHAIN 0u // specular layout: one cube, level m holds roughness m / max_lod
+#define SPECULAR_FITTED 1u // specular layout: the fitted levels (glossy.glsl)
 #endif

@@ -27,13 +27,6 @@ layout(local_size_x = 64) in;
 layout(set = 0, binding = 0) uniform sampler2DArray src; // the extraction level, texelFetch
 layout(set = 0, binding = 1) uniform sampler2DArray top; // the 1x1 level
 layout(std430, set = 0, binding = 2) readonly buffer SolidAngles { float solid_angle[]; } table;
-struct Block {
-    vec4 clamped; // rgb: flux with bright texels cut to tau; w: the block's solid angle
-    vec4 excess;  // rgb: flux above tau; w: the brightest texel's luminance (0: none above tau)
-    vec4 moment;  // xyz: sum of direction x luminance of the excess x solid angle; w: that weight
-    vec4 peak;    // xyz: direction of the brightest texel
-    vec4 mean_dir; // xyz: sum of direction x luminance of the clamped radiance x solid angle
-};
 layout(std430, set = 0, binding = 3) buffer Blocks { Block block[]; } blocks;
 layout(std430, set = 0, binding = 4) buffer Lights { LIGHTS_BLOCK } lights;
 // RGBA16F like the cube it comes from: a block's mean is at most its brightest texel.
@@ -173,13 +166,17 @@ void cluster_pass(uint local, float total) {
         found = k + 1u;
     }
     barrier();
-    if (local == 0u) lights.count = uvec4(found, 0u, 0u, 0u);
+    // count.y: tau, for glossy_residual.comp, which cuts the same texels at full resolution.
+    float tau = pc.threshold * total / (4.0 * 3.14159265358979323846);
+    if (local == 0u) lights.count = uvec4(found, floatBitsToUint(tau), 0u, 0u);
     // The residual, and its projection on light_sh_basis (each block's flux at its luminance
     // centroid).
     vec3 sh[LIGHT_SH];
     for (int k = 0; k < LIGHT_SH; ++k) sh[k] = vec3(0.0);
     for (uint i = local; i < count; i += 64u) {
         Block b = blocks.block[i];
+        // peak.w: 1 + the light that took the block (0: none), for glossy_residual.comp.
+        blocks.block[i].peak.w = float(s_owner[i]);
         vec3 flux = b.clamped.rgb + (s_owner[i] == 0u ? b.excess.rgb : vec3(0.0));
         uint face = i / (n * n), r = i - face * n * n;
         uvec2 texel = uvec2(r % n, r / n);

@@ -9,6 +9,7 @@
 //   Lighting", JCGT 8(1)), so a white furnace returns its albedo for rough metals too.
 #ifndef IBL_GLSL
 #define IBL_GLSL
+#include "glossy.glsl"
 
 vec3 ibl_irradiance(samplerCube irradiance, vec3 n) { return textureLod(irradiance, n, 0.0).rgb; }
 
@@ -17,10 +18,6 @@ vec3 ibl_irradiance(samplerCube irradiance, vec3 n) { return textureLod(irradian
 // Rousiers 2014, "Moving Frostbite to PBR", sec. 4.9.3; Filament uses f = alpha^2).
 vec3 ibl_specular_dir(vec3 n, vec3 v, float f) {
     return normalize(mix(reflect(-v, n), n, f));
-}
-
-vec3 ibl_prefiltered(samplerCube specular, vec3 r, float roughness, float max_lod) {
-    return textureLod(specular, r, roughness * max_lod).rgb;
 }
 
 // (A, B) of the split sum and the lookup correction (f, s) at (n.v, roughness). The table's texel i
@@ -35,19 +32,21 @@ vec4 ibl_dfg(sampler2D dfg, float n_dot_v, float roughness) {
 // the full GGX lobe per (n.v, roughness) (renderer/src/convolve/split_sum.rs; `arlight fit
 // split-sum`): the isotropic lobe of the prefilter placed and sized where the view's stretched,
 // horizon-cut lobe gathers its light.
-vec3 ibl_specular_lookup(samplerCube specular, vec4 dfg, float max_lod, vec3 n, vec3 v, float roughness) {
-    return ibl_prefiltered(specular, ibl_specular_dir(n, v, dfg.z), min(roughness * dfg.w, 1.0), max_lod);
+vec3 ibl_specular_lookup(samplerCubeArray specular, samplerCubeArray wide, vec4 dfg,
+                         SpecularLookup lookup, vec3 n, vec3 v, float roughness) {
+    return ibl_prefiltered(specular, wide, ibl_specular_dir(n, v, dfg.z), min(roughness * dfg.w, 1.0),
+                           lookup);
 }
 
 // `e`: the irradiance at n (E(n)/pi), from whichever diffuse method the caller uses.
-vec3 ibl_shade(vec3 e, samplerCube specular, sampler2D dfg, float max_lod,
+vec3 ibl_shade(vec3 e, samplerCubeArray specular, samplerCubeArray wide, sampler2D dfg, SpecularLookup lookup,
                vec3 n, vec3 v, vec3 base_color, float metallic, float roughness, float occlusion) {
     float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
     vec3 f0 = mix(vec3(0.04), base_color, metallic);
     vec3 diffuse_color = base_color * (1.0 - metallic);
     vec4 t = ibl_dfg(dfg, n_dot_v, roughness);
     vec2 ab = t.xy;
-    vec3 prefiltered = ibl_specular_lookup(specular, t, max_lod, n, v, roughness);
+    vec3 prefiltered = ibl_specular_lookup(specular, wide, t, lookup, n, v, roughness);
     // Fdez-Aguera 2019, eq. 15-19: roughness-dependent Fresnel, single and multiple scattering.
     vec3 fr = max(vec3(1.0 - roughness), f0) - f0;
     vec3 k_s = f0 + fr * pow(1.0 - n_dot_v, 5.0);

@@ -42,6 +42,15 @@ float light_sh_factor(int k) {
 
 // The lights buffer (convolve::LIGHTS_BUFFER_BYTES): how many, the lights, and the residual's
 // smooth part as irradiance coefficients (E(n)/pi = sum sh_k y_k(n), light_sh_basis's order).
+// One block of dominant_lights.comp: the extraction level's texels under one residual texel.
+struct Block {
+    vec4 clamped; // rgb: flux with bright texels cut to tau; w: the block's solid angle
+    vec4 excess;  // rgb: flux above tau; w: the brightest texel's luminance (0: none above tau)
+    vec4 moment;  // xyz: sum of direction x luminance of the excess x solid angle; w: that weight
+    vec4 peak;    // xyz: direction of the brightest texel; w (mode 1): 1 + its light, 0: none
+    vec4 mean_dir; // xyz: sum of direction x luminance of the clamped radiance x solid angle
+};
+
 #define LIGHTS_BLOCK uvec4 count; Light light[MAX_LIGHTS]; vec4 sh[LIGHT_SH];
 
 // E(n)/pi of one light. Wholly above the horizon the cap's integral is pi sin^2(alpha) cos(theta)

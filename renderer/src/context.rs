@@ -254,7 +254,14 @@ impl Context {
             .queue_priorities(&priorities)];
         let device_ext: Vec<*const std::ffi::c_char> =
             desc.device_extensions.iter().map(|e| e.as_ptr()).collect();
-        let features = vk::PhysicalDeviceFeatures::default();
+        // Cube arrays: the fitted glossy levels are two interleaved cubes of one image
+        // (convolve/glossy.rs). An optional Vulkan 1.0 feature (spec 47.1, imageCubeArray) that
+        // lavapipe and the mobile GPUs arlight targets report; a device without it is refused here.
+        let supported = unsafe { instance.get_physical_device_features(physical_device) };
+        if supported.image_cube_array == 0 {
+            bail!("the Vulkan device lacks the imageCubeArray feature (the glossy levels need it)");
+        }
+        let features = vk::PhysicalDeviceFeatures::default().image_cube_array(true);
         let device_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
             .enabled_extension_names(&device_ext)

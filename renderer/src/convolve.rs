@@ -14,7 +14,7 @@ use crate::context::Context;
 use crate::environment::{Environment, CUBE_FORMAT};
 use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel, Pass};
 use crate::{directions, shaders};
-use anyhow::{Context as _, Result};
+use anyhow::{bail, Context as _, Result};
 use ash::vk;
 use split_sum::SplitSumFit;
 
@@ -81,17 +81,31 @@ pub struct IblDesc {
     pub irradiance_size: u32,
     /// Face size of the environment level the irradiance sum runs over (6 x size^2 texels).
     pub irradiance_source_size: u32,
+    /// How the glossy levels are computed and laid out.
+    pub glossy: Glossy,
     /// Face size of the prefiltered specular cube's level 0.
     pub specular_size: u32,
-    /// Levels of the specular cube (roughness 0 ... 1).
+    /// `Glossy::Prefiltered`: levels of the chain (roughness 0 ... 1).
     pub specular_levels: u32,
-    /// GGX samples per specular texel.
+    /// `Glossy::Prefiltered`: GGX samples per importance-sampled texel.
     pub specular_samples: u32,
     /// Size of the DFG table and its float64 sample count.
     pub dfg_size: u32,
     pub dfg_samples: u32,
     /// Where the split sum reads the prefiltered cube.
     pub split_sum: SplitSum,
+}
+
+/// How the glossy levels are made.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Glossy {
+    /// The fitted few-tap filter (`convolve/glossy.rs`): GLOSSY_STEPS + 1 levels, alpha 1.38x
+    /// apart, every level in one dispatch of GLOSSY_TAPS taps per texel.
+    Fitted,
+    /// The brute-force chain it replaces, kept as the baseline: `specular_levels` levels at
+    /// roughness m / (levels - 1), importance sampled below BRUTE_FORCE_MIN_ROUGHNESS, summed over
+    /// a whole source level above.
+    Prefiltered,
 }
 
 /// The split sum's lookup of the prefiltered cube (`split_sum`).
@@ -109,6 +123,7 @@ impl Default for IblDesc {
             diffuse: Diffuse::Lights(LightSettings::DEFAULT),
             irradiance_size: 32,
             irradiance_source_size: 64,
+            glossy: Glossy::Fitted,
             specular_size: 128,
             specular_levels: 6,
             specular_samples: 128,
@@ -168,6 +183,8 @@ pub struct Ibl {
     pub desc: IblDesc,
     pub irradiance: Image,
     pub specular: Image,
+    /// The fitted layout's wide levels (glossy.glsl); None for the chain.
+    pub specular_wide: Option<Image>,
     pub dfg: Image,
     /// Trilinear, clamp-to-edge; shared by the three.
     pub sampler: vk::Sampler,
@@ -185,8 +202,8 @@ pub struct Ibl {
     no_lights: Buffer,
     irradiance_view: vk::ImageView,
     specular_views: Vec<vk::ImageView>,
-    /// Per specular level: how it is computed.
-    specular_dispatch: Vec<SpecularLevel>,
+    /// How the specular levels are computed.
+    specular_dispatch: SpecularDispatch,
 }
 
 /// One `convolve_cube.comp` dispatch: its descriptor set and push constants.
@@ -209,6 +226,12 @@ pub struct AllFacesPush {
     dst_size: u32,
     mode: u32,
     count: u32,
+}
+
+enum SpecularDispatch {
+    /// Per level of the chain, how it is computed.
+    Chain(Vec<SpecularLevel>),
+    Fitted(Box<FittedPath>, SpecularLookup),
 }
 
 enum SpecularLevel {
@@ -289,9 +312,16 @@ impl Ibl {
         }
         desc.irradiance_source_size = desc.irradiance_source_size.min(env.size);
         desc.specular_size = desc.specular_size.min(env.size);
-        desc.specular_levels = desc
-            .specular_levels
-            .clamp(1, desc.specular_size.trailing_zeros() + 1);
+        match desc.glossy {
+            Glossy::Fitted => {
+                desc.specular_size = desc.specular_size.max(GLOSSY_MIN_SIZE);
+                desc.specular_levels = shaders::config::GLOSSY_NARROW_LEVELS;
+            }
+            Glossy::Prefiltered => {
+                let most = desc.specular_size.trailing_zeros() + 1;
+                desc.specular_levels = desc.specular_levels.clamp(1, most);
+            }
+        }
         let irradiance_source_level = env.level_of_size(desc.irradiance_source_size).unwrap_or(0);
         let usage = vk::ImageUsageFlags::STORAGE
             | vk::ImageUsageFlags::SAMPLED
@@ -301,7 +331,32 @@ impl Ibl {
             Ok::<_, anyhow::Error>(gpu::guard(ctx, gpu::create_image(ctx, &desc)?))
         };
         let irradiance = cube("irradiance cube", desc.irradiance_size, 1)?;
-        let specular = cube("specular cube", desc.specular_size, desc.specular_levels)?;
+        // Two cubes for either layout (the chain fills the first only): shading reads a cube array.
+        let specular = ImageDesc::new_cube_array(
+            "specular cubes",
+            CUBE_FORMAT,
+            desc.specular_size,
+            desc.specular_levels,
+            2,
+            usage,
+        );
+        let specular = gpu::guard(ctx, gpu::create_image(ctx, &specular)?);
+        // The fitted layout's wide levels, one GLOSSY_WIDE_SIZE² cube each.
+        let specular_wide = match desc.glossy {
+            Glossy::Fitted => {
+                let wide = ImageDesc::new_cube_array(
+                    "specular wide cubes",
+                    CUBE_FORMAT,
+                    shaders::config::GLOSSY_WIDE_SIZE,
+                    1,
+                    glossy::GLOSSY_INDICES - shaders::config::GLOSSY_NARROW,
+                    usage,
+                );
+                Some(gpu::create_image(ctx, &wide)?)
+            }
+            Glossy::Prefiltered => None,
+        };
+        let specular_wide = gpu::guard(ctx, specular_wide);
         let sampler = gpu::create_sampler(ctx, vk::SamplerAddressMode::CLAMP_TO_EDGE, 16.0, "ibl")?;
         let sampler = gpu::guard(ctx, sampler);
         let uncorrected;
@@ -327,9 +382,13 @@ impl Ibl {
         if let Diffuse::Lights(_) = desc.diffuse {
             sources.push(lights::light_sizes(env.size).1);
         }
+        if desc.glossy == Glossy::Fitted {
+            sources.push(lights::light_sizes(env.size).1);
+        }
+        let chain = desc.glossy == Glossy::Prefiltered;
         for level in 1..levels {
             let r = roughness_of(level);
-            if r >= BRUTE_FORCE_MIN_ROUGHNESS {
+            if chain && r >= BRUTE_FORCE_MIN_ROUGHNESS {
                 sources.push(ggx_source_size(
                     r * r,
                     desc.irradiance_source_size,
@@ -482,14 +541,14 @@ impl Ibl {
         for l in 0..levels {
             specular_views.push(gpu::cube_level_view(ctx, &specular, l)?);
         }
-        let mut specular_dispatch = gpu::guard(ctx, Vec::new());
-        for level in 0..levels {
+        let mut chain_levels = gpu::guard(ctx, Vec::new());
+        for level in (0..levels).filter(|_| chain) {
             let size = desc.specular_size >> level;
             let r = roughness_of(level);
             if level > 0 && r >= BRUTE_FORCE_MIN_ROUGHNESS {
                 let src = ggx_source_size(r * r, desc.irradiance_source_size, env.size);
                 let c = convolution(src, specular_views[level as usize], size, 1, r * r)?;
-                specular_dispatch.push(SpecularLevel::BruteForce(c.keep()));
+                chain_levels.push(SpecularLevel::BruteForce(c.keep()));
             } else {
                 let set = prefilter_kernel.set(
                     ctx,
@@ -505,9 +564,31 @@ impl Ibl {
                     env_size: env.size as f32,
                     env_max_lod: (env.levels() - 1) as f32,
                 };
-                specular_dispatch.push(SpecularLevel::Sampled(set, push));
+                chain_levels.push(SpecularLevel::Sampled(set, push));
             }
         }
+        let specular_dispatch = gpu::guard(ctx, match desc.glossy {
+            Glossy::Prefiltered => SpecularDispatch::Chain(chain_levels.keep()),
+            Glossy::Fitted => {
+                let glossy_table = GlossyTable::shipped();
+                let size = desc.specular_size;
+                let split = if std::env::var("NO_SPLIT").is_ok() { None } else { lights::light_split(&irradiance_dispatch) };
+                // The narrow levels' views, then the wide cubes' (freed with the others).
+                if let Some(wide) = &*specular_wide {
+                    specular_views.push(gpu::cube_level_view(ctx, wide, 0)?);
+                }
+                let views = &specular_views[..];
+                let coarse_size = lights::light_sizes(env.size).1;
+                let coarse = glossy::CoarseTable {
+                    table: &table,
+                    offset: offsets[&coarse_size],
+                    size: coarse_size,
+                };
+                let path =
+                    FittedPath::new(ctx, env, views, size, glossy_table, split, &no_lights, coarse)?;
+                SpecularDispatch::Fitted(Box::new(path), glossy_table.lookup())
+            }
+        });
         Ok(Ibl {
             desc,
             irradiance_source_level,
@@ -524,6 +605,7 @@ impl Ibl {
             dfg: dfg.keep(),
             sampler: sampler.keep(),
             specular: specular.keep(),
+            specular_wide: specular_wide.keep(),
             irradiance: irradiance.keep(),
         })
     }
@@ -540,9 +622,35 @@ impl Ibl {
         }
     }
 
-    /// The largest LOD of the specular cube: roughness 1 samples it.
-    pub fn specular_max_lod(&self) -> f32 {
-        (self.desc.specular_levels - 1) as f32
+    /// The view shading binds as `specular_wide` (the chain's own cube when it has none).
+    pub fn specular_wide_view(&self) -> vk::ImageView {
+        self.specular_wide.as_ref().unwrap_or(&self.specular).view
+    }
+
+    /// How shading reads the specular cubes (glossy.glsl).
+    pub fn specular_lookup(&self) -> SpecularLookup {
+        match &self.specular_dispatch {
+            SpecularDispatch::Fitted(_, lookup) => *lookup,
+            SpecularDispatch::Chain(_) => SpecularLookup {
+                mode: shaders::config::SPECULAR_CHAIN,
+                max_lod: (self.desc.specular_levels - 1) as f32,
+                blend: 1.0,
+                _pad: 0.0,
+            },
+        }
+    }
+
+    /// Replaces the fitted filter's taps and lookup (what `arlight fit glossy` tries); an error
+    /// for the chain. The GPU must not be using this Ibl.
+    pub fn set_glossy_table(&mut self, table: &GlossyTable) -> Result<()> {
+        match &mut self.specular_dispatch {
+            SpecularDispatch::Fitted(path, lookup) => {
+                path.set_taps(table)?;
+                *lookup = table.lookup();
+                Ok(())
+            }
+            SpecularDispatch::Chain(_) => bail!("the GGX prefiltered chain has no tap table"),
+        }
     }
 }
 
@@ -563,6 +671,15 @@ impl Destroy for IrradianceDispatch {
                 p.coefficients.destroy(ctx);
             }
             IrradianceDispatch::Lights(p) => p.destroy(ctx),
+        }
+    }
+}
+
+impl Destroy for SpecularDispatch {
+    unsafe fn destroy(self, ctx: &Context) {
+        match self {
+            SpecularDispatch::Chain(levels) => levels.destroy(ctx),
+            SpecularDispatch::Fitted(path, _) => path.destroy(ctx),
         }
     }
 }
@@ -590,6 +707,7 @@ impl Destroy for Ibl {
         self.table.destroy(ctx);
         self.dfg.destroy(ctx);
         self.sampler.destroy(ctx);
+        self.specular_wide.destroy(ctx);
         self.specular.destroy(ctx);
         self.irradiance.destroy(ctx);
     }
@@ -698,7 +816,18 @@ pub fn record_prefilter(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
         state::UNDEFINED,
         state::COMPUTE_WRITE,
     );
-    for level in &ibl.specular_dispatch {
+    if let Some(wide) = &ibl.specular_wide {
+        let r = gpu::full_range(wide);
+        gpu::image_barrier(ctx, cmd, wide.handle, r, state::UNDEFINED, state::COMPUTE_WRITE);
+    }
+    let levels = match &ibl.specular_dispatch {
+        SpecularDispatch::Fitted(path, _) => {
+            path.record(ctx, cmd);
+            &[][..]
+        }
+        SpecularDispatch::Chain(levels) => &levels[..],
+    };
+    for level in levels {
         match level {
             SpecularLevel::Sampled(set, push) => {
                 let n = push.dst_size;
@@ -720,6 +849,10 @@ pub fn record_prefilter(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
         state::COMPUTE_WRITE,
         state::SAMPLED,
     );
+    if let Some(wide) = &ibl.specular_wide {
+        let r = gpu::full_range(wide);
+        gpu::image_barrier(ctx, cmd, wide.handle, r, state::COMPUTE_WRITE, state::SAMPLED);
+    }
 }
 
 /// Records what a frame must redo after level 0 of `changed` faces was rewritten (by capture, or
@@ -750,7 +883,10 @@ pub fn record_lighting_update(
 }
 
 pub mod dfg;
+pub mod glossy;
 mod lights;
+use glossy::{FittedPath, GlossyTable, GLOSSY_MIN_SIZE};
+pub use glossy::SpecularLookup;
 // The float64 twins of this stage (lab): the truths its GPU passes are tested against.
 #[cfg(feature = "lab")]
 pub mod dominant_lights;

@@ -8,7 +8,7 @@
 //! full-screen pass: exposure and Khronos PBR Neutral run per fragment before the resolve.
 
 use crate::context::Context;
-use crate::convolve::Ibl;
+use crate::convolve::{Ibl, SpecularLookup};
 use crate::environment::Environment;
 use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc};
 use crate::model::{AlphaMode, Model, Texture};
@@ -89,8 +89,9 @@ pub struct FrameUniforms {
     pub view_proj: [[f32; 4]; 4],
     pub inv_view_proj: [[f32; 4]; 4],
     pub camera_pos: [f32; 4],
+    /// How the specular cube array is read (`Ibl::specular_lookup`).
+    pub specular: SpecularLookup,
     pub exposure: f32,
-    pub specular_max_lod: f32,
     /// 1: tone map (an 8-bit sRGB target), 0: linear HDR.
     pub tone_map: u32,
     /// 1: base colour only, no IBL (the benchmarks' baseline).
@@ -100,7 +101,7 @@ pub struct FrameUniforms {
     pub mcguire_lod: f32,
     /// 1: the camera frame behind the object (an AR session), 0: the environment cube.
     pub camera_background: u32,
-    pub _pad: u32,
+    pub _pad: [u32; 2],
     /// Rows of the affine map from the target's uv (where `view_proj` puts a background
     /// direction) to the camera frame's uv: `camera_uv_rows`. The identity on the desktop, whose
     /// camera frame is the target's picture; on a phone, the sensor's image turned and cropped
@@ -113,7 +114,7 @@ impl FrameUniforms {
         camera: &Camera,
         aspect: f32,
         exposure: f32,
-        specular_max_lod: f32,
+        specular: SpecularLookup,
         format: OutputFormat,
     ) -> Self {
         let vp = camera.view_proj(aspect);
@@ -121,14 +122,14 @@ impl FrameUniforms {
             view_proj: vp.to_cols_array_2d(),
             inv_view_proj: vp.inverse().to_cols_array_2d(),
             camera_pos: [camera.eye.x, camera.eye.y, camera.eye.z, 1.0],
+            specular,
             exposure,
-            specular_max_lod,
             tone_map: (format != OutputFormat::LinearHdr) as u32,
             unlit: 0,
             mcguire_diffuse: 0,
             mcguire_lod: 0.0,
             camera_background: 0,
-            _pad: 0,
+            _pad: [0; 2],
             camera_uv: camera_uv_rows(&DAffine2::IDENTITY),
         }
     }
@@ -284,6 +285,7 @@ impl ForwardPass {
             sampler,
             sampler,
             sampler,
+            sampler,
         ];
         let material_set = [sampler; 5];
         let shadow_set = [storage, storage, sampler];
@@ -394,6 +396,7 @@ impl ForwardPass {
                 Bind::Sampled(ibl.specular.view, ibl.sampler),
                 Bind::Sampled(ibl.dfg.view, ibl.sampler),
                 Bind::Sampled(camera_view, *camera_sampler),
+                Bind::Sampled(ibl.specular_wide_view(), ibl.sampler),
             ],
         )?;
         ctx.name(*render_pass, "forward pass");

@@ -262,7 +262,7 @@ pub fn render_frame_with(
         &camera,
         target.aspect(),
         settings.exposure,
-        lighting.ibl.specular_max_lod(),
+        lighting.ibl.specular_lookup(),
         settings.format,
     );
     if settings.mcguire_diffuse {

@@ -113,8 +113,8 @@ pub fn measure(
     let mut shadow_gpu = gpu::guard(ctx, shadow_gpu);
     let mut slot = gpu::guard(ctx, FrameSlot::new(ctx, "bench frame")?);
     let camera = Camera::framing(Vec3::from(model.bounds_min), Vec3::from(model.bounds_max));
-    let max_lod = lighting.ibl.specular_max_lod();
-    let lit = FrameUniforms::new(&camera, target.aspect(), 1.0, max_lod, format);
+    let lookup = lighting.ibl.specular_lookup();
+    let lit = FrameUniforms::new(&camera, target.aspect(), 1.0, lookup, format);
     let unlit = FrameUniforms { unlit: 1, ..lit };
     let mut frame = |uniforms: &FrameUniforms, shadowed: bool| -> Result<(f64, f64)> {
         let mut shadows = if shadowed { shadow_gpu.as_mut() } else { None };

@@ -12,7 +12,7 @@ use crate::stats::median;
 use anyhow::{Context as _, Result};
 use glam::DVec3;
 use renderer::context::Context;
-use renderer::convolve::{self, Diffuse, Ibl, IblDesc, Probe, ProbeResult};
+use renderer::convolve::{self, Diffuse, Glossy, Ibl, IblDesc, Probe, ProbeResult};
 use renderer::environment::{self, Environment};
 use renderer::envmap::{self, Equirect};
 use renderer::gpu::Timestamps;
@@ -116,7 +116,7 @@ fn time_pass(
 }
 
 /// The environment cube of `eq` with its MIP chain.
-fn environment_of(ctx: &Context, eq: &Equirect) -> Result<Environment> {
+pub(crate) fn environment_of(ctx: &Context, eq: &Equirect) -> Result<Environment> {
     let env = Environment::new(ctx, environment::face_size_for(eq))?;
     let env = renderer::gpu::guard(ctx, env);
     let src = renderer::gpu::guard(ctx, environment::upload_equirect(ctx, &env, eq)?);
@@ -342,9 +342,10 @@ fn evaluate_map(
                 seam: Some(largest_jump(&got[dirs.len()..])),
             });
         }
-        // Glossy: GGX prefiltered levels against the box MIP chain read at McGuire's level.
+        // Glossy: the fitted filter and today's chain, on their levels and between them, against
+        // the box MIP chain read at McGuire's level.
         let gdirs = reference::fibonacci_sphere(args.glossy_directions);
-        let roughness = [0.2, 0.3, 0.4, 0.6, 0.8];
+        let roughness = [0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
         eprintln!("{map}: glossy: float64 truth");
         let queries: Vec<(DVec3, f64)> = roughness
             .iter()
@@ -355,39 +356,52 @@ fn evaluate_map(
             .iter()
             .flat_map(|&r| probes_of(&gdirs, r))
             .collect();
-        let p = run_ibl(ctx, &env, IblDesc::default(), args.runs, true, &gprobes)?;
-        for (i, r) in roughness.iter().enumerate() {
-            let range = i * gdirs.len()..(i + 1) * gdirs.len();
-            let vals = &p.values[range.clone()];
-            let (rel_rms, max_rel) = errors(
-                vals.iter().map(|v| rgb(v.prefiltered)),
-                &truth_g[range.clone()],
-            );
-            let setting = format!("roughness {r}");
-            records.push(Record {
-                map: map.clone(),
-                kind: "glossy",
-                method: "GGX prefiltered",
-                setting: setting.clone(),
-                gpu_ms: p.ms,
-                per_frame_ms: None,
-                rel_rms,
-                max_rel,
-                seam: None,
-            });
-            let (rel_rms, max_rel) =
-                errors(vals.iter().map(|v| rgb(v.mcguire_glossy)), &truth_g[range]);
-            records.push(Record {
-                map: map.clone(),
-                kind: "glossy",
-                method: "McGuire box MIP",
-                setting,
-                gpu_ms: 0.0,
-                per_frame_ms: None,
-                rel_rms,
-                max_rel,
-                seam: None,
-            });
+        let methods = [
+            (Glossy::Fitted, "fitted taps"),
+            (Glossy::Prefiltered, "GGX prefiltered"),
+        ];
+        for (glossy, method) in methods {
+            let desc = IblDesc {
+                glossy,
+                ..IblDesc::default()
+            };
+            let p = run_ibl(ctx, &env, desc, args.runs, true, &gprobes)?;
+            for (i, r) in roughness.iter().enumerate() {
+                let range = i * gdirs.len()..(i + 1) * gdirs.len();
+                let vals = &p.values[range.clone()];
+                let (rel_rms, max_rel) = errors(
+                    vals.iter().map(|v| rgb(v.prefiltered)),
+                    &truth_g[range.clone()],
+                );
+                let setting = format!("roughness {r}");
+                records.push(Record {
+                    map: map.clone(),
+                    kind: "glossy",
+                    method,
+                    setting: setting.clone(),
+                    gpu_ms: p.ms,
+                    per_frame_ms: None,
+                    rel_rms,
+                    max_rel,
+                    seam: None,
+                });
+                if glossy != Glossy::Prefiltered {
+                    continue;
+                }
+                let (rel_rms, max_rel) =
+                    errors(vals.iter().map(|v| rgb(v.mcguire_glossy)), &truth_g[range]);
+                records.push(Record {
+                    map: map.clone(),
+                    kind: "glossy",
+                    method: "McGuire box MIP",
+                    setting,
+                    gpu_ms: 0.0,
+                    per_frame_ms: None,
+                    rel_rms,
+                    max_rel,
+                    seam: None,
+                });
+            }
         }
         Ok(())
     })();

@@ -22,6 +22,7 @@ mod capture_cmd;
 mod eval_ibl;
 mod eval_shadows;
 mod fit_cmd;
+mod fit_glossy;
 mod json;
 mod plot;
 mod profile;
@@ -105,6 +106,8 @@ enum Command {
 enum FitCommand {
     /// The split sum's view-dependent correction (renderer/assets/split_sum_fit.json).
     SplitSum(fit_cmd::FitSplitSumArgs),
+    /// The few-tap glossy filter and its between-level blend (renderer/assets/glossy_taps.json).
+    Glossy(fit_glossy::FitGlossyArgs),
 }
 
 #[derive(Subcommand)]
@@ -403,6 +406,7 @@ fn main() {
         Command::Bench(BenchCommand::All(a)) => bench::run_all(a),
         Command::Profile(a) => profile::run(a),
         Command::Fit(FitCommand::SplitSum(a)) => fit_cmd::run(a),
+        Command::Fit(FitCommand::Glossy(a)) => fit_glossy::run(a),
         Command::Report(a) => report::run(a),
         Command::View(a) => view::run(a),
     };

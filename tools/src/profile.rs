@@ -273,7 +273,7 @@ fn session(
                 &camera,
                 target.aspect(),
                 1.0,
-                lighting.ibl.specular_max_lod(),
+                lighting.ibl.specular_lookup(),
                 OutputFormat::Srgb8,
             );
             uniforms.camera_background = 1;

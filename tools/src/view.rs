@@ -409,7 +409,7 @@ impl App {
             &camera,
             extent.width as f32 / extent.height as f32,
             1.0,
-            g.lighting.ibl.specular_max_lod(),
+            g.lighting.ibl.specular_lookup(),
             OutputFormat::Bgra8Srgb,
         );
         uniforms.camera_background = (!self.show_cube) as u32;

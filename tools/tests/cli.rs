@@ -497,29 +497,31 @@ struct Xvfb {
 
 impl Xvfb {
     fn start() -> Xvfb {
-        let display = format!(":{}", 90 + std::process::id() % 100);
-        let child = Command::new("Xvfb")
+        use std::io::BufRead;
+        // -displayfd: the server picks a free display and writes its number once it accepts
+        // connections (a fixed number can meet a stale lock or socket of an earlier server).
+        let mut child = Command::new("Xvfb")
             .args([
-                display.as_str(),
+                "-displayfd",
+                "1",
                 "-screen",
                 "0",
                 "1024x768x24",
                 "-nolisten",
                 "tcp",
             ])
-            .stdout(std::process::Stdio::null())
+            .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::null())
             .spawn()
             .expect("Xvfb (Debian's xvfb, installed by .ci/install-deps)");
-        // The server is ready when its socket exists.
-        let socket = format!("/tmp/.X11-unix/X{}", &display[1..]);
-        for _ in 0..100 {
-            if std::path::Path::new(&socket).exists() {
-                break;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(50));
+        let mut line = String::new();
+        let out = child.stdout.take().unwrap();
+        std::io::BufReader::new(out).read_line(&mut line).unwrap();
+        let number: u32 = line.trim().parse().expect("Xvfb wrote no display number");
+        Xvfb {
+            child,
+            display: format!(":{number}"),
         }
-        Xvfb { child, display }
     }
 }
 

@@ -265,7 +265,7 @@ impl Gpu {
             &placeholder,
             aspect,
             exposure,
-            self.lighting.ibl.specular_max_lod(),
+            self.lighting.ibl.specular_lookup(),
             OutputFormat::Srgb8,
         );
         let vp = view.view_proj.as_mat4();

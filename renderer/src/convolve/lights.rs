@@ -91,7 +91,9 @@ pub fn light_sizes(env_size: u32) -> (u32, u32) {
 pub(super) struct LightsPath {
     extract: Pass<ExtractPush>,
     compose: Pass<ComposePush>,
-    blocks: Buffer,
+    pub(super) blocks: Buffer,
+    /// The extraction level's 2D-array view and face size.
+    pub(super) source: (vk::ImageView, u32),
     /// LIGHTS_BLOCK: a uvec4 (count), MAX_LIGHTS `GpuLight`s, the residual's SH coefficients.
     pub(super) lights: Buffer,
     /// The residual as an environment of its own, with its MIP chain: what the shadows' caps
@@ -200,6 +202,7 @@ impl LightsPath {
             max_lights: settings.max_lights.min(MAX_LIGHTS),
         };
         Ok(LightsPath {
+            source: (env.level_views[source_level as usize], source),
             residual_sum: residual_sum.keep(),
             residual_irradiance_view: residual_irradiance_view.keep(),
             residual_high_view: residual_high_view.keep(),
@@ -262,6 +265,22 @@ impl LightsPath {
         self.compose.dispatch(ctx, cmd, 0, &push, [n, n, 6]);
     }
 }
+
+/// What the glossy taps need to take the lights out of the environment.
+pub(super) fn light_split(d: &IrradianceDispatch) -> Option<super::glossy::LightSplit<'_>> {
+    let IrradianceDispatch::Lights(p) = d else {
+        return None;
+    };
+    Some(super::glossy::LightSplit {
+        source: p.source.0,
+        size: p.source.1,
+        block: p.push.block,
+        blocks: &p.blocks,
+        lights: &p.lights,
+        coarse: p.residual.level_views[0],
+    })
+}
+
 
 /// The lights output of the lighting stage.
 impl Ibl {

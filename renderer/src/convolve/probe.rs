@@ -42,8 +42,8 @@ pub struct ProbeResult {
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct ProbePush {
+    lookup: SpecularLookup,
     count: u32,
-    specular_max_lod: f32,
     env_size: f32,
     env_max_lod: f32,
 }
@@ -56,8 +56,8 @@ pub fn probe(
     probes: &[Probe],
 ) -> Result<Vec<ProbeResult>> {
     let push = ProbePush {
+        lookup: ibl.specular_lookup(),
         count: probes.len() as u32,
-        specular_max_lod: ibl.specular_max_lod(),
         env_size: env.size as f32,
         env_max_lod: (env.levels() - 1) as f32,
     };
@@ -66,6 +66,7 @@ pub fn probe(
         Bind::Sampled(ibl.specular.view, ibl.sampler),
         Bind::Sampled(ibl.dfg.view, ibl.sampler),
         Bind::Sampled(env.cube.view, env.sampler),
+        Bind::Sampled(ibl.specular_wide_view(), ibl.sampler),
     ];
     gpu::run_queries(ctx, &shaders::PROBE_IBL_COMP, &samplers, probes, &push)
 }

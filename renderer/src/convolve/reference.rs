@@ -405,6 +405,7 @@ pub fn cap_cosine_integral_clipped(p: DVec3, centre: DVec3, radius: f64) -> f64 
     ((ellipse + disk) / PI).clamp(0.0, 1.0)
 }
 
+pub mod glossy_fit;
 pub mod split_sum_fit;
 
 #[cfg(test)]

@@ -49,7 +49,7 @@ fn record_texture(ctx: &Context, cmd: vk::CommandBuffer, t: &Texture) -> Result<
                 height: t.height,
             },
             levels,
-            cube: false,
+            cubes: 0,
             samples: vk::SampleCountFlags::TYPE_1,
             usage: vk::ImageUsageFlags::SAMPLED
                 | vk::ImageUsageFlags::TRANSFER_DST

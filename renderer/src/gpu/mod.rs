@@ -157,7 +157,9 @@ pub struct ImageDesc<'a> {
     pub format: vk::Format,
     pub extent: vk::Extent2D,
     pub levels: u32,
-    pub cube: bool,
+    /// 0: a 2D image; 1: a cube map (view CUBE); more: that many cubes (view CUBE_ARRAY, which
+    /// needs the `imageCubeArray` feature the context enables).
+    pub cubes: u32,
     pub samples: vk::SampleCountFlags,
     pub usage: vk::ImageUsageFlags,
 }
@@ -175,7 +177,7 @@ impl<'a> ImageDesc<'a> {
             format,
             extent: vk::Extent2D { width, height },
             levels: 1,
-            cube: false,
+            cubes: 0,
             samples: vk::SampleCountFlags::TYPE_1,
             usage,
         }
@@ -196,9 +198,24 @@ impl<'a> ImageDesc<'a> {
                 height: size,
             },
             levels,
-            cube: true,
+            cubes: 1,
             samples: vk::SampleCountFlags::TYPE_1,
             usage,
+        }
+    }
+
+    /// `cubes` cube maps in one image (array layers 6 c + face), sampled as a cube array.
+    pub fn new_cube_array(
+        name: &'a str,
+        format: vk::Format,
+        size: u32,
+        levels: u32,
+        cubes: u32,
+        usage: vk::ImageUsageFlags,
+    ) -> Self {
+        ImageDesc {
+            cubes,
+            ..ImageDesc::new_cube(name, format, size, levels, usage)
         }
     }
 }
@@ -217,9 +234,9 @@ pub fn aspect_of(format: vk::Format) -> vk::ImageAspectFlags {
 
 pub fn create_image(ctx: &Context, desc: &ImageDesc) -> Result<Image> {
     let device = &ctx.device;
-    let layers = if desc.cube { 6 } else { 1 };
+    let layers = (6 * desc.cubes).max(1);
     let info = vk::ImageCreateInfo::default()
-        .flags(if desc.cube {
+        .flags(if desc.cubes > 0 {
             vk::ImageCreateFlags::CUBE_COMPATIBLE
         } else {
             vk::ImageCreateFlags::empty()
@@ -298,10 +315,10 @@ pub fn create_image(ctx: &Context, desc: &ImageDesc) -> Result<Image> {
         ctx,
         image.handle,
         desc.format,
-        if desc.cube {
-            vk::ImageViewType::CUBE
-        } else {
-            vk::ImageViewType::TYPE_2D
+        match desc.cubes {
+            0 => vk::ImageViewType::TYPE_2D,
+            1 => vk::ImageViewType::CUBE,
+            _ => vk::ImageViewType::CUBE_ARRAY,
         },
         0,
         desc.levels,
@@ -345,7 +362,7 @@ pub fn cube_level_view(ctx: &Context, image: &Image, level: u32) -> Result<vk::I
         vk::ImageViewType::TYPE_2D_ARRAY,
         level,
         1,
-        6,
+        image.layers,
     )?;
     ctx.name(view, &format!("{}, level {level}", image.name));
     Ok(view)

@@ -1,0 +1,461 @@
+//! Convolve stage, glossy: the fitted few-tap filter and the layout it fills (glossy.glsl).
+//!
+//! Index 0 of the specular cube array is the mirror; index i >= 1 holds the GGX-prefiltered
+//! radiance (n = v = r) at `index_roughness(i)`, alpha growing by 25^(1/10) per index from
+//! roughness GLOSSY_FIRST_ROUGHNESS to 1. Index i sits in cube i % 2 at MIP level i / 2.
+//! `glossy_taps.comp` writes every index in one dispatch, each texel from GLOSSY_TAPS reads of the
+//! environment's MIP chain placed, sized and weighted by a table fitted offline against the float64
+//! lobe (`reference::glossy_fit`, `arlight fit glossy`; shipped as `assets/glossy_taps.json`).
+
+use crate::context::Context;
+use crate::environment::Environment;
+use crate::gpu::{self, state, Bind, Buffer, Destroy, Kernel};
+use crate::shaders::{self, config};
+use anyhow::{bail, Context as _, Result};
+use ash::vk;
+use serde::{Deserialize, Serialize};
+
+/// std140/push twin of `SpecularLookup` in glossy.glsl: how shading reads the specular cubes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct SpecularLookup {
+    /// `config::SPECULAR_CHAIN` or `config::SPECULAR_FITTED`.
+    pub mode: u32,
+    /// SPECULAR_CHAIN: the last level (it holds roughness 1).
+    pub max_lod: f32,
+    /// SPECULAR_FITTED: the between-level weight is t^blend.
+    pub blend: f32,
+    pub _pad: f32,
+}
+
+/// Indices of the fitted layout: the mirror, then GLOSSY_STEPS + 1 roughness levels.
+pub const GLOSSY_INDICES: u32 = config::GLOSSY_STEPS + 2;
+const _: () = assert!(config::GLOSSY_NARROW == 2 * config::GLOSSY_NARROW_LEVELS);
+
+/// The smallest base face size of the fitted layout: its narrow chain's last level is then at
+/// least the wide levels' size.
+pub const GLOSSY_MIN_SIZE: u32 = config::GLOSSY_WIDE_SIZE << (config::GLOSSY_NARROW_LEVELS - 1);
+
+/// Perceptual roughness held by index `i` of the fitted layout (0: the mirror).
+pub fn index_roughness(i: u32) -> f64 {
+    if i == 0 {
+        return 0.0;
+    }
+    let first = f64::from(config::GLOSSY_FIRST_ROUGHNESS);
+    first.powf(1.0 - f64::from(i - 1) / f64::from(config::GLOSSY_STEPS))
+}
+
+/// Continuous index of `roughness` (glossy.glsl's glossy_index).
+pub fn glossy_index(roughness: f64) -> f64 {
+    let r = roughness.clamp(0.0, 1.0);
+    let first = f64::from(config::GLOSSY_FIRST_ROUGHNESS);
+    if r < first {
+        return r / first;
+    }
+    1.0 + f64::from(config::GLOSSY_STEPS) * (r / first).ln() / (1.0 / first).ln()
+}
+
+/// The two stored roughnesses a lookup at `roughness` blends, as (lower, upper, the upper one's
+/// weight): the float64 twin of glossy.glsl's ibl_prefiltered for either layout.
+pub fn level_blend(roughness: f64, lookup: &SpecularLookup) -> (f64, f64, f64) {
+    if lookup.mode == config::SPECULAR_CHAIN {
+        let last = f64::from(lookup.max_lod).max(1.0);
+        let lod = roughness.clamp(0.0, 1.0) * last;
+        let lo = lod.floor().min(last - 1.0);
+        return (lo / last, (lo + 1.0) / last, lod - lo);
+    }
+    let x = glossy_index(roughness);
+    let i = (x.floor() as u32).min(config::GLOSSY_STEPS);
+    let t = (x - f64::from(i)).clamp(0.0, 1.0).powf(f64::from(lookup.blend));
+    (index_roughness(i), index_roughness(i + 1), t)
+}
+
+/// Face size of index `i` for a layout of base size `base` (glossy_taps.comp's index_size).
+pub fn index_size(base: u32, i: u32) -> u32 {
+    if i < config::GLOSSY_NARROW {
+        base >> (i / 2)
+    } else {
+        config::GLOSSY_WIDE_SIZE
+    }
+}
+
+/// The fitted filter: what `arlight fit glossy` writes and the renderer ships.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct GlossyTable {
+    /// How the table was made (the command line, the maps).
+    pub generated_by: String,
+    /// Exponent of the between-level weight (SpecularLookup::blend).
+    pub blend: f64,
+    /// Per index 1..GLOSSY_INDICES: its roughness, the pattern parameters and the fit's error.
+    pub levels: Vec<FittedLevel>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FittedLevel {
+    pub roughness: f64,
+    /// GGX alpha (roughness²), 1 / the lobe's integral over the sphere (∫ D(h) (n·l) dω at
+    /// n = v), and the lobe's median angle (radians): how the kernel adds the lights.
+    pub alpha: f64,
+    pub inv_norm: f64,
+    pub median: f64,
+    /// The taps' share of the lobe, and the tail they leave to glossy_tails.comp: beyond
+    /// `tail_radius` (radians), smooth over ±`tail_edge` (0: no tail, the taps hold it all).
+    pub core_share: f64,
+    pub tail_radius: f64,
+    pub tail_edge: f64,
+    /// The share of the lobe a light's cap holds, by its radius and its distance from n
+    /// (`reference::glossy_fit::cap_table`, GLOSSY_CAP_RHO x GLOSSY_CAP_D).
+    pub caps: Vec<f32>,
+    /// Radius of the centre tap's cell, in units of the lobe's half-width (reference::glossy_fit).
+    pub core: f64,
+    /// Factor on each tap's cell solid angle before its MIP level is chosen.
+    pub footprint: f64,
+    /// GLOSSY_TAPS taps: (x, y, lod at a face centre of a 1² level, weight).
+    pub taps: Vec<[f32; 4]>,
+    /// Relative RMS error of this level alone against the float64 lobe, mean over the fit's
+    /// maps, and the worst map (`null` before a fit).
+    pub rms_mean: Option<f64>,
+    pub rms_worst: Option<f64>,
+}
+
+const SHIPPED: &str = include_str!("../../assets/glossy_taps.json");
+
+impl GlossyTable {
+    /// The shipped table (`renderer/assets/glossy_taps.json`), checked once.
+    pub fn shipped() -> &'static GlossyTable {
+        static TABLE: std::sync::OnceLock<GlossyTable> = std::sync::OnceLock::new();
+        TABLE.get_or_init(|| {
+            GlossyTable::parse(SHIPPED).expect("renderer/assets/glossy_taps.json is valid")
+        })
+    }
+
+    pub fn parse(json: &str) -> Result<GlossyTable> {
+        let table: GlossyTable = serde_json::from_str(json).context("glossy tap table")?;
+        table.check()?;
+        Ok(table)
+    }
+
+    fn check(&self) -> Result<()> {
+        if self.levels.len() != (GLOSSY_INDICES - 1) as usize {
+            bail!(
+                "glossy tap table: {} levels, the layout has {}",
+                self.levels.len(),
+                GLOSSY_INDICES - 1
+            );
+        }
+        for (i, l) in self.levels.iter().enumerate() {
+            let sum: f64 = l.taps.iter().map(|t| f64::from(t[3])).sum();
+            if l.taps.len() != config::GLOSSY_TAPS as usize
+                || (sum - l.core_share).abs() > 1e-3
+                || l.taps.iter().flatten().any(|x| !x.is_finite())
+                || l.caps.len() != (config::GLOSSY_CAP_RHO * config::GLOSSY_CAP_D) as usize
+            {
+                bail!("glossy tap table: level {} has {} taps weighing {sum} (want {} weighing 1)", i + 1, l.taps.len(), config::GLOSSY_TAPS);
+            }
+        }
+        if !(self.blend.is_finite() && self.blend > 0.0) {
+            bail!("glossy tap table: blend exponent {}", self.blend);
+        }
+        Ok(())
+    }
+
+    /// Every level's header (alpha, inv_norm, median, 0) and taps, back to back (the kernel's
+    /// tap buffer).
+    pub fn taps(&self) -> Vec<[f32; 4]> {
+        self.levels
+            .iter()
+            .flat_map(|l| {
+                let share = l.core_share as f32;
+                let header = [l.alpha as f32, l.inv_norm as f32, l.median as f32, share];
+                let tail = [l.tail_radius as f32, l.tail_edge as f32, 0.0, 0.0];
+                [header, tail].into_iter().chain(l.taps.iter().copied())
+            })
+            .collect()
+    }
+
+    /// Every level's cap table back to back (the kernel's cap buffer).
+    pub fn caps(&self) -> Vec<f32> {
+        self.levels.iter().flat_map(|l| l.caps.iter().copied()).collect()
+    }
+
+    pub fn lookup(&self) -> SpecularLookup {
+        SpecularLookup {
+            mode: config::SPECULAR_FITTED,
+            max_lod: (config::GLOSSY_NARROW_LEVELS - 1) as f32,
+            blend: self.blend as f32,
+            _pad: 0.0,
+        }
+    }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct GlossyPush {
+    base_size: u32,
+    total: u32,
+    env_size: f32,
+    env_max_lod: f32,
+    mirror_size: f32,
+    coarse_size: u32,
+    table_offset: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct ResidualPush {
+    size: u32,
+    block: u32,
+}
+
+/// What the dominant lights leave for the glossy taps (`glossy_residual.comp`).
+pub(super) struct LightSplit<'a> {
+    /// The extraction level (a 2D-array view) and its face size.
+    pub source: vk::ImageView,
+    pub size: u32,
+    /// Texels per block side, and dominant_lights.comp's blocks and lights buffers.
+    pub block: u32,
+    pub blocks: &'a Buffer,
+    pub lights: &'a Buffer,
+    /// The residual at LIGHT_RESIDUAL_SIZE², a 2D-array view (the wide lobes' sum).
+    pub coarse: vk::ImageView,
+}
+
+/// The texel table (`convolve::texel_table`) and where the coarse size's entries start.
+pub(super) struct CoarseTable<'a> {
+    pub table: &'a Buffer,
+    pub offset: u32,
+    pub size: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct TailsPush {
+    coarse_size: u32,
+    table_offset: u32,
+}
+
+/// The narrow levels' tails (glossy_tails.comp): one GLOSSY_WIDE_SIZE² cube per level.
+struct Tails {
+    kernel: Kernel<TailsPush>,
+    image: crate::gpu::Image,
+    view: vk::ImageView,
+    set: vk::DescriptorSet,
+    push: TailsPush,
+}
+
+impl Destroy for Tails {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.set.destroy(ctx);
+        self.view.destroy(ctx);
+        self.image.destroy(ctx);
+        self.kernel.destroy(ctx);
+    }
+}
+
+/// The environment less the lights, with its MIP chain, and the kernel that writes it.
+struct Residual {
+    kernel: Kernel<ResidualPush>,
+    env: Environment,
+    set: vk::DescriptorSet,
+    push: ResidualPush,
+}
+
+impl Destroy for Residual {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.set.destroy(ctx);
+        self.env.destroy(ctx);
+        self.kernel.destroy(ctx);
+    }
+}
+
+/// The fitted filter's kernel, tap buffer and set: every index in one dispatch.
+pub(super) struct FittedPath {
+    kernel: Kernel<GlossyPush>,
+    taps: Buffer,
+    caps: Buffer,
+    set: vk::DescriptorSet,
+    push: GlossyPush,
+    residual: Option<Residual>,
+    tails: Tails,
+}
+
+impl FittedPath {
+    /// `level_views`: 2D-array views of every MIP level of the two narrow cubes, then of the
+    /// wide cubes' one level;
+    /// `split`: the dominant lights to take out and add exactly (None: filter `env` itself);
+    /// `no_lights`: a lights buffer of count 0, for then.
+    pub fn new(
+        ctx: &Context,
+        env: &Environment,
+        level_views: &[vk::ImageView],
+        base_size: u32,
+        table: &GlossyTable,
+        split: Option<LightSplit>,
+        no_lights: &Buffer,
+        coarse: CoarseTable,
+    ) -> Result<FittedPath> {
+        let kernel = gpu::guard(ctx, Kernel::new(ctx, &shaders::GLOSSY_TAPS_COMP)?);
+        let taps = gpu::create_buffer_with_data(
+            ctx,
+            &table.taps(),
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            "glossy taps",
+        )?;
+        let taps = gpu::guard(ctx, taps);
+        let caps = gpu::create_buffer_with_data(
+            ctx,
+            &table.caps(),
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            "glossy cap tables",
+        )?;
+        let caps = gpu::guard(ctx, caps);
+        let residual = match &split {
+            Some(s) => {
+                let kernel = gpu::guard(ctx, Kernel::new(ctx, &shaders::GLOSSY_RESIDUAL_COMP)?);
+                let renv = gpu::guard(ctx, Environment::new(ctx, s.size)?);
+                let set = kernel.set(
+                    ctx,
+                    &[
+                        Bind::Sampled(s.source, env.sampler),
+                        Bind::StorageBuffer(s.blocks.handle),
+                        Bind::StorageBuffer(s.lights.handle),
+                        Bind::StorageImage(renv.level_views[0]),
+                    ],
+                )?;
+                let push = ResidualPush {
+                    size: s.size,
+                    block: s.block,
+                };
+                Some(gpu::guard(
+                    ctx,
+                    Residual {
+                        kernel: kernel.keep(),
+                        env: renv.keep(),
+                        set,
+                        push,
+                    },
+                ))
+            }
+            None => None,
+        };
+        let source = residual.as_ref().map_or(env, |r| &r.env);
+        let lights = split.as_ref().map_or(no_lights, |s| s.lights);
+        let mut binds = vec![Bind::Sampled(source.cube.view, source.sampler)];
+        binds.extend(level_views.iter().map(|v| Bind::StorageImage(*v)));
+        binds.push(Bind::StorageBuffer(taps.handle));
+        binds.push(Bind::StorageBuffer(lights.handle));
+        binds.push(Bind::Sampled(env.cube.view, env.sampler));
+        // Without the split, the wide lobes sum the environment's own level of that size.
+        let coarse_view = match &split {
+            Some(s) => s.coarse,
+            None => env.level_views[env.level_of_size(coarse.size).unwrap_or(0) as usize],
+        };
+        binds.push(Bind::Sampled(coarse_view, env.sampler));
+        binds.push(Bind::StorageBuffer(coarse.table.handle));
+        let tails = {
+            let kernel = gpu::guard(ctx, Kernel::new(ctx, &shaders::GLOSSY_TAILS_COMP)?);
+            let usage = vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::SAMPLED;
+            let desc = crate::gpu::ImageDesc::new_cube_array(
+                "glossy tails",
+                crate::environment::CUBE_FORMAT,
+                config::GLOSSY_WIDE_SIZE,
+                1,
+                config::GLOSSY_FIRST_SUM - 1,
+                usage,
+            );
+            let image = gpu::guard(ctx, gpu::create_image(ctx, &desc)?);
+            let view = gpu::guard(ctx, gpu::cube_level_view(ctx, &image, 0)?);
+            let set = kernel.set(
+                ctx,
+                &[
+                    Bind::Sampled(coarse_view, env.sampler),
+                    Bind::StorageBuffer(coarse.table.handle),
+                    Bind::StorageBuffer(taps.handle),
+                    Bind::StorageImage(*view),
+                ],
+            )?;
+            let push = TailsPush {
+                coarse_size: coarse.size,
+                table_offset: coarse.offset,
+            };
+            gpu::guard(
+                ctx,
+                Tails {
+                    kernel: kernel.keep(),
+                    view: view.keep(),
+                    image: image.keep(),
+                    set,
+                    push,
+                },
+            )
+        };
+        binds.push(Bind::Sampled(tails.image.view, env.sampler));
+        binds.push(Bind::StorageBuffer(caps.handle));
+        let set = kernel.set(ctx, &binds)?;
+        let total = (0..GLOSSY_INDICES)
+            .map(|i| 6 * index_size(base_size, i).pow(2))
+            .sum();
+        let push = GlossyPush {
+            base_size,
+            total,
+            env_size: source.size as f32,
+            env_max_lod: (source.levels() - 1) as f32,
+            mirror_size: env.size as f32,
+            coarse_size: coarse.size,
+            table_offset: coarse.offset,
+        };
+        Ok(FittedPath {
+            kernel: kernel.keep(),
+            taps: taps.keep(),
+            caps: caps.keep(),
+            set,
+            push,
+            residual: residual.map(|r| r.keep()),
+            tails: tails.keep(),
+        })
+    }
+
+    /// Replaces the taps (the fit tries candidate tables on one Ibl). The GPU must not be
+    /// reading them: call between submissions.
+    pub fn set_taps(&mut self, table: &GlossyTable) -> Result<()> {
+        table.check()?;
+        gpu::write_buffer(&mut self.caps, &table.caps())?;
+        gpu::write_buffer(&mut self.taps, &table.taps())
+    }
+
+    /// Records the residual (when the lights are split off) and every level. The lights and
+    /// blocks must have been written by this update's irradiance pass.
+    pub fn record(&self, ctx: &Context, cmd: vk::CommandBuffer) {
+        if let Some(r) = &self.residual {
+            // dominant_lights.comp's blocks and lights, written just before.
+            gpu::compute_barrier(ctx, cmd);
+            let cube = &r.env.cube;
+            let range = gpu::full_range(cube);
+            gpu::image_barrier(ctx, cmd, cube.handle, range, state::UNDEFINED, state::COMPUTE_WRITE);
+            let n = r.push.size;
+            r.kernel.dispatch(ctx, cmd, r.set, &r.push, [6 * n * n, 1, 1]);
+            crate::environment::record_mip_chain(ctx, cmd, &r.env);
+        }
+        let t = &self.tails;
+        let range = gpu::full_range(&t.image);
+        let image = t.image.handle;
+        gpu::image_barrier(ctx, cmd, image, range, state::UNDEFINED, state::COMPUTE_WRITE);
+        let n = config::GLOSSY_WIDE_SIZE;
+        let threads = (config::GLOSSY_FIRST_SUM - 1) * 6 * n * n;
+        t.kernel.dispatch(ctx, cmd, t.set, &t.push, [threads, 1, 1]);
+        gpu::image_barrier(ctx, cmd, image, range, state::COMPUTE_WRITE, state::SAMPLED);
+        let p = &self.push;
+        self.kernel.dispatch(ctx, cmd, self.set, p, [p.total, 1, 1]);
+    }
+}
+
+impl Destroy for FittedPath {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.set.destroy(ctx);
+        self.tails.destroy(ctx);
+        self.residual.destroy(ctx);
+        self.caps.destroy(ctx);
+        self.taps.destroy(ctx);
+        self.kernel.destroy(ctx);
+    }
+}

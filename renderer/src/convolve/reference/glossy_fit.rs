@@ -1,0 +1,312 @@
+//! The offline side of the fitted glossy filter (`convolve::glossy`): the tap pattern of one GGX
+//! lobe, built in float64, and the parameters `arlight fit glossy` searches.
+//!
+//! The lobe of the prefilter around r (n = v = r) weighs light from angle θ off r by
+//! w(θ) = D(cos(θ/2)) cos θ per steradian, 0 past the horizon. The pattern cuts the hemisphere
+//! into a centre cap of radius `core` times the lobe's median angle and four rings whose bounds
+//! grow geometrically from there to 90°; each cell is one tap (the rings of 8, 8, 8 and 7 taps,
+//! alternate rings turned by half a tap) at the cell's lobe-weighted mean angle, weighing the
+//! cell's share of the lobe, read from the MIP level whose texel has the cell's solid angle times
+//! `footprint`. A cell sees a box average where the lobe varies: the fit picks `core` and
+//! `footprint` per level against the float64 lobe on real maps, through the GPU's own sampling.
+
+use crate::convolve::dfg::ggx_d;
+use crate::convolve::glossy::FittedLevel;
+use crate::shaders::config::GLOSSY_TAPS;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Taps per ring, outwards; with the centre tap, GLOSSY_TAPS in all.
+pub const RINGS: [usize; 4] = [8, 8, 8, 7];
+const _: () = assert!(1 + 8 + 8 + 8 + 7 == GLOSSY_TAPS as usize);
+
+/// The tail radius of the narrow levels, in median angles.
+pub const TAIL_MEDIANS: f64 = 1.5;
+
+/// The tail radius (in median angles) of index `i`: the narrow levels', or 0 for the wide ones
+/// (glossy_taps.comp sums those whole).
+pub fn tail_medians(i: u32) -> f64 {
+    if i < crate::shaders::config::GLOSSY_FIRST_SUM {
+        TAIL_MEDIANS
+    } else {
+        0.0
+    }
+}
+
+/// Half-width of the tail's edge: about one texel of the 16² residual it is summed over.
+pub const TAIL_EDGE: f64 = 0.1;
+
+/// Steps of the numerical integrals over θ in [0, π/2].
+const STEPS: usize = 1 << 14;
+
+/// w(θ) sin θ: the lobe's weight per unit θ (the 2π of the azimuth left out).
+fn radial_weight(theta: f64, alpha: f64) -> f64 {
+    ggx_d((0.5 * theta).cos(), alpha) * theta.cos() * theta.sin()
+}
+
+/// ∫ over [a, b] of f(θ) by the midpoint rule on the shared grid's resolution.
+fn integrate(a: f64, b: f64, f: impl Fn(f64) -> f64) -> f64 {
+    let n = ((b - a) / FRAC_PI_2 * STEPS as f64).ceil().max(16.0) as usize;
+    let h = (b - a) / n as f64;
+    (0..n).map(|k| f(a + (k as f64 + 0.5) * h)).sum::<f64>() * h
+}
+
+/// The angle off r within which half the lobe's weight lies.
+pub fn median_angle(alpha: f64) -> f64 {
+    let h = FRAC_PI_2 / STEPS as f64;
+    let w: Vec<f64> = (0..STEPS)
+        .map(|k| radial_weight((k as f64 + 0.5) * h, alpha))
+        .collect();
+    let total: f64 = w.iter().sum();
+    let mut acc = 0.0;
+    for (k, x) in w.iter().enumerate() {
+        acc += x;
+        if acc >= 0.5 * total {
+            return (k as f64 + 1.0) * h;
+        }
+    }
+    FRAC_PI_2
+}
+
+/// The GLOSSY_TAPS taps of the lobe at perceptual `roughness` (see the module's doc): the centre
+/// cell holds the share `core` of the lobe, each ring an equal share of the rest.
+pub fn pattern(roughness: f64, core: f64, footprint: f64) -> Vec<[f32; 4]> {
+    pattern_within(roughness, core, footprint, None)
+}
+
+/// The tail of a narrow level: beyond `radius` (smooth over ±`edge`), summed by glossy_tails.comp.
+#[derive(Clone, Copy, Debug)]
+pub struct Tail {
+    pub radius: f64,
+    pub edge: f64,
+}
+
+/// 1 - smoothstep(radius - edge, radius + edge, θ): how much of the lobe at θ the taps cover.
+fn core_mask(theta: f64, tail: Option<Tail>) -> f64 {
+    let Some(t) = tail else { return 1.0 };
+    let x = ((theta - (t.radius - t.edge)) / (2.0 * t.edge)).clamp(0.0, 1.0);
+    1.0 - x * x * (3.0 - 2.0 * x)
+}
+
+/// The taps of the lobe's core (all of it without a tail); their weights sum to its share.
+pub fn pattern_within(roughness: f64, core: f64, footprint: f64, tail: Option<Tail>) -> Vec<[f32; 4]> {
+    let alpha = (roughness * roughness).max(1e-4);
+    let radial_weight = |t: f64| radial_weight(t, alpha) * core_mask(t, tail);
+    let quantile_angle = |q: f64| quantile_within(alpha, q, tail);
+    let outer = tail.map_or(FRAC_PI_2, |t| (t.radius + t.edge).min(FRAC_PI_2));
+    let core = core.clamp(0.01, 0.5);
+    let b0 = quantile_angle(core).min(0.9 * outer);
+    let bounds: Vec<f64> = (0..=RINGS.len())
+        .map(|j| b0 * (outer / b0).powf(j as f64 / RINGS.len() as f64))
+        .collect();
+    let b1 = bounds[0];
+    let total = integrate(0.0, FRAC_PI_2, |t| self::radial_weight(t, alpha));
+    // One tap: its angle, azimuth, cell solid angle and weight.
+    let tap = |theta: f64, phi: f64, omega: f64, weight: f64| {
+        // A tap's box must not reach past the lobe's horizon: there the lobe is 0, and a coarse
+        // read would average in whatever lies beyond (measured: 1.5-2x too bright on night's
+        // dark ground at roughness 1).
+        let horizon = FRAC_PI_2 - theta;
+        let lod = 0.5 * (omega * footprint).min(PI * horizon * horizon).log2() - 1.0;
+        let s = theta.sin();
+        [(s * phi.cos()) as f32, (s * phi.sin()) as f32, lod as f32, weight as f32]
+    };
+    let mut taps = Vec::with_capacity(GLOSSY_TAPS as usize);
+    let centre = integrate(0.0, b1, radial_weight) / total;
+    taps.push(tap(0.0, 0.0, 2.0 * PI * (1.0 - b1.cos()), centre));
+    for (j, &n) in RINGS.iter().enumerate() {
+        let (a, b) = (bounds[j], bounds[j + 1]);
+        let weight = integrate(a, b, radial_weight);
+        let theta = integrate(a, b, |t| t * radial_weight(t)) / weight.max(1e-300);
+        let omega = 2.0 * PI * (a.cos() - b.cos()) / n as f64;
+        for k in 0..n {
+            let phi = 2.0 * PI * (k as f64 + 0.5 * (j % 2) as f64) / n as f64;
+            taps.push(tap(theta, phi, omega, weight / total / n as f64));
+        }
+    }
+    // The weights sum to the core's share up to the integrals' rounding: make it exact.
+    let share = (integrate(0.0, FRAC_PI_2, radial_weight) / total) as f32;
+    let sum: f32 = taps.iter().map(|t| t[3]).sum();
+    for t in &mut taps {
+        t[3] *= share / sum;
+    }
+    taps
+}
+
+/// `quantile_angle` of the lobe's core.
+fn quantile_within(alpha: f64, q: f64, tail: Option<Tail>) -> f64 {
+    let h = FRAC_PI_2 / STEPS as f64;
+    let w: Vec<f64> = (0..STEPS)
+        .map(|k| {
+            let t = (k as f64 + 0.5) * h;
+            radial_weight(t, alpha) * core_mask(t, tail)
+        })
+        .collect();
+    let total: f64 = w.iter().sum();
+    let mut acc = 0.0;
+    for (k, x) in w.iter().enumerate() {
+        acc += x;
+        if acc >= q * total {
+            return (k as f64 + 1.0) * h;
+        }
+    }
+    FRAC_PI_2
+}
+
+/// The lobe's mean over a cap (radius, and its centre's distance from n, both in steps of half a
+/// median angle), per steradian of the cap and over the lobe's whole integral: ∫cap w dω /
+/// (Ω_cap ∫ w dω), so a light adds flux x this; smooth in the radius down to a point (radius 0:
+/// w(d) / ∫ w). GLOSSY_CAP_RHO x GLOSSY_CAP_D entries, radius-major. Integrated over the lobe on a
+/// grid of its quantiles (1024) x 256 azimuths.
+pub fn cap_table(alpha: f64, median: f64) -> Vec<f32> {
+    use crate::shaders::config::{GLOSSY_CAP_D, GLOSSY_CAP_RHO};
+    use rayon::prelude::*;
+    const RINGS_Q: usize = 1024;
+    const AZIMUTHS: usize = 256;
+    // Rings of equal lobe weight: (angle, weight) at each ring's middle quantile.
+    let rings: Vec<(f64, f64)> = (0..RINGS_Q)
+        .map(|k| {
+            let q = (k as f64 + 0.5) / RINGS_Q as f64;
+            (quantile_within(alpha, q, None), 1.0 / RINGS_Q as f64)
+        })
+        .collect();
+    let entries: Vec<(usize, usize)> = (0..GLOSSY_CAP_RHO as usize)
+        .flat_map(|j| (0..GLOSSY_CAP_D as usize).map(move |k| (j, k)))
+        .collect();
+    entries
+        .par_iter()
+        .map(|&(j, k)| {
+            let rho = 0.5 * median * j as f64;
+            let d = 0.5 * median * k as f64;
+            if j == 0 {
+                let norm = 2.0 * PI * integrate(0.0, FRAC_PI_2, |t| radial_weight(t, alpha));
+                let w = if d < FRAC_PI_2 { ggx_d((0.5 * d).cos(), alpha) * d.cos() } else { 0.0 };
+                return (w / norm) as f32;
+            }
+            let c = glam::DVec3::new(d.sin(), 0.0, d.cos());
+            let cos_rho = rho.cos();
+            let mut inside = 0.0;
+            for &(theta, w) in &rings {
+                let (st, ct) = theta.sin_cos();
+                let mut n_in = 0usize;
+                for a in 0..AZIMUTHS {
+                    let phi = 2.0 * PI * (a as f64 + 0.5) / AZIMUTHS as f64;
+                    let l = glam::DVec3::new(st * phi.cos(), st * phi.sin(), ct);
+                    n_in += usize::from(l.dot(c) >= cos_rho);
+                }
+                inside += w * n_in as f64 / AZIMUTHS as f64;
+            }
+            (inside / (2.0 * PI * (1.0 - cos_rho))) as f32
+        })
+        .collect()
+}
+
+/// A fitted level with the pattern of (`core`, `footprint`) and no error measured yet.
+/// Narrow levels (`tail_radius` > 0, in median angles) leave the lobe beyond that to the tail sum.
+pub fn level(roughness: f64, core: f64, footprint: f64, tail_radius: f64) -> FittedLevel {
+    let alpha = (roughness * roughness).max(1e-4);
+    let caps = cap_table(alpha, median_angle(alpha));
+    level_with_caps(roughness, core, footprint, tail_radius, caps)
+}
+
+/// `level` with its cap table already made (it depends on the roughness alone).
+pub fn level_with_caps(
+    roughness: f64,
+    core: f64,
+    footprint: f64,
+    tail_radius: f64,
+    caps: Vec<f32>,
+) -> FittedLevel {
+    let alpha = (roughness * roughness).max(1e-4);
+    let norm = 2.0 * PI * integrate(0.0, FRAC_PI_2, |t| radial_weight(t, alpha));
+    let median = median_angle(alpha);
+    let tail = (tail_radius > 0.0).then(|| Tail {
+        radius: tail_radius * median,
+        edge: TAIL_EDGE,
+    });
+    let taps = pattern_within(roughness, core, footprint, tail);
+    let share: f64 = taps.iter().map(|t| f64::from(t[3])).sum();
+    FittedLevel {
+        roughness,
+        alpha,
+        inv_norm: 1.0 / norm,
+        median,
+        caps,
+        core_share: share,
+        tail_radius: tail.map_or(0.0, |t| t.radius),
+        tail_edge: tail.map_or(0.0, |t| t.edge),
+        core,
+        footprint,
+        taps,
+        rms_mean: None,
+        rms_worst: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The pattern's taps reproduce the lobe's own moments: weights sum to 1 and the mean cosine
+    /// of the taps is the lobe's, within the cells' quadrature (a few % for the widest lobe).
+    #[test]
+    fn pattern_holds_the_lobe() {
+        for r in [0.2, 0.4, 0.7, 1.0] {
+            let alpha = r * r;
+            let taps = pattern(r, 0.1, 1.0);
+            assert_eq!(taps.len(), GLOSSY_TAPS as usize);
+            let sum: f64 = taps.iter().map(|t| f64::from(t[3])).sum();
+            assert!((sum - 1.0).abs() < 1e-6, "r {r}: weights sum to {sum}");
+            let total = integrate(0.0, FRAC_PI_2, |t| radial_weight(t, alpha));
+            let mean_cos = integrate(0.0, FRAC_PI_2, |t| t.cos() * radial_weight(t, alpha)) / total;
+            let got: f64 = taps
+                .iter()
+                .map(|t| {
+                    let s2 = f64::from(t[0]).powi(2) + f64::from(t[1]).powi(2);
+                    f64::from(t[3]) * (1.0 - s2).max(0.0).sqrt()
+                })
+                .sum();
+            assert!((got - mean_cos).abs() < 0.03, "r {r}: mean cosine {got}, lobe {mean_cos}");
+        }
+    }
+
+    /// The median angle grows with alpha and stays below the horizon; the narrowest level's lobe
+    /// is a few degrees wide (GGX in l: the half vector's angle is half the light's).
+    #[test]
+    fn median_angle_grows() {
+        let m: Vec<f64> = [0.2, 0.4, 0.7, 1.0].iter().map(|r: &f64| median_angle(r * r)).collect();
+        assert!(m.windows(2).all(|w| w[0] < w[1]), "{m:?}");
+        assert!(m[0] > 0.03 && m[0] < 0.15, "{m:?}");
+        assert!(m[3] < FRAC_PI_2, "{m:?}");
+    }
+}
+#[cfg(test)]
+mod debug_tests {
+    use super::*;
+    use glam::DVec3;
+    #[test]
+    fn six_colour_point_taps() {
+        let eq = crate::envmap::Equirect::six_colour(256, 128);
+        for d in crate::convolve::reference::fibonacci_sphere(6) {
+            for r in [0.4, 1.0] {
+                let taps = pattern(r, 0.1, 1.0);
+                let frame = {
+                    let n = d;
+                    let s = if n.z >= 0.0 { 1.0 } else { -1.0 };
+                    let a = -1.0 / (s + n.z);
+                    let b = n.x * n.y * a;
+                    (DVec3::new(1.0 + s * n.x * n.x * a, s * b, -s * n.x), DVec3::new(b, s + n.y * n.y * a, -n.y), n)
+                };
+                let mut sum = DVec3::ZERO;
+                for t in &taps {
+                    let (x, y) = (t[0] as f64, t[1] as f64);
+                    let l = frame.0 * x + frame.1 * y + frame.2 * (1.0 - x * x - y * y).max(0.0).sqrt();
+                    // six colour: the face of the major axis
+                    let c = crate::convolve::reference::prefiltered_ggx(&eq, l, 0.0);
+                    sum += c * t[3] as f64;
+                }
+                let want = crate::convolve::reference::prefiltered_ggx(&eq, d, r);
+                println!("d {d:.2} r {r}: taps {sum:.3} want {want:.3}");
+            }
+        }
+    }
+}

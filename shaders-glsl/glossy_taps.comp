@@ -1,0 +1,182 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Convolve stage, glossy: every level of the fitted layout (glossy.glsl) in one dispatch, one
+// invocation per output texel. Index 0 is the mirror (the environment at the texel's footprint);
+// index i >= 1 sums GLOSSY_TAPS taps of the environment's box MIP chain from a table fitted
+// offline against the float64 GGX lobe (`arlight fit glossy`, renderer/assets/glossy_taps.json):
+// tap k lies at (x, y, sqrt(1 - x² - y²)) in the frame around the texel's direction n (= v = r,
+// Karis 2013), is read at the level whose texel has the tap's solid angle there, and weighs w.
+// Every tap crosses faces through the cube sampler, so all six faces contribute without seams.
+// The taps read `env` less the dominant lights (glossy_residual.comp; the environment itself when
+// the diffuse method extracts none), and each light is added exactly: its cap's integral of the
+// lobe, in float64 the lights' share of the prefilter (measured: 0.2-2.2% of the full prefilter
+// at roughness 0.3-1 with exact filtering of the residual, `lights_split_floor`).
+#include "half.glsl"
+#include "cube.glsl"
+#include "ggx.glsl"
+#include "config.glsl"
+#include "lights.glsl"
+
+layout(local_size_x = 64) in;
+layout(set = 0, binding = 0) uniform samplerCube env;
+// The narrow cubes: one 2D-array view (both cubes: layers 6 c + face) per MIP level; the wide
+// cubes' one level (layers 6 (i - GLOSSY_NARROW) + face).
+layout(set = 0, binding = 1, rgba16f) uniform writeonly image2DArray dst0;
+layout(set = 0, binding = 2, rgba16f) uniform writeonly image2DArray dst1;
+layout(set = 0, binding = 3, rgba16f) uniform writeonly image2DArray dst2;
+layout(set = 0, binding = 4, rgba16f) uniform writeonly image2DArray dst_wide;
+// Per index i >= 1: a header (alpha, 1 / the lobe's integral, the lobe's median angle, the taps'
+// share of the lobe), (tail radius, its edge, 0, 0), then GLOSSY_TAPS taps: (x, y, lod at a face
+// centre of a 1² level, weight).
+layout(std430, set = 0, binding = 5) readonly buffer Taps { vec4 taps[]; };
+layout(std430, set = 0, binding = 6) readonly buffer Lights { LIGHTS_BLOCK } lights;
+// The environment itself, for the mirror (index 0); `env` is it less the lights.
+layout(set = 0, binding = 7) uniform samplerCube mirror_env;
+// Indices from GLOSSY_FIRST_SUM on (wide lobes): an exact sum over the residual at
+// LIGHT_RESIDUAL_SIZE² (texelFetch) with the texel table's directions and solid angles.
+layout(set = 0, binding = 8) uniform sampler2DArray coarse;
+layout(std430, set = 0, binding = 9) readonly buffer Table { vec4 texel[]; } table;
+// The narrow levels' tails (glossy_tails.comp), one GLOSSY_WIDE_SIZE² cube per level.
+layout(set = 0, binding = 10) uniform samplerCubeArray tails;
+// Per index i >= 1, GLOSSY_CAP_RHO x GLOSSY_CAP_D shares of the lobe a cap holds (glossy_fit.rs).
+layout(std430, set = 0, binding = 11) readonly buffer Caps { float cap[]; } caps;
+layout(push_constant) uniform Push {
+    uint base_size; uint total; float env_size; float env_max_lod; float mirror_size;
+    uint coarse_size; uint table_offset;
+} pc;
+
+// Where index i lives (glossy.glsl): its face size, and its store.
+uint index_size(uint i) { return i < GLOSSY_NARROW ? pc.base_size >> (i >> 1u) : GLOSSY_WIDE_SIZE; }
+
+void store(uint i, uvec2 texel, uint face, vec4 v) {
+    // Constant indices only: arrays of storage images indexed at run time need a device feature.
+    ivec3 at = ivec3(texel, int((i & 1u) * 6u + face));
+    if (i >= GLOSSY_NARROW) {
+        imageStore(dst_wide, ivec3(texel, int((i - GLOSSY_NARROW) * 6u + face)), v);
+    } else if (i < 2u) {
+        imageStore(dst0, at, v);
+    } else if (i < 4u) {
+        imageStore(dst1, at, v);
+    } else {
+        imageStore(dst2, at, v);
+    }
+}
+
+// w(l) = D(h) (n.l), h = normalize(n + l): the prefilter's lobe around n = v.
+float lobe(vec3 n, vec3 l, float alpha) {
+    float nl = dot(n, l);
+    return nl > 0.0 ? ggx_d(dot(n, normalize(n + l)), alpha) * nl : 0.0;
+}
+
+// The mean of index i's lobe over a cap of radius rho_m at distance d_m from n (both in median
+// angles), per steradian and over the lobe's integral, bilinear in the level's table. A cap
+// past the table's radius has an edge straight at the lobe's scale: what counts is its distance
+// from n (its mean then scales as the table's cap over this one).
+float cap_mean(uint i, float rho_m, float d_m, float median) {
+    const float last = 0.5 * float(GLOSSY_CAP_RHO - 1u);
+    float scale = 1.0;
+    if (rho_m > last) {
+        d_m -= rho_m - last;
+        scale = (1.0 - cos(last * median)) / (1.0 - cos(rho_m * median));
+        rho_m = last;
+    }
+    float x = 2.0 * rho_m, y = clamp(2.0 * max(d_m, 0.0), 0.0, float(GLOSSY_CAP_D - 1u));
+    uint x0 = min(uint(x), GLOSSY_CAP_RHO - 2u), y0 = min(uint(y), GLOSSY_CAP_D - 2u);
+    float fx = x - float(x0), fy = y - float(y0);
+    uint b = (i - 1u) * GLOSSY_CAP_RHO * GLOSSY_CAP_D + x0 * GLOSSY_CAP_D + y0;
+    float a = mix(caps.cap[b], caps.cap[b + 1u], fy);
+    float c = mix(caps.cap[b + GLOSSY_CAP_D], caps.cap[b + GLOSSY_CAP_D + 1u], fy);
+    return scale * mix(a, c, fx);
+}
+
+// A light's share of the prefiltered radiance at n: its radiance times the integral of the
+// lobe over its cap, over the lobe's whole integral: flux x the lobe's mean over the cap, from
+// the level's cap table (integrated in float64); a cap under half a median angle or far from n
+// (past the table): Radon's 7-point rule over the cap (exact for cubics on a disc).
+vec3 light_lobe(Light light, vec3 n, vec4 header, uint i) {
+    vec3 c = light.dir_solid_angle.xyz;
+    float omega = light.dir_solid_angle.w;
+    float alpha = header.x, inv_norm = header.y, median = header.z;
+    if (omega <= 1e-10) return light.flux.rgb * lobe(n, c, alpha) * inv_norm;
+    float cos_rho = 1.0 - omega / 6.28318530717958648;
+    float rho = acos(clamp(cos_rho, -1.0, 1.0));
+    float d = acos(clamp(dot(n, c), -1.0, 1.0));
+    float d_last = 0.5 * float(GLOSSY_CAP_D - 1u) * median;
+    // A cap under half a median angle: its mean is the lobe's near the peak, finer than the table.
+    if (rho < 0.5 * median || d - rho > d_last) {
+        mat3 cf = basis_around(c);
+        float r = sqrt(2.0 / 3.0) * rho;
+        float s = 0.25 * lobe(n, c, alpha);
+        for (int k = 0; k < 6; ++k) {
+            float phi = 1.04719755119659775 * float(k);
+            vec3 l = cf * vec3(sin(r) * cos(phi), sin(r) * sin(phi), cos(r));
+            s += 0.125 * lobe(n, l, alpha);
+        }
+        return light.flux.rgb * s * inv_norm;
+    }
+    return light.flux.rgb * cap_mean(i, rho / median, d / median, median);
+}
+
+void main() {
+    uint id = gl_GlobalInvocationID.x;
+    if (id >= pc.total) return;
+    // Which index, face and texel: indices back to back, each 6 faces of (base_size >> i/2)².
+    uint i = 0u, start = 0u, size = pc.base_size;
+    for (; i < GLOSSY_STEPS + 1u; ++i) {
+        size = index_size(i);
+        if (id < start + 6u * size * size) break;
+        start += 6u * size * size;
+    }
+    size = index_size(i);
+    uint local = id - start;
+    uint face = local / (size * size);
+    uvec2 texel = uvec2(local % size, (local / size) % size);
+    vec3 n = cube_texel_dir(face, texel, size);
+    if (i == 0u) {
+        float lod = max(log2(pc.mirror_size / float(size)), 0.0);
+        store(0u, texel, face, nearest_half(vec4(textureLod(mirror_env, n, lod).rgb, 1.0)));
+        return;
+    }
+    mat3 frame = basis_around(n);
+    float lod_size = log2(pc.env_size);
+    uint base = (i - 1u) * (GLOSSY_TAPS + 2u) + 1u;
+    vec4 header = taps[base - 1u];
+    vec3 sum = vec3(0.0);
+    vec3 dirs[GLOSSY_TAPS];
+    for (uint k = 0u; k < GLOSSY_TAPS; ++k) {
+        vec4 tap = taps[base + 1u + k];
+        dirs[k] = frame * vec3(tap.xy, sqrt(max(0.0, 1.0 - dot(tap.xy, tap.xy))));
+    }
+    if (i >= GLOSSY_FIRST_SUM) {
+        // The residual's lobe-weighted mean: exact for a constant, and no bright source left in
+        // it to need a finer level.
+        uint c = pc.coarse_size;
+        float wsum = 0.0;
+        for (uint t = 0u; t < 6u * c * c; ++t) {
+            vec4 d = table.texel[pc.table_offset + t];
+            float w = lobe(n, d.xyz, header.x) * d.w;
+            if (w > 0.0) {
+                sum += w * texelFetch(coarse, ivec3(t % c, (t / c) % c, t / (c * c)), 0).rgb;
+                wsum += w;
+            }
+        }
+        sum /= max(wsum, 1e-30);
+    } else {
+        sum = textureLod(tails, vec4(n, float(i - 1u)), 0.0).rgb;
+        for (uint k = 0u; k < GLOSSY_TAPS; ++k) {
+            vec4 tap = taps[base + 1u + k];
+            vec3 l = dirs[k];
+            // A level-0 texel at l spans (2 / env_size)² m³ steradians, m = |l|'s largest
+            // component (the face's Jacobian, 1 / (1 + u² + v²)^(3/2) = m³ for a unit l): the
+            // level whose texel has the tap's solid angle is tap.z + log2(env_size) - 1.5 log2(m).
+            float m = max(abs(l.x), max(abs(l.y), abs(l.z)));
+            float lod = clamp(tap.z + lod_size - 1.5 * log2(m), 0.0, pc.env_max_lod);
+            sum += tap.w * textureLod(env, l, lod).rgb;
+        }
+    }
+    uint count = min(lights.count.x, MAX_LIGHTS);
+    for (uint j = 0u; j < count; ++j) {
+        sum += light_lobe(lights.light[j], n, header, i);
+    }
+    store(i, texel, face, nearest_half(vec4(sum, 1.0)));
+}
