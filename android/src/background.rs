@@ -144,7 +144,14 @@ mod tests {
     /// The desktop's map, as `FrameUniforms::new` sets it for every desktop caller.
     fn desktop_rows() -> [[f32; 4]; 2] {
         let camera = Camera::framing(glam::Vec3::ZERO, glam::Vec3::ONE);
-        FrameUniforms::new(&camera, 1.0, 1.0, 0.0, OutputFormat::Srgb8).camera_uv
+        // The lookup does not move the background; any will do.
+        let lookup = renderer::convolve::SpecularLookup {
+            mode: 0,
+            max_lod: 0.0,
+            blend: 1.0,
+            _pad: 0.0,
+        };
+        FrameUniforms::new(&camera, 1.0, 1.0, lookup, OutputFormat::Srgb8).camera_uv
     }
 
     fn android_rows(

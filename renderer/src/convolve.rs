@@ -228,32 +228,8 @@ pub struct AllFacesPush {
     count: u32,
 }
 
-enum SpecularDispatch {
-    /// Per level of the chain, how it is computed.
-    Chain(Vec<SpecularLevel>),
-    Fitted(Box<FittedPath>, SpecularLookup),
-}
-
-enum SpecularLevel {
-    Sampled(vk::DescriptorSet, PrefilterPush),
-    BruteForce(Convolution),
-}
-
 /// The smallest irradiance cube of `Diffuse::Lights`.
 pub const LIGHTS_IRRADIANCE_SIZE: u32 = 64;
-
-/// Perceptual roughness from which a specular level is a brute-force sum rather than importance
-/// sampled: the lobe is then wide enough (alpha >= 0.09) for a source level of <= 64^2 texels.
-pub const BRUTE_FORCE_MIN_ROUGHNESS: f32 = 0.3;
-
-/// Face size of the source level for a GGX lobe of `alpha` (=roughness^2): texels at most a fifth
-/// of the lobe's width (~alpha radians), and never coarser than `min_size`: even the widest lobe
-/// (alpha = 1 is the clamped cosine) needs the irradiance's source resolution, or small bright
-/// sources near its horizon are misweighted (12% error from an 8^2 source on the courtyard map).
-fn ggx_source_size(alpha: f32, min_size: u32, env_size: u32) -> u32 {
-    let wanted = (5.0 * std::f32::consts::FRAC_PI_2 / alpha).ceil() as u32;
-    wanted.next_power_of_two().max(min_size).min(env_size)
-}
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -567,28 +543,39 @@ impl Ibl {
                 chain_levels.push(SpecularLevel::Sampled(set, push));
             }
         }
-        let specular_dispatch = gpu::guard(ctx, match desc.glossy {
-            Glossy::Prefiltered => SpecularDispatch::Chain(chain_levels.keep()),
-            Glossy::Fitted => {
-                let glossy_table = GlossyTable::shipped();
-                let size = desc.specular_size;
-                let split = if std::env::var("NO_SPLIT").is_ok() { None } else { lights::light_split(&irradiance_dispatch) };
-                // The narrow levels' views, then the wide cubes' (freed with the others).
-                if let Some(wide) = &*specular_wide {
-                    specular_views.push(gpu::cube_level_view(ctx, wide, 0)?);
+        let specular_dispatch = gpu::guard(
+            ctx,
+            match desc.glossy {
+                Glossy::Prefiltered => SpecularDispatch::Chain(chain_levels.keep()),
+                Glossy::Fitted => {
+                    let glossy_table = GlossyTable::shipped();
+                    let size = desc.specular_size;
+                    let split = lights::light_split(&irradiance_dispatch);
+                    // The narrow levels' views, then the wide cubes' (freed with the others).
+                    if let Some(wide) = &*specular_wide {
+                        specular_views.push(gpu::cube_level_view(ctx, wide, 0)?);
+                    }
+                    let views = &specular_views[..];
+                    let coarse_size = lights::light_sizes(env.size).1;
+                    let coarse = glossy::CoarseTable {
+                        table: &table,
+                        offset: offsets[&coarse_size],
+                        size: coarse_size,
+                    };
+                    let path = FittedPath::new(
+                        ctx,
+                        env,
+                        views,
+                        size,
+                        glossy_table,
+                        split,
+                        &no_lights,
+                        coarse,
+                    )?;
+                    SpecularDispatch::Fitted(Box::new(path), glossy_table.lookup())
                 }
-                let views = &specular_views[..];
-                let coarse_size = lights::light_sizes(env.size).1;
-                let coarse = glossy::CoarseTable {
-                    table: &table,
-                    offset: offsets[&coarse_size],
-                    size: coarse_size,
-                };
-                let path =
-                    FittedPath::new(ctx, env, views, size, glossy_table, split, &no_lights, coarse)?;
-                SpecularDispatch::Fitted(Box::new(path), glossy_table.lookup())
-            }
-        });
+            },
+        );
         Ok(Ibl {
             desc,
             irradiance_source_level,
@@ -621,37 +608,6 @@ impl Ibl {
             _ => Ok(None),
         }
     }
-
-    /// The view shading binds as `specular_wide` (the chain's own cube when it has none).
-    pub fn specular_wide_view(&self) -> vk::ImageView {
-        self.specular_wide.as_ref().unwrap_or(&self.specular).view
-    }
-
-    /// How shading reads the specular cubes (glossy.glsl).
-    pub fn specular_lookup(&self) -> SpecularLookup {
-        match &self.specular_dispatch {
-            SpecularDispatch::Fitted(_, lookup) => *lookup,
-            SpecularDispatch::Chain(_) => SpecularLookup {
-                mode: shaders::config::SPECULAR_CHAIN,
-                max_lod: (self.desc.specular_levels - 1) as f32,
-                blend: 1.0,
-                _pad: 0.0,
-            },
-        }
-    }
-
-    /// Replaces the fitted filter's taps and lookup (what `arlight fit glossy` tries); an error
-    /// for the chain. The GPU must not be using this Ibl.
-    pub fn set_glossy_table(&mut self, table: &GlossyTable) -> Result<()> {
-        match &mut self.specular_dispatch {
-            SpecularDispatch::Fitted(path, lookup) => {
-                path.set_taps(table)?;
-                *lookup = table.lookup();
-                Ok(())
-            }
-            SpecularDispatch::Chain(_) => bail!("the GGX prefiltered chain has no tap table"),
-        }
-    }
 }
 
 impl Destroy for Convolution {
@@ -671,24 +627,6 @@ impl Destroy for IrradianceDispatch {
                 p.coefficients.destroy(ctx);
             }
             IrradianceDispatch::Lights(p) => p.destroy(ctx),
-        }
-    }
-}
-
-impl Destroy for SpecularDispatch {
-    unsafe fn destroy(self, ctx: &Context) {
-        match self {
-            SpecularDispatch::Chain(levels) => levels.destroy(ctx),
-            SpecularDispatch::Fitted(path, _) => path.destroy(ctx),
-        }
-    }
-}
-
-impl Destroy for SpecularLevel {
-    unsafe fn destroy(self, ctx: &Context) {
-        match self {
-            SpecularLevel::Sampled(set, _) => set.destroy(ctx),
-            SpecularLevel::BruteForce(c) => c.destroy(ctx),
         }
     }
 }
@@ -804,57 +742,6 @@ pub fn record_irradiance(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
     );
 }
 
-/// Records the GGX prefiltering of every specular level. Expects `env` sampled; leaves the
-/// specular cube SHADER_READ_ONLY_OPTIMAL.
-pub fn record_prefilter(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
-    let range = gpu::full_range(&ibl.specular);
-    gpu::image_barrier(
-        ctx,
-        cmd,
-        ibl.specular.handle,
-        range,
-        state::UNDEFINED,
-        state::COMPUTE_WRITE,
-    );
-    if let Some(wide) = &ibl.specular_wide {
-        let r = gpu::full_range(wide);
-        gpu::image_barrier(ctx, cmd, wide.handle, r, state::UNDEFINED, state::COMPUTE_WRITE);
-    }
-    let levels = match &ibl.specular_dispatch {
-        SpecularDispatch::Fitted(path, _) => {
-            path.record(ctx, cmd);
-            &[][..]
-        }
-        SpecularDispatch::Chain(levels) => &levels[..],
-    };
-    for level in levels {
-        match level {
-            SpecularLevel::Sampled(set, push) => {
-                let n = push.dst_size;
-                ibl.prefilter_kernel
-                    .dispatch(ctx, cmd, *set, push, [n, n, 6]);
-            }
-            SpecularLevel::BruteForce(c) => {
-                let n = c.push.dst_size;
-                ibl.convolve_kernel
-                    .dispatch(ctx, cmd, c.set, &c.push, [n, n, 6]);
-            }
-        }
-    }
-    gpu::image_barrier(
-        ctx,
-        cmd,
-        ibl.specular.handle,
-        range,
-        state::COMPUTE_WRITE,
-        state::SAMPLED,
-    );
-    if let Some(wide) = &ibl.specular_wide {
-        let r = gpu::full_range(wide);
-        gpu::image_barrier(ctx, cmd, wide.handle, r, state::COMPUTE_WRITE, state::SAMPLED);
-    }
-}
-
 /// Records what a frame must redo after level 0 of `changed` faces was rewritten (by capture, or
 /// any per-face source): their MIP chains, then the convolutions. Nothing at all when no face
 /// changed. Every irradiance texel and every prefiltered texel depends on all six faces (the
@@ -885,8 +772,11 @@ pub fn record_lighting_update(
 pub mod dfg;
 pub mod glossy;
 mod lights;
-use glossy::{FittedPath, GlossyTable, GLOSSY_MIN_SIZE};
+mod specular;
 pub use glossy::SpecularLookup;
+use glossy::{FittedPath, GlossyTable, GLOSSY_MIN_SIZE};
+use specular::{ggx_source_size, SpecularDispatch, SpecularLevel};
+pub use specular::{record_prefilter, BRUTE_FORCE_MIN_ROUGHNESS};
 // The float64 twins of this stage (lab): the truths its GPU passes are tested against.
 #[cfg(feature = "lab")]
 pub mod dominant_lights;

@@ -3,7 +3,8 @@
 
 use glam::{DVec3, Vec3};
 use renderer::context::{Context, ContextDesc};
-use renderer::convolve::split_sum::{self, SplitSumFit};
+use renderer::convolve::glossy;
+use renderer::convolve::split_sum::SplitSumFit;
 use renderer::convolve::{self, IblDesc, Probe};
 use renderer::envmap::Equirect;
 pub use renderer::model::uv_sphere;
@@ -133,6 +134,7 @@ pub fn shade_reference(
     base: DVec3,
     metallic: f64,
     roughness: f64,
+    lookup: &glossy::SpecularLookup,
 ) -> DVec3 {
     use renderer::reference as r;
     let n_dot_v = n.dot(v).clamp(1e-4, 1.0);
@@ -140,12 +142,11 @@ pub fn shade_reference(
     let diffuse_color = base * (1.0 - metallic);
     let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 4096);
     // ibl.glsl's ibl_specular_lookup: the mirror direction pulled towards n by f, read at roughness
-    // · s, (f, s) from the shipped fit; a read between two levels of the default specular cube is
-    // their trilinear blend.
+    // · s, (f, s) from the shipped fit; a read between two stored roughnesses of `lookup`'s layout
+    // is glossy.glsl's blend of the two.
     let (f, s) = SplitSumFit::shipped().at(n_dot_v, roughness);
     let refl = (2.0 * n.dot(v) * n - v).normalize().lerp(n, f).normalize();
-    let levels = IblDesc::default().specular_levels;
-    let (lo, hi, t) = split_sum::level_blend((roughness * s).min(1.0), levels);
+    let (lo, hi, t) = glossy::level_blend((roughness * s).min(1.0), lookup);
     let prefiltered =
         r::prefiltered_ggx(e, refl, lo) * (1.0 - t) + r::prefiltered_ggx(e, refl, hi) * t;
     let irr = r::irradiance(e, n);

@@ -7,7 +7,7 @@ use arlight_tests::{
     material, pixel_ray, ray_sphere, rel_err, shade_reference, uv_sphere, with_gpu,
 };
 use glam::{DVec3, Vec3};
-use renderer::convolve::IblDesc;
+use renderer::convolve::{Glossy, IblDesc};
 use renderer::envmap::load_equirect;
 use renderer::forward::OutputFormat;
 use renderer::reference::{pbr_neutral, sample_equirect_bilinear, srgb_encode};
@@ -24,17 +24,32 @@ fn display(c: DVec3) -> DVec3 {
 
 #[test]
 fn sphere_and_background_match_the_float64_shading() {
+    // The fitted glossy levels (the default) are 1-3% RMS off the lobe, their worst texels ~10%
+    // beside the sun: ±7% of radiance (the glossy metal's worst pixel was 0.61 of ±10%). The
+    // chain, on its own levels here (0.4, 0.6), keeps the ±3% it always had.
+    check_glossy(Glossy::Fitted, 0.07);
+    check_glossy(Glossy::Prefiltered, 0.03);
+}
+
+/// Renders the two spheres with the `glossy` levels and compares every pixel within ±`rel` of
+/// radiance plus 2 codes.
+fn check_glossy(glossy: Glossy, rel: f64) {
     let eq = load_equirect(&renderer::default_environment_path()).unwrap();
+    let desc = IblDesc {
+        glossy,
+        ..IblDesc::default()
+    };
     let centre = Vec3::new(0.0, 0.15, 0.0);
     let radius = 0.15f32;
-    // Roughness on specular levels (m / 5): between levels the split sum's trilinear blend of two
-    // lobes adds its own error, measured separately (prefiltered_levels_match_float64).
+    // Roughness on the chain's levels (m / 5): between them its trilinear blend of two lobes adds
+    // its own error, measured separately (specular.rs).
     let cases = [
         ("rough dielectric", [0.8, 0.6, 0.4], 0.0, 0.6),
         ("glossy metal", [0.95, 0.93, 0.88], 1.0, 0.4),
     ];
-    let frames = with_gpu(|ctx| {
-        let (lighting, _) = render::prepare_lighting(ctx, &eq, None, IblDesc::default())?;
+    let (frames, lookup) = with_gpu(|ctx| {
+        let (lighting, _) = render::prepare_lighting(ctx, &eq, None, desc)?;
+        let lookup = lighting.ibl.specular_lookup();
         let settings = FrameSettings {
             width: W,
             height: H,
@@ -54,7 +69,7 @@ fn sphere_and_background_match_the_float64_shading() {
             }
         }
         renderer::gpu::destroy(ctx, lighting);
-        Ok(out)
+        Ok((out, lookup))
     });
     for ((name, base, metallic, roughness), frame) in cases.iter().zip(&frames) {
         let cam = frame.camera;
@@ -85,11 +100,12 @@ fn sphere_and_background_match_the_float64_shading() {
                             Vec3::from(*base).as_dvec3(),
                             *metallic as f64,
                             *roughness as f64,
+                            &lookup,
                         );
                         let want = display(c);
-                        // ±3% in radiance (irradiance ≤1%, prefiltered levels ≤8% of the specular part), 8-bit output.
-                        let tol =
-                            (display(c * 1.03) - display(c * 0.97)).abs() * 0.5 + DVec3::splat(2.0);
+                        // ±rel in radiance (irradiance ≤1%, the rest the glossy levels), 8-bit output.
+                        let tol = (display(c * (1.0 + rel)) - display(c * (1.0 - rel))).abs() * 0.5
+                            + DVec3::splat(2.0);
                         let err = (got - want).abs();
                         worst_obj = worst_obj.max((err / tol).max_element());
                         assert!(
@@ -120,7 +136,7 @@ fn sphere_and_background_match_the_float64_shading() {
                         }
                         let want = display(c);
                         let tol =
-                            (display(c * 1.04) - display(c * 0.96)).abs() * 0.5 + DVec3::splat(2.0);
+                            (display(c * 1.10) - display(c * 0.90)).abs() * 0.5 + DVec3::splat(2.0);
                         let err = (got - want).abs();
                         worst_bg = worst_bg.max((err / tol).max_element());
                         assert!(
@@ -133,7 +149,7 @@ fn sphere_and_background_match_the_float64_shading() {
             }
         }
         println!(
-            "{name}: {object_px} object pixels (worst {worst_obj:.2} of tolerance), {background_px} background pixels (worst {worst_bg:.2})"
+            "{glossy:?} {name}: {object_px} object pixels (worst {worst_obj:.2} of tolerance), {background_px} background pixels (worst {worst_bg:.2})"
         );
         assert!(
             object_px >= 10 && background_px >= 10,

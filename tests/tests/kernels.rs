@@ -111,7 +111,7 @@ fn mismatches_are_errors_at_creation_and_leak_nothing() {
 fn graphics_layouts_are_checked_against_their_stages() {
     use vk::DescriptorType as D;
     let s = D::COMBINED_IMAGE_SAMPLER;
-    let frame = [D::UNIFORM_BUFFER, s, s, s, s, s];
+    let frame = [D::UNIFORM_BUFFER, s, s, s, s, s, s];
     let shadow = [D::STORAGE_BUFFER, D::STORAGE_BUFFER, s];
     let stages = [
         &shaders::FORWARD_VERT,

@@ -1,65 +1,114 @@
-//! Convolve stage, glossy: the GGX-prefiltered cube, read through the forward pass's own lookup
-//! (probe_ibl.comp → ibl.glsl), against the float64 GGX lobe integral over the full map; and the
-//! split-sum DFG table against its float64 definition.
+//! Convolve stage, glossy: the fitted few-tap levels (the default) and the GGX-prefiltered chain
+//! they replace, each read through the forward pass's own lookup (probe_ibl.comp → ibl.glsl),
+//! against the float64 GGX lobe integral over the full map; and the split-sum DFG table against
+//! its float64 definition.
 
 use arlight_tests::{rel_err, rgb, with_gpu};
 use glam::DVec3;
-use renderer::convolve::{self, IblDesc, Probe, SplitSum};
+use renderer::convolve::{self, Glossy, IblDesc, Probe, SplitSum};
 use renderer::envmap::load_equirect;
 use renderer::{reference, render};
 
-#[test]
-fn prefiltered_levels_match_float64() {
-    let eq = load_equirect(&renderer::default_environment_path()).unwrap();
-    let dirs = reference::fibonacci_sphere(24);
-    // On the levels (roughness m/5) and between them (the trilinear blend of two lobes).
-    let on_levels = [0.2, 0.4, 0.6, 0.8, 1.0];
-    let between = [0.1, 0.3, 0.5, 0.7, 0.9];
-    let roughs: Vec<f64> = on_levels.iter().chain(&between).copied().collect();
+/// (rel_rms, max_rel) of the glossy lookup of `desc` against the float64 GGX lobe integral at
+/// `dirs`, for each of `roughs`, grouped as `groups` says (index into the returned list).
+fn glossy_errors(
+    eq: &renderer::envmap::Equirect,
+    desc: IblDesc,
+    dirs: &[DVec3],
+    roughs: &[(f64, usize)],
+    groups: usize,
+) -> Vec<(f64, f64)> {
     let mut probes = Vec::new();
-    for d in &dirs {
-        for &r in &roughs {
-            let (n, v) = (
-                [d.x as f32, d.y as f32, d.z as f32, r as f32],
-                [d.x as f32, d.y as f32, d.z as f32, 1.0],
-            );
+    for d in dirs {
+        for &(r, _) in roughs {
             probes.push(Probe {
-                n_roughness: n,
-                v_metallic: v,
+                n_roughness: [d.x as f32, d.y as f32, d.z as f32, r as f32],
+                v_metallic: [d.x as f32, d.y as f32, d.z as f32, 1.0],
                 base_color: [1.0; 4],
             });
         }
     }
     let got = with_gpu(|ctx| {
-        let (lighting, _) = render::prepare_lighting(ctx, &eq, None, IblDesc::default())?;
+        let (lighting, _) = render::prepare_lighting(ctx, eq, None, desc)?;
         let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
         renderer::gpu::destroy(ctx, lighting);
         r
     });
-    let (mut worst_on, mut worst_between, mut sum2_on, mut n_on) = (0.0f64, 0.0f64, 0.0, 0);
-    let (mut sum2_between, mut n_between) = (0.0, 0);
+    let mut acc = vec![(0.0f64, 0.0f64, 0usize); groups];
     let mut k = 0;
-    for d in &dirs {
-        for &r in &roughs {
-            let want = reference::prefiltered_ggx(&eq, *d, r);
-            let g = got[k].prefiltered;
-            let e = rel_err(DVec3::new(g[0] as f64, g[1] as f64, g[2] as f64), want);
-            if on_levels.contains(&r) {
-                worst_on = worst_on.max(e);
-                sum2_on += e * e;
-                n_on += 1;
-            } else {
-                worst_between = worst_between.max(e);
-                sum2_between += e * e;
-                n_between += 1;
-            }
+    for d in dirs {
+        for &(r, g) in roughs {
+            let want = reference::prefiltered_ggx(eq, *d, r);
+            let e = rel_err(rgb(got[k].prefiltered), want);
+            acc[g] = (acc[g].0 + e * e, acc[g].1.max(e), acc[g].2 + 1);
             k += 1;
         }
     }
-    let rms_on = (sum2_on / n_on as f64).sqrt();
-    let rms_between = (sum2_between / n_between as f64).sqrt();
+    acc.iter()
+        .map(|&(s2, worst, n)| ((s2 / n as f64).sqrt(), worst))
+        .collect()
+}
+
+#[test]
+fn fitted_glossy_levels_match_float64() {
+    let eq = load_equirect(&renderer::default_environment_path()).unwrap();
+    let dirs = reference::fibonacci_sphere(24);
+    // The goal's range, 0.2 ... 1: on the fitted indices' roughness (0.2 * 5^((i-1)/10)) and
+    // between them, in three bands.
+    let roughs: Vec<(f64, usize)> = [0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+        .iter()
+        .map(|&r| {
+            (
+                r,
+                if r < 0.35 {
+                    0
+                } else if r < 0.65 {
+                    1
+                } else {
+                    2
+                },
+            )
+        })
+        .collect();
+    let e = glossy_errors(&eq, IblDesc::default(), &dirs, &roughs, 3);
+    for (band, (rms, worst)) in ["0.2-0.3", "0.4-0.6", "0.7-1"].iter().zip(&e) {
+        println!(
+            "fitted glossy, roughness {band}: rel_rms {:.2}% max_rel {:.2}%",
+            rms * 100.0,
+            worst * 100.0
+        );
+    }
+    // Measured (courtyard, 24 directions): 3.30% RMS (worst 11.7%) at 0.2-0.3, 1.20% (3.5%) at
+    // 0.4-0.6, 1.27% (4.5%) at 0.7-1; the chain in the same places is 10-17% at 0.2-0.3 (below).
+    // Near the sun at 0.2-0.3 the light's cap model and the taps over the clamped residual are
+    // what is left (docs/IBL_EVAL.md).
+    let bounds = [(0.04, 0.15), (0.015, 0.05), (0.016, 0.06)];
+    for (i, (&(rms, worst), (b_rms, b_worst))) in e.iter().zip(bounds).enumerate() {
+        assert!(
+            rms < b_rms && worst < b_worst,
+            "band {i}: rms {rms}, max {worst}"
+        );
+    }
+}
+
+#[test]
+fn prefiltered_chain_still_matches_float64() {
+    let eq = load_equirect(&renderer::default_environment_path()).unwrap();
+    let dirs = reference::fibonacci_sphere(24);
+    // On the chain's levels (roughness m/5) and between them (the trilinear blend of two lobes).
+    let roughs: Vec<(f64, usize)> = [0.2, 0.4, 0.6, 0.8, 1.0, 0.1, 0.3, 0.5, 0.7, 0.9]
+        .iter()
+        .enumerate()
+        .map(|(i, &r)| (r, usize::from(i >= 5)))
+        .collect();
+    let desc = IblDesc {
+        glossy: Glossy::Prefiltered,
+        ..IblDesc::default()
+    };
+    let e = glossy_errors(&eq, desc, &dirs, &roughs, 2);
+    let ((rms_on, worst_on), (rms_between, worst_between)) = (e[0], e[1]);
     println!(
-        "prefiltered on levels: rel_rms {:.2}% max_rel {:.2}%; between levels: rel_rms {:.2}% max_rel {:.2}%",
+        "prefiltered chain on levels: rel_rms {:.2}% max_rel {:.2}%; between levels: rel_rms {:.2}% max_rel {:.2}%",
         rms_on * 100.0,
         worst_on * 100.0,
         rms_between * 100.0,

@@ -4,11 +4,11 @@
 
 use crate::eval_ibl::{environment_of, probes_of};
 use anyhow::{bail, Context as _, Result};
+use glam::DVec3;
 use renderer::context::Context;
 use renderer::convolve::glossy::{self, GlossyTable, GLOSSY_INDICES};
 use renderer::convolve::{self, Ibl, IblDesc};
 use renderer::envmap::{self, Equirect};
-use glam::DVec3;
 use renderer::reference::{self, glossy_fit};
 use renderer::shadow_reference::downsample_equirect;
 use std::path::PathBuf;
@@ -78,7 +78,13 @@ fn measure(
         out.push(
             values
                 .iter()
-                .map(|v| DVec3::new(v.prefiltered[0] as f64, v.prefiltered[1] as f64, v.prefiltered[2] as f64))
+                .map(|v| {
+                    DVec3::new(
+                        v.prefiltered[0] as f64,
+                        v.prefiltered[1] as f64,
+                        v.prefiltered[2] as f64,
+                    )
+                })
                 .collect(),
         );
     }
@@ -100,7 +106,14 @@ pub fn run(args: FitGlossyArgs) -> Result<()> {
         let name = path
             .file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-        maps.push(Map { name, eq: if factor > 1 { downsample_equirect(&e, factor) } else { e } });
+        maps.push(Map {
+            name,
+            eq: if factor > 1 {
+                downsample_equirect(&e, factor)
+            } else {
+                e
+            },
+        });
     }
     let dirs = reference::fibonacci_sphere(args.directions);
     let levels: Vec<f64> = (1..GLOSSY_INDICES).map(glossy::index_roughness).collect();
@@ -108,14 +121,21 @@ pub fn run(args: FitGlossyArgs) -> Result<()> {
     let between: Vec<f64> = (1..GLOSSY_INDICES - 1)
         .flat_map(|i| [0.25, 0.5, 0.75].map(|f| roughness_at(f64::from(i) + f)))
         .collect();
-    eprintln!("float64 lobes: {} maps x {} roughnesses x {} directions", maps.len(), levels.len() + between.len(), dirs.len());
+    eprintln!(
+        "float64 lobes: {} maps x {} roughnesses x {} directions",
+        maps.len(),
+        levels.len() + between.len(),
+        dirs.len()
+    );
     let all: Vec<f64> = levels.iter().chain(&between).copied().collect();
     let truth: Vec<Vec<Vec<DVec3>>> = maps
         .iter()
         .map(|m| {
             let texels = reference::texels(&m.eq);
-            let queries: Vec<(DVec3, f64)> =
-                all.iter().flat_map(|&r| dirs.iter().map(move |d| (*d, r))).collect();
+            let queries: Vec<(DVec3, f64)> = all
+                .iter()
+                .flat_map(|&r| dirs.iter().map(move |d| (*d, r)))
+                .collect();
             use rayon::prelude::*;
             let v: Vec<DVec3> = queries
                 .par_iter()
@@ -132,7 +152,9 @@ pub fn run(args: FitGlossyArgs) -> Result<()> {
         let ibl = Ibl::new(&ctx, &env, IblDesc::default())?;
         ibls.push((ibl, env));
     }
-    let result = fit(&ctx, &mut ibls, &maps, &dirs, &levels, &between, &truth, &args, t0);
+    let result = fit(
+        &ctx, &mut ibls, &maps, &dirs, &levels, &between, &truth, &args, t0,
+    );
     for (ibl, env) in ibls {
         renderer::gpu::destroy(&ctx, ibl);
         renderer::gpu::destroy(&ctx, env);
@@ -157,7 +179,10 @@ fn level_errors(
                 .zip(truth)
                 .map(|(g, t)| rel_rms(&g[l * dirs.len()..(l + 1) * dirs.len()], &t[l]))
                 .collect();
-            (e.iter().sum::<f64>() / e.len() as f64, e.iter().cloned().fold(0.0, f64::max))
+            (
+                e.iter().sum::<f64>() / e.len() as f64,
+                e.iter().cloned().fold(0.0, f64::max),
+            )
         })
         .collect())
 }
@@ -190,7 +215,11 @@ fn fit(
             .zip(params)
             .enumerate()
             .map(|(k, (&r, &(c, f, t)))| {
-                let tail = if glossy_fit::tail_medians(k as u32 + 1) > 0.0 { t } else { 0.0 };
+                let tail = if glossy_fit::tail_medians(k as u32 + 1) > 0.0 {
+                    t
+                } else {
+                    0.0
+                };
                 glossy_fit::level_with_caps(r, c, f, tail, caps[k].clone())
             })
             .collect(),
@@ -283,6 +312,10 @@ fn fit(
     let json = serde_json::to_string_pretty(&table)?;
     std::fs::write(&args.out, json + "\n")
         .with_context(|| format!("writing {}", args.out.display()))?;
-    println!("wrote {} in {:.0} s", args.out.display(), t0.elapsed().as_secs_f64());
+    println!(
+        "wrote {} in {:.0} s",
+        args.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
     Ok(())
 }

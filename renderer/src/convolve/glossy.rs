@@ -66,7 +66,9 @@ pub fn level_blend(roughness: f64, lookup: &SpecularLookup) -> (f64, f64, f64) {
     }
     let x = glossy_index(roughness);
     let i = (x.floor() as u32).min(config::GLOSSY_STEPS);
-    let t = (x - f64::from(i)).clamp(0.0, 1.0).powf(f64::from(lookup.blend));
+    let t = (x - f64::from(i))
+        .clamp(0.0, 1.0)
+        .powf(f64::from(lookup.blend));
     (index_roughness(i), index_roughness(i + 1), t)
 }
 
@@ -150,7 +152,12 @@ impl GlossyTable {
                 || l.taps.iter().flatten().any(|x| !x.is_finite())
                 || l.caps.len() != (config::GLOSSY_CAP_RHO * config::GLOSSY_CAP_D) as usize
             {
-                bail!("glossy tap table: level {} has {} taps weighing {sum} (want {} weighing 1)", i + 1, l.taps.len(), config::GLOSSY_TAPS);
+                bail!(
+                    "glossy tap table: level {} has {} taps weighing {sum} (want {} weighing 1)",
+                    i + 1,
+                    l.taps.len(),
+                    config::GLOSSY_TAPS
+                );
             }
         }
         if !(self.blend.is_finite() && self.blend > 0.0) {
@@ -175,7 +182,10 @@ impl GlossyTable {
 
     /// Every level's cap table back to back (the kernel's cap buffer).
     pub fn caps(&self) -> Vec<f32> {
-        self.levels.iter().flat_map(|l| l.caps.iter().copied()).collect()
+        self.levels
+            .iter()
+            .flat_map(|l| l.caps.iter().copied())
+            .collect()
     }
 
     pub fn lookup(&self) -> SpecularLookup {
@@ -284,6 +294,7 @@ impl FittedPath {
     /// wide cubes' one level;
     /// `split`: the dominant lights to take out and add exactly (None: filter `env` itself);
     /// `no_lights`: a lights buffer of count 0, for then.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         ctx: &Context,
         env: &Environment,
@@ -431,15 +442,30 @@ impl FittedPath {
             gpu::compute_barrier(ctx, cmd);
             let cube = &r.env.cube;
             let range = gpu::full_range(cube);
-            gpu::image_barrier(ctx, cmd, cube.handle, range, state::UNDEFINED, state::COMPUTE_WRITE);
+            gpu::image_barrier(
+                ctx,
+                cmd,
+                cube.handle,
+                range,
+                state::UNDEFINED,
+                state::COMPUTE_WRITE,
+            );
             let n = r.push.size;
-            r.kernel.dispatch(ctx, cmd, r.set, &r.push, [6 * n * n, 1, 1]);
+            r.kernel
+                .dispatch(ctx, cmd, r.set, &r.push, [6 * n * n, 1, 1]);
             crate::environment::record_mip_chain(ctx, cmd, &r.env);
         }
         let t = &self.tails;
         let range = gpu::full_range(&t.image);
         let image = t.image.handle;
-        gpu::image_barrier(ctx, cmd, image, range, state::UNDEFINED, state::COMPUTE_WRITE);
+        gpu::image_barrier(
+            ctx,
+            cmd,
+            image,
+            range,
+            state::UNDEFINED,
+            state::COMPUTE_WRITE,
+        );
         let n = config::GLOSSY_WIDE_SIZE;
         let threads = (config::GLOSSY_FIRST_SUM - 1) * 6 * n * n;
         t.kernel.dispatch(ctx, cmd, t.set, &t.push, [threads, 1, 1]);

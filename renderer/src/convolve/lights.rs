@@ -281,7 +281,6 @@ pub(super) fn light_split(d: &IrradianceDispatch) -> Option<super::glossy::Light
     })
 }
 
-
 /// The lights output of the lighting stage.
 impl Ibl {
     /// The dominant lights' buffer (lights.glsl's LIGHTS_BLOCK: the count, the lights, the

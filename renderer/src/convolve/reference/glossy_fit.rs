@@ -88,7 +88,12 @@ fn core_mask(theta: f64, tail: Option<Tail>) -> f64 {
 }
 
 /// The taps of the lobe's core (all of it without a tail); their weights sum to its share.
-pub fn pattern_within(roughness: f64, core: f64, footprint: f64, tail: Option<Tail>) -> Vec<[f32; 4]> {
+pub fn pattern_within(
+    roughness: f64,
+    core: f64,
+    footprint: f64,
+    tail: Option<Tail>,
+) -> Vec<[f32; 4]> {
     let alpha = (roughness * roughness).max(1e-4);
     let radial_weight = |t: f64| radial_weight(t, alpha) * core_mask(t, tail);
     let quantile_angle = |q: f64| quantile_within(alpha, q, tail);
@@ -108,7 +113,12 @@ pub fn pattern_within(roughness: f64, core: f64, footprint: f64, tail: Option<Ta
         let horizon = FRAC_PI_2 - theta;
         let lod = 0.5 * (omega * footprint).min(PI * horizon * horizon).log2() - 1.0;
         let s = theta.sin();
-        [(s * phi.cos()) as f32, (s * phi.sin()) as f32, lod as f32, weight as f32]
+        [
+            (s * phi.cos()) as f32,
+            (s * phi.sin()) as f32,
+            lod as f32,
+            weight as f32,
+        ]
     };
     let mut taps = Vec::with_capacity(GLOSSY_TAPS as usize);
     let centre = integrate(0.0, b1, radial_weight) / total;
@@ -179,7 +189,11 @@ pub fn cap_table(alpha: f64, median: f64) -> Vec<f32> {
             let d = 0.5 * median * k as f64;
             if j == 0 {
                 let norm = 2.0 * PI * integrate(0.0, FRAC_PI_2, |t| radial_weight(t, alpha));
-                let w = if d < FRAC_PI_2 { ggx_d((0.5 * d).cos(), alpha) * d.cos() } else { 0.0 };
+                let w = if d < FRAC_PI_2 {
+                    ggx_d((0.5 * d).cos(), alpha) * d.cos()
+                } else {
+                    0.0
+                };
                 return (w / norm) as f32;
             }
             let c = glam::DVec3::new(d.sin(), 0.0, d.cos());
@@ -219,7 +233,7 @@ pub fn level_with_caps(
     let alpha = (roughness * roughness).max(1e-4);
     let norm = 2.0 * PI * integrate(0.0, FRAC_PI_2, |t| radial_weight(t, alpha));
     let median = median_angle(alpha);
-    let tail = (tail_radius > 0.0).then(|| Tail {
+    let tail = (tail_radius > 0.0).then_some(Tail {
         radius: tail_radius * median,
         edge: TAIL_EDGE,
     });
@@ -265,7 +279,10 @@ mod tests {
                     f64::from(t[3]) * (1.0 - s2).max(0.0).sqrt()
                 })
                 .sum();
-            assert!((got - mean_cos).abs() < 0.03, "r {r}: mean cosine {got}, lobe {mean_cos}");
+            assert!(
+                (got - mean_cos).abs() < 0.03,
+                "r {r}: mean cosine {got}, lobe {mean_cos}"
+            );
         }
     }
 
@@ -273,7 +290,10 @@ mod tests {
     /// is a few degrees wide (GGX in l: the half vector's angle is half the light's).
     #[test]
     fn median_angle_grows() {
-        let m: Vec<f64> = [0.2, 0.4, 0.7, 1.0].iter().map(|r: &f64| median_angle(r * r)).collect();
+        let m: Vec<f64> = [0.2, 0.4, 0.7, 1.0]
+            .iter()
+            .map(|r: &f64| median_angle(r * r))
+            .collect();
         assert!(m.windows(2).all(|w| w[0] < w[1]), "{m:?}");
         assert!(m[0] > 0.03 && m[0] < 0.15, "{m:?}");
         assert!(m[3] < FRAC_PI_2, "{m:?}");
@@ -294,12 +314,17 @@ mod debug_tests {
                     let s = if n.z >= 0.0 { 1.0 } else { -1.0 };
                     let a = -1.0 / (s + n.z);
                     let b = n.x * n.y * a;
-                    (DVec3::new(1.0 + s * n.x * n.x * a, s * b, -s * n.x), DVec3::new(b, s + n.y * n.y * a, -n.y), n)
+                    (
+                        DVec3::new(1.0 + s * n.x * n.x * a, s * b, -s * n.x),
+                        DVec3::new(b, s + n.y * n.y * a, -n.y),
+                        n,
+                    )
                 };
                 let mut sum = DVec3::ZERO;
                 for t in &taps {
                     let (x, y) = (t[0] as f64, t[1] as f64);
-                    let l = frame.0 * x + frame.1 * y + frame.2 * (1.0 - x * x - y * y).max(0.0).sqrt();
+                    let l =
+                        frame.0 * x + frame.1 * y + frame.2 * (1.0 - x * x - y * y).max(0.0).sqrt();
                     // six colour: the face of the major axis
                     let c = crate::convolve::reference::prefiltered_ggx(&eq, l, 0.0);
                     sum += c * t[3] as f64;
