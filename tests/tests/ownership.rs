@@ -8,7 +8,7 @@ use glam::{DQuat, Vec3};
 use renderer::ash::{ext, khr, vk};
 use renderer::capture::{Capture, CaptureSettings, FrameDesc};
 use renderer::context::{Context, ContextDesc};
-use renderer::convolve::{Diffuse, Ibl, IblDesc};
+use renderer::convolve::{Diffuse, Glossy, Ibl, IblDesc};
 use renderer::environment::Environment;
 use renderer::envmap::Equirect;
 use renderer::forward::{ForwardPass, OutputFormat};
@@ -99,6 +99,14 @@ fn environment_and_convolve_free_everything_on_failure() {
             let stage = format!("convolve ({diffuse:?})");
             fail_at_every_creation(ctx, &stage, |ctx| Ibl::new(ctx, &env, small_ibl(diffuse)));
         }
+        // The glossy chain the fitted filter replaced, kept as the baseline.
+        fail_at_every_creation(ctx, "convolve (the GGX prefiltered chain)", |ctx| {
+            let desc = IblDesc {
+                glossy: Glossy::Prefiltered,
+                ..small_ibl(Diffuse::BruteForce)
+            };
+            Ibl::new(ctx, &env, desc)
+        });
         gpu::destroy(ctx, env);
         Ok(())
     });

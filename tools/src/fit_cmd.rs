@@ -56,12 +56,11 @@ pub fn run(args: FitSplitSumArgs) -> Result<()> {
         ..FitSettings::default()
     };
     let generated_by = format!(
-        "arlight fit split-sum --reduce {} --normals {} --nodes {} --env {} (a specular cube of {} levels)",
+        "arlight fit split-sum --reduce {} --normals {} --nodes {} --env {} (the fitted glossy layout)",
         args.reduce,
         args.normals,
         args.nodes,
         names.join(" "),
-        settings.levels
     );
     let table = split_sum_fit::fit(&maps, &settings, &generated_by);
     let n = table.nodes;

@@ -4,7 +4,8 @@
 //! A + B — against the float64 full GGX lobe integral, over views at that n·v on every map given.
 
 use crate::convolve::reference::{self as r, Texel};
-use crate::convolve::split_sum::{level_blend, SplitSumFit};
+use crate::convolve::glossy::{level_blend, GlossyTable, SpecularLookup};
+use crate::convolve::split_sum::SplitSumFit;
 use crate::envmap::Equirect;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -18,9 +19,10 @@ pub struct FitSettings {
     /// Below this roughness the lobes are too narrow for the fit's reduced maps: the node keeps
     /// the uncorrected lookup.
     pub min_roughness: f64,
-    /// Levels of the specular cube the shader reads (level m holds roughness m / (levels - 1)):
-    /// a lookup between two levels is their trilinear blend, and the fit models exactly that.
-    pub levels: u32,
+    /// How the shader reads the glossy levels (the default: the shipped fitted layout): a lookup
+    /// between two stored roughnesses is glossy.glsl's blend of them, and the fit models exactly
+    /// that.
+    pub lookup: SpecularLookup,
 }
 
 impl Default for FitSettings {
@@ -29,7 +31,7 @@ impl Default for FitSettings {
             nodes: 8,
             normals: 8,
             min_roughness: 0.3,
-            levels: crate::convolve::IblDesc::default().specular_levels,
+            lookup: GlossyTable::shipped().lookup(),
         }
     }
 }
@@ -59,8 +61,8 @@ pub fn fit(maps: &[Equirect], settings: &FitSettings, generated_by: &str) -> Spl
             }
             let views = views(maps, &normals, n_dot_v, roughness);
             let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 1024);
-            let levels = settings.levels;
-            let error = |f: f64, s: f64| rms(&texels, &views, levels, roughness, a + b, f, s);
+            let lookup = settings.lookup;
+            let error = |f: f64, s: f64| rms(&texels, &views, &lookup, roughness, a + b, f, s);
             let before = error(f0, 1.0);
             // A coarse grid, then two refinements around the best point.
             let mut best = (before, f0, 1.0);
@@ -123,17 +125,17 @@ fn views(maps: &[Equirect], normals: &[DVec3], n_dot_v: f64, roughness: f64) -> 
 }
 
 /// The white-metal split sum's relative RMS error over `views` for lookup factors (f, s), the
-/// lookup blending the two `levels` around roughness · s as the shader's trilinear read does.
+/// lookup blending the two stored roughnesses around roughness · s as the shader does.
 fn rms(
     texels: &[Vec<Texel>],
     views: &[View],
-    levels: u32,
+    lookup: &SpecularLookup,
     roughness: f64,
     dfg: f64,
     f: f64,
     s: f64,
 ) -> f64 {
-    let (lo, hi, t) = level_blend((roughness * s).min(1.0), levels);
+    let (lo, hi, t) = level_blend((roughness * s).min(1.0), lookup);
     let sum: f64 = views
         .iter()
         .map(|w| {
