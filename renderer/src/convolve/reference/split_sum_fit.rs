@@ -3,8 +3,8 @@
 //! of the white-metal split sum — the float64 prefiltered radiance at the corrected lookup times
 //! A + B — against the float64 full GGX lobe integral, over views at that n·v on every map given.
 
-use crate::convolve::reference::{self as r, Texel};
 use crate::convolve::glossy::{level_blend, GlossyTable, SpecularLookup};
+use crate::convolve::reference::{self as r, Texel};
 use crate::convolve::split_sum::SplitSumFit;
 use crate::envmap::Equirect;
 use glam::DVec3;
