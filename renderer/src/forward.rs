@@ -10,7 +10,7 @@
 use crate::context::Context;
 use crate::convolve::{Ibl, SpecularLookup};
 use crate::environment::Environment;
-use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc};
+use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Shader};
 use crate::model::{AlphaMode, Model, Texture};
 use crate::shaders;
 use crate::shadows::ShadowGpu;
@@ -154,6 +154,16 @@ pub fn background_texel(m: &DAffine2, uv: DVec2, width: u32, height: u32) -> (u3
     (texel(c.x, width), texel(c.y, height))
 }
 
+/// The stages of the forward pass's pipelines: the object's, the background's and the shadow
+/// catcher's (one pipeline layout for all).
+pub const GRAPHICS_STAGES: [&Shader; 5] = [
+    &shaders::FORWARD_VERT,
+    &shaders::FORWARD_FRAG,
+    &shaders::BACKGROUND_VERT,
+    &shaders::BACKGROUND_FRAG,
+    &shaders::BACKGROUND_SHADOW_FRAG,
+];
+
 /// Push constants of forward.frag (`Material`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
@@ -289,13 +299,7 @@ impl ForwardPass {
         ];
         let material_set = [sampler; 5];
         let shadow_set = [storage, storage, sampler];
-        let stages = [
-            &shaders::FORWARD_VERT,
-            &shaders::FORWARD_FRAG,
-            &shaders::BACKGROUND_VERT,
-            &shaders::BACKGROUND_FRAG,
-            &shaders::BACKGROUND_SHADOW_FRAG,
-        ];
+        let stages = GRAPHICS_STAGES;
         let push_bytes = std::mem::size_of::<MaterialPush>() as u32;
         gpu::check_graphics_layout(
             &stages,

@@ -113,13 +113,7 @@ fn graphics_layouts_are_checked_against_their_stages() {
     let s = D::COMBINED_IMAGE_SAMPLER;
     let frame = [D::UNIFORM_BUFFER, s, s, s, s, s, s];
     let shadow = [D::STORAGE_BUFFER, D::STORAGE_BUFFER, s];
-    let stages = [
-        &shaders::FORWARD_VERT,
-        &shaders::FORWARD_FRAG,
-        &shaders::BACKGROUND_VERT,
-        &shaders::BACKGROUND_FRAG,
-        &shaders::BACKGROUND_SHADOW_FRAG,
-    ];
+    let stages = renderer::forward::GRAPHICS_STAGES;
     let push = shaders::FORWARD_FRAG.push_bytes;
     // What the forward pass creates passes; set 2 (the shadow) is reflected from a stage.
     gpu::check_graphics_layout(&stages, &[&frame, &[s; 5], &shadow], push).unwrap();

@@ -1,7 +1,7 @@
 //! `arlight fit split-sum`: the offline fit of the split sum's view-dependent correction
 //! (renderer::convolve::split_sum_fit), written as the table the renderer ships.
 
-use anyhow::{bail, Context as _, Result};
+use anyhow::{bail, Result};
 use renderer::envmap::{self, Equirect};
 use renderer::reference::split_sum_fit::{self, FitSettings};
 use renderer::shadow_reference::downsample_equirect;
@@ -84,9 +84,7 @@ pub fn run(args: FitSplitSumArgs) -> Result<()> {
         .map(|i| format!("{:>12.3}", (i as f64 + 0.5) / n as f64))
         .collect();
     println!("  n·v:             {}", nv.join(""));
-    let json = serde_json::to_string_pretty(&table)?;
-    std::fs::write(&args.out, json + "\n")
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    crate::json::write(&args.out, &table)?;
     println!(
         "wrote {} in {:.0} s",
         args.out.display(),

@@ -3,7 +3,7 @@
 //! the forward pass's own lookup (the probe harness), against the float64 GGX lobe on each map.
 
 use crate::eval_ibl::{environment_of, probes_of};
-use anyhow::{bail, Context as _, Result};
+use anyhow::{bail, Result};
 use glam::DVec3;
 use renderer::context::Context;
 use renderer::convolve::glossy::{self, GlossyTable, GLOSSY_INDICES};
@@ -309,9 +309,7 @@ fn fit(
     for (r, e) in between.iter().zip(&blend.2) {
         println!("  roughness {r:.3}: worst map {:.2}%", e * 100.0);
     }
-    let json = serde_json::to_string_pretty(&table)?;
-    std::fs::write(&args.out, json + "\n")
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    crate::json::write(&args.out, &table)?;
     println!(
         "wrote {} in {:.0} s",
         args.out.display(),

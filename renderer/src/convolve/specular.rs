@@ -82,25 +82,15 @@ impl Destroy for SpecularLevel {
 /// Records the GGX prefiltering of every specular level. Expects `env` sampled; leaves the
 /// specular cube SHADER_READ_ONLY_OPTIMAL.
 pub fn record_prefilter(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
-    let range = gpu::full_range(&ibl.specular);
-    gpu::image_barrier(
-        ctx,
-        cmd,
-        ibl.specular.handle,
-        range,
-        state::UNDEFINED,
-        state::COMPUTE_WRITE,
-    );
-    if let Some(wide) = &ibl.specular_wide {
-        let r = gpu::full_range(wide);
-        gpu::image_barrier(
-            ctx,
-            cmd,
-            wide.handle,
-            r,
-            state::UNDEFINED,
-            state::COMPUTE_WRITE,
-        );
+    // The narrow cubes, and the wide ones of the fitted layout.
+    let outputs: Vec<&Image> = std::iter::once(&ibl.specular)
+        .chain(&ibl.specular_wide)
+        .collect();
+    let barrier = |image: &Image, from, to| {
+        gpu::image_barrier(ctx, cmd, image.handle, gpu::full_range(image), from, to)
+    };
+    for image in &outputs {
+        barrier(image, state::UNDEFINED, state::COMPUTE_WRITE);
     }
     let levels = match &ibl.specular_dispatch {
         SpecularDispatch::Fitted(path, _) => {
@@ -123,23 +113,7 @@ pub fn record_prefilter(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
             }
         }
     }
-    gpu::image_barrier(
-        ctx,
-        cmd,
-        ibl.specular.handle,
-        range,
-        state::COMPUTE_WRITE,
-        state::SAMPLED,
-    );
-    if let Some(wide) = &ibl.specular_wide {
-        let r = gpu::full_range(wide);
-        gpu::image_barrier(
-            ctx,
-            cmd,
-            wide.handle,
-            r,
-            state::COMPUTE_WRITE,
-            state::SAMPLED,
-        );
+    for image in &outputs {
+        barrier(image, state::COMPUTE_WRITE, state::SAMPLED);
     }
 }
