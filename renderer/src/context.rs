@@ -17,6 +17,10 @@ use std::sync::{Arc, Mutex};
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
 
+/// How long one submission may take on the GPU before waiting for it is an error: lavapipe takes
+/// seconds for large frames and the brute-force baselines; longer is a hung driver or a lost device.
+pub const SUBMISSION_TIMEOUT_NS: u64 = 120_000_000_000;
+
 /// What the caller asks of the context.
 #[derive(Clone, Debug, Default)]
 pub struct ContextDesc {
@@ -530,7 +534,9 @@ impl Context {
                 // may still run then, and what it uses is freed as the error unwinds (the
                 // command buffer here, the callers' guards): wait for the device first, which
                 // returns once it is idle or lost (a lost device's work counts as complete).
-                let waited = self.device.wait_for_fences(&[fence], true, 120_000_000_000);
+                let waited = self
+                    .device
+                    .wait_for_fences(&[fence], true, SUBMISSION_TIMEOUT_NS);
                 if let Err(e) = waited {
                     let _ = self.device.device_wait_idle();
                     match e {

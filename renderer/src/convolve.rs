@@ -355,10 +355,8 @@ impl Ibl {
         };
         // Source sizes of every brute-force dispatch, and one texel table for each.
         let mut sources = vec![desc.irradiance_source_size];
-        if let Diffuse::Lights(_) = desc.diffuse {
-            sources.push(lights::light_sizes(env.size).1);
-        }
-        if desc.glossy == Glossy::Fitted {
+        // The lights' residual sum and the fitted glossy levels' both run over the residual.
+        if matches!(desc.diffuse, Diffuse::Lights(_)) || desc.glossy == Glossy::Fitted {
             sources.push(lights::light_sizes(env.size).1);
         }
         let chain = desc.glossy == Glossy::Prefiltered;

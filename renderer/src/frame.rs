@@ -217,9 +217,7 @@ impl FrameSlot {
         self.in_flight = false;
         Ok(true)
     }
-}
 
-impl FrameSlot {
     /// The one-shot use of a slot (headless renders, the virtual phone's session): begins,
     /// records with `record` (the command buffer and the slot's timestamps), submits, waits and
     /// returns the pass times.
@@ -231,8 +229,7 @@ impl FrameSlot {
         let cmd = self.begin(ctx)?;
         record(cmd, &mut self.ts)?;
         self.submit(ctx, &[], &[])?;
-        // As long as a one-time submission may take (`Context::run_commands`).
-        self.wait(ctx, 120_000_000_000)?;
+        self.wait(ctx, crate::context::SUBMISSION_TIMEOUT_NS)?;
         self.ts.read(ctx)
     }
 }

@@ -121,23 +121,22 @@ pub fn measure(
         if let Some(s) = shadows.as_deref_mut() {
             s.invalidate();
         }
-        let cmd = slot.begin(ctx)?;
-        let work = FrameWork {
-            capture: None,
-            lighting,
-            forward: Some(ForwardDraw {
-                pass: &mut pass,
-                target: &target,
-                scene: &scene,
-                shadows,
-                uniforms,
-            }),
-            readback: None,
-        };
-        frame::record_frame(ctx, cmd, &mut slot.ts, work, &mut |_| {})?;
-        slot.submit(ctx, &[], &[])?;
-        slot.wait(ctx, 120_000_000_000)?;
-        let t = slot.ts.read(ctx)?;
+        let t = slot.run(ctx, |cmd, ts| {
+            let work = FrameWork {
+                capture: None,
+                lighting,
+                forward: Some(ForwardDraw {
+                    pass: &mut pass,
+                    target: &target,
+                    scene: &scene,
+                    shadows,
+                    uniforms,
+                }),
+                readback: None,
+            };
+            frame::record_frame(ctx, cmd, ts, work, &mut |_| {})?;
+            Ok(())
+        })?;
         let pass = |name| t.iter().find(|p| p.0 == name).map_or(0.0, |p| p.1);
         Ok((pass("shadow update"), pass("forward")))
     };

@@ -131,7 +131,7 @@ impl gpu::Destroy for InFlight {
 }
 
 /// How long a frame may take on the GPU before the run is an error (lavapipe, large frames).
-const FRAME_TIMEOUT_NS: u64 = 120_000_000_000;
+const FRAME_TIMEOUT_NS: u64 = renderer::context::SUBMISSION_TIMEOUT_NS;
 
 pub fn run(args: ProfileArgs) -> Result<()> {
     if args.frames == 0 {
