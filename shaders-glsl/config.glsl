@@ -18,4 +18,6 @@
 #define GLOSSY_CAP_D 33u // and the cap's distance from n, 0..16 median angles
 #define SPECULAR_CHAIN 0u // specular layout: one cube, level m holds roughness m / max_lod
 #define SPECULAR_FITTED 1u // specular layout: the fitted levels (glossy.glsl)
+#define EQUIRECT_RGBE 0u // equirect texels on the GPU: one RGBE word each, when that holds them exactly (.hdr maps)
+#define EQUIRECT_RGB32F 1u // equirect texels on the GPU: three floats each
 #endif

@@ -5,7 +5,8 @@
 use crate::context::Context;
 use crate::envmap::Equirect;
 use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
-use crate::{directions, shaders};
+use crate::shaders::{self, config};
+use crate::{directions, envmap};
 use anyhow::{bail, Context as _, Result};
 use ash::vk;
 
@@ -30,18 +31,20 @@ pub struct Environment {
     pub solid_angle_offsets: Vec<u32>,
 }
 
-/// An equirect map in a GPU storage buffer (RGBA32F texels), ready to be resampled.
+/// An equirect map in a GPU storage buffer, ready to be resampled.
 pub struct EquirectGpu {
     pub buffer: Buffer,
     pub width: u32,
     pub height: u32,
+    /// `EQUIRECT_RGBE` (one word per texel) or `EQUIRECT_RGB32F` (three floats).
+    pub encoding: u32,
     set: vk::DescriptorSet,
 }
 
-/// Face size for a map: about one cube texel per equirect texel at the equator (width / 4),
-/// rounded down to a power of two so the MIP chain halves exactly down to 1x1.
-pub fn face_size_for(eq: &Equirect) -> u32 {
-    let quarter = (eq.width / 4).clamp(16, 2048) as u32;
+/// Face size for a map `width` texels wide: about one cube texel per equirect texel at the
+/// equator (width / 4), rounded down to a power of two so the MIP chain halves exactly down to 1x1.
+pub fn face_size_for(width: usize) -> u32 {
+    let quarter = (width / 4).clamp(16, 2048) as u32;
     1 << (31 - quarter.leading_zeros())
 }
 
@@ -49,28 +52,26 @@ pub fn face_size_for(eq: &Equirect) -> u32 {
 /// `out_height` pixels tall under a vertical field of view of `vfov_deg` (out_height / vfov pixels
 /// per radian), rounded to the nearest power of two in log scale (at most √2 magnification, so
 /// the background is as sharp as the output within one bilinear step), and never more than the
-/// map itself holds (`face_size_for`).
-pub fn face_size_for_view(eq: &Equirect, out_height: u32, vfov_deg: f32) -> u32 {
+/// map itself holds (`face_size_for` of its `width`).
+pub fn face_size_for_view(width: usize, out_height: u32, vfov_deg: f32) -> u32 {
     let vfov = f64::from(vfov_deg)
         .to_radians()
         .clamp(1e-3, std::f64::consts::PI);
     let needed = f64::from(out_height) / vfov * std::f64::consts::FRAC_PI_2;
     let size = 2f64.powf(needed.max(1.0).log2().round()) as u32;
-    size.clamp(16, face_size_for(eq))
+    size.clamp(16, face_size_for(width))
 }
 
-/// How much a map can be reduced on load for `face` cube faces: the largest power of two that
+/// How much a `width`x`height` map can be reduced on load for `face` cube faces: the largest power of two that
 /// still leaves four equirect texels per cube texel across the equator (a face spans width / 4
 /// columns), one per tap of the 4x4 supersampled resampling (`SUPERSAMPLING`). Measured on the
 /// courtyard at 32² faces (tests/tests/environment_cube.rs): at two texels per cube texel the box
 /// mean blurs the cube by about a texel (median texel error 0.5% → 1.7%, p90 3.5% → 14%); at four
 /// it keeps the whole map's. 1: keep the map.
-pub fn map_reduction_for(eq: &Equirect, face: u32) -> usize {
+pub fn map_reduction_for(width: usize, height: usize, face: u32) -> usize {
     let columns = 4 * SUPERSAMPLING as usize * face as usize;
     let mut k = 1;
-    while eq.width.is_multiple_of(2 * k)
-        && eq.height.is_multiple_of(2 * k)
-        && eq.width / (2 * k) >= columns
+    while width.is_multiple_of(2 * k) && height.is_multiple_of(2 * k) && width / (2 * k) >= columns
     {
         k *= 2;
     }
@@ -84,6 +85,7 @@ struct ToCubePush {
     height: u32,
     face_size: u32,
     supersampling: u32,
+    encoding: u32,
 }
 
 #[repr(C)]
@@ -207,8 +209,66 @@ pub fn upload_equirect(ctx: &Context, env: &Environment, eq: &Equirect) -> Resul
             eq.height
         );
     }
-    // RGBA32F written straight into the mapped buffer: no second copy of a large map in memory.
-    let bytes = 16 * eq.texels.len() as u64;
+    // Written straight into the mapped buffer, no second copy of a large map in memory: as RGBE
+    // words when they hold every texel exactly (a map decoded from a .hdr at its own size: a
+    // quarter of the memory of RGBA32F, an 8192x4096 map in 134 MB instead of 537), else as three
+    // floats per texel. An EXR map fails the RGBE test at its first texels, so trying costs little.
+    let texels = eq.texels.len() as u64;
+    let mut encoding = config::EQUIRECT_RGBE;
+    const CHUNK: usize = 1 << 16;
+    let buffer = match mapped_buffer(ctx, 4 * texels, |words| {
+        use rayon::prelude::*;
+        words
+            .par_chunks_mut(4 * CHUNK)
+            .zip(eq.texels.par_chunks(CHUNK))
+            .all(|(dst, src)| {
+                dst.chunks_exact_mut(4)
+                    .zip(src)
+                    .all(|(dst, t)| match envmap::linear_to_rgbe_exact(*t) {
+                        Some(p) => {
+                            dst.copy_from_slice(&p);
+                            true
+                        }
+                        None => false,
+                    })
+            })
+    })? {
+        Some(buffer) => buffer,
+        None => {
+            encoding = config::EQUIRECT_RGB32F;
+            mapped_buffer(ctx, 12 * texels, |floats| {
+                for (dst, t) in floats.chunks_exact_mut(12).zip(&eq.texels) {
+                    dst.copy_from_slice(bytemuck::bytes_of(t));
+                }
+                true
+            })?
+            .expect("filled")
+        }
+    };
+    let buffer = gpu::guard(ctx, buffer);
+    let set = env.to_cube.set(
+        ctx,
+        &[
+            Bind::StorageBuffer(buffer.handle),
+            Bind::StorageImage(env.level_views[0]),
+        ],
+    )?;
+    Ok(EquirectGpu {
+        buffer: buffer.keep(),
+        width: eq.width as u32,
+        height: eq.height as u32,
+        encoding,
+        set,
+    })
+}
+
+/// A host-visible storage buffer of `bytes`, filled through its mapping by `fill`; `None` (the
+/// buffer freed) when `fill` says it could not.
+fn mapped_buffer(
+    ctx: &Context,
+    bytes: u64,
+    fill: impl FnOnce(&mut [u8]) -> bool,
+) -> Result<Option<Buffer>> {
     let buffer = gpu::create_buffer(
         ctx,
         bytes,
@@ -222,22 +282,7 @@ pub fn upload_equirect(ctx: &Context, env: &Environment, eq: &Equirect) -> Resul
         .as_mut()
         .and_then(|a| a.mapped_slice_mut())
         .context("the equirect buffer is not host visible")?;
-    for (dst, t) in mapped.chunks_exact_mut(16).zip(&eq.texels) {
-        dst.copy_from_slice(bytemuck::bytes_of(&[t[0], t[1], t[2], 1.0]));
-    }
-    let set = env.to_cube.set(
-        ctx,
-        &[
-            Bind::StorageBuffer(buffer.handle),
-            Bind::StorageImage(env.level_views[0]),
-        ],
-    )?;
-    Ok(EquirectGpu {
-        buffer: buffer.keep(),
-        width: eq.width as u32,
-        height: eq.height as u32,
-        set,
-    })
+    Ok(fill(mapped).then(|| buffer.keep()))
 }
 
 impl Destroy for EquirectGpu {
@@ -267,6 +312,7 @@ pub fn record_equirect_to_cube(
         height: src.height,
         face_size: env.size,
         supersampling: SUPERSAMPLING,
+        encoding: src.encoding,
     };
     let n = env.size;
     env.to_cube.dispatch(ctx, cmd, src.set, &push, [n, n, 6]);
@@ -503,33 +549,28 @@ pub fn read_cube_level(ctx: &Context, cube: &Image, level: u32) -> Result<Vec<[f
 mod tests {
     use super::*;
 
-    fn map(width: usize) -> Equirect {
-        Equirect::constant(width, width / 2, [1.0; 3])
-    }
-
     #[test]
     fn face_size_follows_the_view_not_the_map() {
         // An 8192-wide map (2048² by its own resolution) for a 640x360 view at 60°: 360 / (π/3)
         // pixels per radian, 540 texels per 90° face, nearest power of two 512.
-        assert_eq!(face_size_for(&map(8192)), 2048);
-        assert_eq!(face_size_for_view(&map(8192), 360, 60.0), 512);
+        assert_eq!(face_size_for(8192), 2048);
+        assert_eq!(face_size_for_view(8192, 360, 60.0), 512);
         // 1280x720: 1080 texels → 1024; a 4K view at 40°: 4860 → capped at the map's 2048.
-        assert_eq!(face_size_for_view(&map(8192), 720, 60.0), 1024);
-        assert_eq!(face_size_for_view(&map(8192), 2160, 40.0), 2048);
+        assert_eq!(face_size_for_view(8192, 720, 60.0), 1024);
+        assert_eq!(face_size_for_view(8192, 2160, 40.0), 2048);
         // Never more than the map holds, never under 16.
-        assert_eq!(face_size_for_view(&map(1024), 2160, 40.0), 256);
-        assert_eq!(face_size_for_view(&map(1024), 8, 90.0), 16);
+        assert_eq!(face_size_for_view(1024, 2160, 40.0), 256);
+        assert_eq!(face_size_for_view(1024, 8, 90.0), 16);
     }
 
     #[test]
     fn maps_are_reduced_to_four_texels_per_cube_texel() {
-        assert_eq!(map_reduction_for(&map(8192), 256), 2);
-        assert_eq!(map_reduction_for(&map(8192), 64), 8);
-        assert_eq!(map_reduction_for(&map(8192), 512), 1);
-        assert_eq!(map_reduction_for(&map(1024), 32), 2);
+        assert_eq!(map_reduction_for(8192, 4096, 256), 2);
+        assert_eq!(map_reduction_for(8192, 4096, 64), 8);
+        assert_eq!(map_reduction_for(8192, 4096, 512), 1);
+        assert_eq!(map_reduction_for(1024, 512, 32), 2);
         // Only exact divisions: 3000x1500 halves twice (750x375), not three times.
-        let odd = Equirect::constant(3000, 1500, [1.0; 3]);
-        assert_eq!(map_reduction_for(&odd, 64), 2);
-        assert_eq!(map_reduction_for(&odd, 16), 4);
+        assert_eq!(map_reduction_for(3000, 1500, 64), 2);
+        assert_eq!(map_reduction_for(3000, 1500, 16), 4);
     }
 }

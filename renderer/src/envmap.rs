@@ -14,17 +14,24 @@
 //! loader and the float64 references cannot disagree.
 //!
 //! # What the loader accepts
-//! Radiance RGBE (`.hdr`) and OpenEXR (`.exr`) through the `image` crate, with width = 2·height.
+//! Radiance RGBE (`.hdr`, `rgbe.rs`) and OpenEXR (`.exr`, the `exr` crate), with width = 2·height,
+//! decoded at their own size or reduced while they are decoded (`decode.rs`).
 //! Alpha is dropped. Negative values are clamped to 0: RGBE cannot hold them, but EXRs sometimes do
 //! (ringing from lossy compression or resampling), and a negative radiance has no physical meaning.
 //! NaN or ±Inf texels are an error: one of them poisons every integral over the map.
 
 use std::path::Path;
 
-use anyhow::{anyhow, bail, Result};
+use anyhow::Result;
 use glam::DVec3;
 
 use crate::directions;
+
+mod decode;
+mod rgbe;
+
+pub use decode::{EquirectFile, MapFormat};
+pub use rgbe::{linear_to_rgbe_exact, rgbe_to_linear};
 
 /// A linear-radiance equirectangular environment map (see the module docs for the layout).
 #[derive(Clone, Debug)]
@@ -51,127 +58,16 @@ pub const REAL_MAPS: [&str; 9] = [
     "sunset.hdr",
 ];
 
-/// Loads a `.hdr` (Radiance RGBE) or `.exr` equirect map. Every error message names the file.
+/// Loads a `.hdr` (Radiance RGBE) or `.exr` equirect map at its own size. Every error message
+/// names the file. [`EquirectFile`] reads the header first and can decode a reduced map.
 pub fn load_equirect(path: &Path) -> Result<Equirect> {
-    let name = path.display().to_string();
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    // Check the extension before reading, so an unsupported file fails fast and clearly.
-    image_format(&ext, &name)?;
-    let bytes = std::fs::read(path).map_err(|e| anyhow!("{name}: cannot read file: {e}"))?;
-    decode_equirect(&bytes, &name, &ext)
+    EquirectFile::open(path)?.decode(1)
 }
 
 /// Decodes an equirect map from the bytes of a file; `ext` ("hdr" or "exr", any case) picks the
 /// decoder and `name` is used in messages and stored in [`Equirect::name`].
 pub fn decode_equirect(bytes: &[u8], name: &str, ext: &str) -> Result<Equirect> {
-    let format = image_format(&ext.to_ascii_lowercase(), name)?;
-    let image = image::load_from_memory_with_format(bytes, format)
-        .map_err(|e| decode_error(bytes, name, format, e))?;
-    // into_rgb32f keeps float data as is (NaN and negatives included) and drops alpha.
-    let rgb = image.into_rgb32f();
-    let (width, height) = (rgb.width() as usize, rgb.height() as usize);
-    if height == 0 || width != 2 * height {
-        bail!(
-            "{name}: a {width}×{height} image is not an equirectangular map (width must be 2×height)"
-        );
-    }
-    // The decoded floats become the texels in place (one copy of a large map, not two).
-    let mut texels: Vec<[f32; 3]> = match bytemuck::allocation::try_cast_vec(rgb.into_raw()) {
-        Ok(t) => t,
-        Err((_, raw)) => raw.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
-    };
-    let mut non_finite = 0usize;
-    for t in &mut texels {
-        if !t.iter().all(|c| c.is_finite()) {
-            non_finite += 1;
-        }
-        // Negative radiance is clamped to 0 (see the module docs); NaN/Inf are rejected below.
-        *t = t.map(|c| c.max(0.0));
-    }
-    if non_finite > 0 {
-        bail!("{name}: {non_finite} texel(s) hold NaN or ±Inf; the map must be finite everywhere");
-    }
-    Ok(Equirect {
-        width,
-        height,
-        texels,
-        name: name.to_string(),
-    })
-}
-
-fn image_format(ext: &str, name: &str) -> Result<image::ImageFormat> {
-    match ext {
-        "hdr" => Ok(image::ImageFormat::Hdr),
-        "exr" => Ok(image::ImageFormat::OpenExr),
-        _ => bail!(
-            "{name}: unsupported extension {ext:?}: environment maps must be .hdr (Radiance RGBE) or .exr"
-        ),
-    }
-}
-
-/// Turns a decoder error into a message naming the file. An EXR whose compression the `exr`
-/// decoder does not implement gets a message that says so and how to fix the file.
-fn decode_error(
-    bytes: &[u8],
-    name: &str,
-    format: image::ImageFormat,
-    e: image::ImageError,
-) -> anyhow::Error {
-    let text = e.to_string();
-    let lower = text.to_ascii_lowercase();
-    let unsupported = lower.contains("unimplemented")
-        || lower.contains("not supported")
-        || lower.contains("unsupported");
-    if format == image::ImageFormat::OpenExr && unsupported && lower.contains("compression") {
-        let method = exr_compression(bytes).unwrap_or("this");
-        return anyhow!(
-            "{name}: EXR compression {method} is not supported by the exr decoder; \
-             re-save the file with ZIP, PIZ or no compression ({text})"
-        );
-    }
-    let kind = match format {
-        image::ImageFormat::OpenExr => "OpenEXR",
-        _ => "Radiance HDR",
-    };
-    anyhow!("{name}: cannot decode the {kind} file (truncated or corrupt?): {text}")
-}
-
-/// The name of the `compression` attribute of an EXR's first header, for error messages.
-/// OpenEXR file layout: magic 76 2f 31 01, 4 version bytes, then attributes as
-/// `name\0 type\0 size:i32le value[size]` until an empty name.
-fn exr_compression(bytes: &[u8]) -> Option<&'static str> {
-    const NAMES: [&str; 12] = [
-        "NONE", "RLE", "ZIPS", "ZIP", "PIZ", "PXR24", "B44", "B44A", "DWAA", "DWAB", "HTJ2K256",
-        "HTJ2K32",
-    ];
-    if bytes.get(0..4)? != [0x76, 0x2f, 0x31, 0x01] {
-        return None;
-    }
-    fn cstr<'a>(bytes: &'a [u8], pos: &mut usize) -> Option<&'a [u8]> {
-        let start = *pos;
-        let len = bytes.get(start..)?.iter().position(|&b| b == 0)?;
-        *pos = start + len + 1;
-        Some(&bytes[start..start + len])
-    }
-    let mut pos = 8;
-    loop {
-        let attr = cstr(bytes, &mut pos)?;
-        if attr.is_empty() {
-            return None;
-        }
-        let _type = cstr(bytes, &mut pos)?;
-        let size = i32::from_le_bytes(bytes.get(pos..pos + 4)?.try_into().ok()?);
-        pos += 4;
-        let size = usize::try_from(size).ok()?;
-        if attr == b"compression" {
-            return NAMES.get(*bytes.get(pos)? as usize).copied();
-        }
-        pos += size;
-    }
+    EquirectFile::from_bytes(bytes, name, ext)?.decode(1)
 }
 
 impl Equirect {
@@ -364,6 +260,77 @@ mod tests {
         assert!((a - b).abs() < 0.01 * a, "grace exr {a} vs hdr {b}");
     }
 
+    /// The `image` crate's decode of a map file, the oracle of the streaming decoders.
+    fn image_decode(path: &Path) -> Vec<[f32; 3]> {
+        let rgb = image::open(path).unwrap().into_rgb32f();
+        rgb.into_raw()
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]].map(|v| v.max(0.0)))
+            .collect()
+    }
+
+    #[test]
+    fn streaming_decoders_match_image_bit_for_bit() {
+        let env = data_dir().join("env");
+        let mut files: Vec<PathBuf> = REAL_MAPS.iter().map(|m| env.join(m)).collect();
+        files.push(env.join("synthetic/sun_1e7.hdr"));
+        for path in files {
+            let ours = load_equirect(&path).unwrap();
+            let theirs = image_decode(&path);
+            assert_eq!(ours.texels.len(), theirs.len(), "{}", path.display());
+            let differ = ours
+                .texels
+                .iter()
+                .zip(&theirs)
+                .filter(|(a, b)| a != b)
+                .count();
+            assert_eq!(differ, 0, "{}: {differ} texels differ", path.display());
+        }
+    }
+
+    #[test]
+    fn a_map_reduced_while_decoded_is_the_map_reduced_after() {
+        let env = data_dir().join("env");
+        for (map, factor) in [
+            ("courtyard.hdr", 2),
+            ("sunrise.hdr", 8),
+            ("grace_latlong.exr", 4),
+        ] {
+            let path = env.join(map);
+            let file = EquirectFile::open(&path).unwrap();
+            assert_eq!((file.width, file.height), (1024, 512));
+            let streamed = file.decode(factor).unwrap();
+            let after = downsample_equirect(&load_equirect(&path).unwrap(), factor);
+            assert_eq!(
+                (streamed.width, streamed.height),
+                (after.width, after.height)
+            );
+            // The same float64 sums in the same order for RGBE (scanlines arrive in order); EXR
+            // blocks may arrive in another order when decompressed in parallel: one f32 rounding.
+            let worst = streamed
+                .texels
+                .iter()
+                .zip(&after.texels)
+                .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs() / y.max(1e-30)))
+                .fold(0.0f32, f32::max);
+            let bound = if map.ends_with(".hdr") {
+                0.0
+            } else {
+                2.0 * f32::EPSILON
+            };
+            assert!(worst <= bound, "{map}: worst relative difference {worst}");
+        }
+        let msg = EquirectFile::open(&env.join("courtyard.hdr"))
+            .unwrap()
+            .decode(3)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("courtyard.hdr") && msg.contains("by 3"),
+            "{msg}"
+        );
+    }
+
     #[test]
     fn dwab_exr_loads_or_fails_clearly() {
         // The data README records that the `exr` crate could not decode DWAB; exr 1.74 added a DWA
@@ -412,9 +379,9 @@ mod tests {
             .position(|w| w == key)
             .expect("compression attribute");
         let value = at + key.len() + 4;
-        assert_eq!(exr_compression(&bytes), Some("ZIP"));
+        assert_eq!(decode::exr_compression(&bytes), Some("ZIP"));
         bytes[value] = 10;
-        assert_eq!(exr_compression(&bytes), Some("HTJ2K256"));
+        assert_eq!(decode::exr_compression(&bytes), Some("HTJ2K256"));
         let msg = decode_equirect(&bytes, "patched_htj2k.exr", "exr")
             .unwrap_err()
             .to_string();

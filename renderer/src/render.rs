@@ -49,7 +49,9 @@ pub fn prepare_lighting_from(
     desc: IblDesc,
 ) -> Result<(Lighting, PassTimes)> {
     let size = match source {
-        EnvSource::Equirect(eq) => face_size.unwrap_or_else(|| environment::face_size_for(eq)),
+        EnvSource::Equirect(eq) => {
+            face_size.unwrap_or_else(|| environment::face_size_for(eq.width))
+        }
         EnvSource::Cube { size, .. } => size,
     };
     let env = gpu::guard(ctx, Environment::new(ctx, size)?);

@@ -155,15 +155,27 @@ impl LuminanceBound {
         let (w, h) = (32usize, 16usize);
         let mut max = vec![0.0f64; w * h];
         let mut hemi = 0.0;
-        crate::envmap::for_each_texel(e, |dir, omega, radiance| {
-            let y = crate::color::luminance(radiance);
-            if dir.y > 0.0 {
-                hemi += y * dir.y * omega;
+        // Row by row: a texel centre's v and its direction's y depend on the row alone and its u
+        // on the column alone, so the block of each texel needs no trigonometry (an 8192x4096
+        // map took 3.4 s through a direction per texel).
+        let block_col: Vec<usize> = (0..e.width)
+            .map(|col| ((((col as f64 + 0.5) / e.width as f64) * w as f64) as usize).min(w - 1))
+            .collect();
+        for row in 0..e.height {
+            let v = (row as f64 + 0.5) / e.height as f64;
+            let up = crate::directions::equirect_dir(0.5, v).y;
+            let omega = crate::directions::equirect_texel_solid_angle(e.width, e.height, row);
+            let block_row = ((v * h as f64) as usize).min(h - 1) * w;
+            let texels = &e.texels[row * e.width..(row + 1) * e.width];
+            for (t, &bc) in texels.iter().zip(&block_col) {
+                let y = crate::color::luminance(DVec3::from(t.map(f64::from)));
+                if up > 0.0 {
+                    hemi += y * up * omega;
+                }
+                let m = &mut max[block_row + bc];
+                *m = m.max(y);
             }
-            let (u, v) = crate::directions::equirect_uv(dir);
-            let i = ((v * h as f64) as usize).min(h - 1) * w + ((u * w as f64) as usize).min(w - 1);
-            max[i] = max[i].max(y);
-        });
+        }
         let l_hemi = hemi / std::f64::consts::PI;
         if l_hemi.is_nan() || l_hemi <= 0.0 {
             // A black upper hemisphere: F = 1 everywhere (shadow.glsl), nothing to draw.

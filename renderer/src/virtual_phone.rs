@@ -72,6 +72,27 @@ impl PhoneSettings {
     }
 }
 
+impl PhoneSettings {
+    /// How much a `width`x`height` map can be reduced on load for this phone: the largest power of
+    /// two (dividing both sides) that leaves at least one map texel per camera pixel where the
+    /// camera's pixels are densest, at the frame's left and right edges (f / cos²(hfov/2) pixels
+    /// per radian for a focal length of f pixels). The phone samples the map once per pixel, so a
+    /// finer map only aliases. 1: keep the map.
+    pub fn map_reduction_for(&self, width: usize, height: usize) -> usize {
+        let half = (self.hfov_deg.clamp(1.0, 179.0) / 2.0).to_radians();
+        let f = f64::from(self.width) / 2.0 / half.tan();
+        let pixels_per_radian = f / (half.cos() * half.cos());
+        let mut k = 1;
+        while width.is_multiple_of(2 * k)
+            && height.is_multiple_of(2 * k)
+            && (width / (2 * k)) as f64 / std::f64::consts::TAU >= pixels_per_radian
+        {
+            k *= 2;
+        }
+        k
+    }
+}
+
 /// One synthesised frame: its planes (one buffer; `plane_ranges` slice it), description and camera.
 #[derive(Clone, Debug)]
 pub struct PhoneFrame {
@@ -355,6 +376,22 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn maps_are_reduced_to_the_phones_pixels() {
+        // 640 pixels over 65°: f = 502 pixels, 706 per radian at the edges. An 8192-wide map has
+        // 1304 texels per radian (kept: halved it would have 652); 16384 halves, 32768 quarters.
+        let phone = PhoneSettings::session(640, 480);
+        assert_eq!(phone.map_reduction_for(8192, 4096), 1);
+        assert_eq!(phone.map_reduction_for(16384, 8192), 2);
+        assert_eq!(phone.map_reduction_for(32768, 16384), 4);
+        assert_eq!(phone.map_reduction_for(1024, 512), 1);
+        // A 160-pixel-wide frame needs a quarter as many texels.
+        assert_eq!(
+            PhoneSettings::session(160, 120).map_reduction_for(8192, 4096),
+            4
+        );
     }
 
     #[test]

@@ -7,11 +7,13 @@ use renderer::envmap::{load_equirect, Equirect};
 use renderer::gpu::Timestamps;
 use renderer::reference;
 
-/// Runs the environment stage and returns every level of the cube as f32 RGBA.
-fn gpu_cube(eq: &Equirect, size: u32) -> Vec<Vec<[f32; 4]>> {
+/// Runs the environment stage and returns every level of the cube as f32 RGBA, and how the map's
+/// texels were stored on the GPU.
+fn gpu_cube_stored(eq: &Equirect, size: u32) -> (Vec<Vec<[f32; 4]>>, u32) {
     with_gpu(|ctx| {
         let env = Environment::new(ctx, size)?;
         let src = environment::upload_equirect(ctx, &env, eq)?;
+        let encoding = src.encoding;
         let mut ts = Timestamps::new(ctx, 2)?;
         ctx.run_commands(|cmd| {
             ts.reset(ctx, cmd);
@@ -21,12 +23,16 @@ fn gpu_cube(eq: &Equirect, size: u32) -> Vec<Vec<[f32; 4]>> {
         })?;
         let levels = (0..env.levels())
             .map(|l| environment::read_cube_level(ctx, &env.cube, l))
-            .collect();
+            .collect::<Result<Vec<_>, _>>();
         renderer::gpu::destroy(ctx, ts);
         renderer::gpu::destroy(ctx, src);
         renderer::gpu::destroy(ctx, env);
-        levels
+        Ok((levels?, encoding))
     })
+}
+
+fn gpu_cube(eq: &Equirect, size: u32) -> Vec<Vec<[f32; 4]>> {
+    gpu_cube_stored(eq, size).0
 }
 
 /// The spread (largest minus smallest) of the four bilinear taps for direction d, over channels:
@@ -48,25 +54,42 @@ fn tap_spread(e: &Equirect, d: DVec3) -> f64 {
     hi - lo
 }
 
+/// Both ways the map reaches the GPU: a .hdr map as RGBE words (its own encoding, exact), an EXR
+/// map as floats.
 #[test]
 fn equirect_to_cube_matches_float64_resampling() {
-    let eq = load_equirect(&shared_data().join("env/sunset.hdr")).unwrap();
-    let n = 128usize;
-    let levels = gpu_cube(&eq, n as u32);
-    let level0 = &levels[0];
+    use renderer::shaders::config::{EQUIRECT_RGB32F, EQUIRECT_RGBE};
+    for (map, stored) in [
+        ("sunset.hdr", EQUIRECT_RGBE),
+        ("grace_latlong.exr", EQUIRECT_RGB32F),
+    ] {
+        let eq = load_equirect(&shared_data().join("env").join(map)).unwrap();
+        let (levels, encoding) = gpu_cube_stored(&eq, 128);
+        assert_eq!(
+            encoding, stored,
+            "{map}: stored as {encoding}, not {stored}"
+        );
+        let worst = resampling_error(&eq, &levels[0], 128);
+        println!("{map}: equirect→cube worst error = {worst:.3} of the allowed bound");
+    }
+}
+
+/// The worst error of a cube's level 0 against float64 resampling, as a fraction of the bound it is
+/// held to (and held to it).
+fn resampling_error(eq: &Equirect, level0: &[[f32; 4]], n: usize) -> f64 {
     let mut worst = 0.0f64;
     for face in 0..6 {
         for j in 0..n {
             for i in 0..n {
                 let ss = environment::SUPERSAMPLING as usize;
-                let want = reference::cube_texel_from_equirect(&eq, face, n, i, j, ss);
+                let want = reference::cube_texel_from_equirect(eq, face, n, i, j, ss);
                 let got = level0[face * n * n + j * n + i];
                 let mut spread = 0.0f64;
                 for sj in 0..ss {
                     for si in 0..ss {
                         let s = (i as f64 + (si as f64 + 0.5) / ss as f64) / n as f64;
                         let t = (j as f64 + (sj as f64 + 0.5) / ss as f64) / n as f64;
-                        spread = spread.max(tap_spread(&eq, reference::cube_dir(face, s, t)));
+                        spread = spread.max(tap_spread(eq, reference::cube_dir(face, s, t)));
                     }
                 }
                 for c in 0..3 {
@@ -79,7 +102,8 @@ fn equirect_to_cube_matches_float64_resampling() {
                     worst = worst.max(err / allowed);
                     assert!(
                         err <= allowed,
-                        "face {face} texel ({i},{j}) channel {c}: GPU {} vs float64 {} (allowed {allowed})",
+                        "{}: face {face} texel ({i},{j}) channel {c}: GPU {} vs float64 {} (allowed {allowed})",
+                        eq.name,
                         got[c],
                         want[c]
                     );
@@ -87,7 +111,7 @@ fn equirect_to_cube_matches_float64_resampling() {
             }
         }
     }
-    println!("equirect→cube: worst error = {worst:.3} of the allowed bound");
+    worst
 }
 
 #[test]
@@ -135,13 +159,23 @@ fn mip_chain_preserves_radiance_times_solid_angle() {
 /// whole map.
 #[test]
 fn a_map_reduced_for_its_cube_keeps_the_cube() {
-    let eq = load_equirect(&shared_data().join("env/courtyard.hdr")).unwrap();
+    let path = shared_data().join("env/courtyard.hdr");
+    let eq = load_equirect(&path).unwrap();
     let face = 32u32;
-    let k = environment::map_reduction_for(&eq, face);
+    let k = environment::map_reduction_for(eq.width, eq.height, face);
     let why = "1024 columns for 32² faces: 512 columns are four per cube texel";
     assert_eq!(k, 2, "{why}");
-    let reduced = renderer::envmap::downsample_equirect(&eq, k);
-    let cubes = [gpu_cube(&eq, face), gpu_cube(&reduced, face)];
+    // Reduced while it is decoded, as `arlight render` loads it.
+    let reduced = renderer::envmap::EquirectFile::open(&path)
+        .unwrap()
+        .decode(k)
+        .unwrap();
+    let (whole, stored) = gpu_cube_stored(&eq, face);
+    let (half, reduced_stored) = gpu_cube_stored(&reduced, face);
+    // Means of RGBE texels are not RGBE values: the reduced map travels as floats.
+    use renderer::shaders::config::{EQUIRECT_RGB32F, EQUIRECT_RGBE};
+    assert_eq!((stored, reduced_stored), (EQUIRECT_RGBE, EQUIRECT_RGB32F));
+    let cubes = [whole, half];
     let n = face as usize;
     let texel = |f: usize, i: usize, j: usize| (f * n + j) * n + i;
     let mut truth = Vec::new();

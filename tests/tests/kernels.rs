@@ -37,7 +37,7 @@ fn every_stage_is_reflected() {
     // Known answers from the GLSL sources.
     let e = &shaders::EQUIRECT_TO_CUBE_COMP;
     assert_eq!(e.local_size, [8, 8, 1]);
-    assert_eq!(e.push_bytes, 16);
+    assert_eq!(e.push_bytes, 20);
     let types: Vec<_> = e.bindings.iter().map(|b| b.descriptor_type()).collect();
     assert_eq!(
         types,
@@ -54,8 +54,8 @@ fn every_stage_is_reflected() {
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct FourWords {
-    a: [u32; 4],
+struct FiveWords {
+    a: [u32; 5],
 }
 
 #[test]
@@ -64,21 +64,21 @@ fn mismatches_are_errors_at_creation_and_leak_nothing() {
         // A push struct of the wrong size names the shader, both sizes and the Rust type.
         let e = Kernel::<[u32; 3]>::new(ctx, &shaders::EQUIRECT_TO_CUBE_COMP)
             .err()
-            .expect("a 12-byte push struct for a 16-byte block");
+            .expect("a 12-byte push struct for a 20-byte block");
         let msg = format!("{e:#}");
         assert!(
-            msg.contains("equirect_to_cube.comp") && msg.contains("16 bytes") && msg.contains("12"),
+            msg.contains("equirect_to_cube.comp") && msg.contains("20 bytes") && msg.contains("12"),
             "{msg}"
         );
         // No push constants at all, and a graphics stage, are refused too.
-        assert!(Kernel::<FourWords>::new(ctx, &shaders::CAPTURE_DECODE_COMP).is_err());
+        assert!(Kernel::<FiveWords>::new(ctx, &shaders::CAPTURE_DECODE_COMP).is_err());
         let e = Kernel::<()>::new(ctx, &shaders::BACKGROUND_VERT)
             .err()
             .unwrap();
         assert!(format!("{e:#}").contains("not a compute shader"), "{e:#}");
 
         // The right struct creates it; descriptor lists are checked against the bindings.
-        let k = Kernel::<FourWords>::new(ctx, &shaders::EQUIRECT_TO_CUBE_COMP)?;
+        let k = Kernel::<FiveWords>::new(ctx, &shaders::EQUIRECT_TO_CUBE_COMP)?;
         assert_eq!(k.shader.name, "equirect_to_cube.comp");
         let buffer = gpu::create_buffer_with_data(
             ctx,

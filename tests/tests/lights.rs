@@ -55,7 +55,8 @@ fn lights_plus_a_coarse_residual_on_the_real_maps() {
         let (s_rms, s_max) = rel_rms(&split, &truth);
         worst_map = worst_map.max(s_rms);
         // The GPU method (Diffuse::Lights) on the same normals, and its float64 twin.
-        let (gpu_lights, gpu, twin) = gpu_and_twin(&e, environment::face_size_for(&e), &normals);
+        let (gpu_lights, gpu, twin) =
+            gpu_and_twin(&e, environment::face_size_for(e.width), &normals);
         let twin_e: Vec<DVec3> = normals.iter().map(|n| twin.irradiance(*n)).collect();
         let (g_rms, g_max) = rel_rms(&gpu, &truth);
         worst_gpu = worst_gpu.max(g_rms);

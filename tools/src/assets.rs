@@ -3,7 +3,7 @@
 
 use anyhow::Context as _;
 use anyhow::Result;
-use renderer::envmap::{self, Equirect};
+use renderer::envmap::{Equirect, EquirectFile};
 use renderer::model::{self, Model};
 use std::path::{Path, PathBuf};
 
@@ -15,12 +15,30 @@ pub const DEFAULT_ENV_NAME: &str = "courtyard.hdr (built in)";
 /// What `--model` defaults to, as messages and reports name it.
 pub const DEFAULT_MODEL_NAME: &str = "pmndrs_bunny.glb (built in)";
 
-/// The map at `path`, or the built-in courtyard.
+/// The map at `path`, or the built-in courtyard, at its own size.
 pub fn environment(path: Option<&Path>) -> Result<Equirect> {
+    environment_file_header(path)?.decode(1)
+}
+
+/// The map at `path`, or the built-in courtyard, its header read: sizes can be chosen before it
+/// is decoded ([`reduced`]).
+pub fn environment_file_header(path: Option<&Path>) -> Result<EquirectFile<'static>> {
     match path {
-        Some(p) => envmap::load_equirect(p),
-        None => envmap::decode_equirect(COURTYARD_HDR, DEFAULT_ENV_NAME, "hdr"),
+        Some(p) => EquirectFile::open(p),
+        None => EquirectFile::from_bytes(COURTYARD_HDR, DEFAULT_ENV_NAME, "hdr"),
     }
+}
+
+/// `file` decoded reduced `k`x, and the words that say so ("used as it is", "reduced 2x on load
+/// to 4096x2048").
+pub fn reduced(file: &EquirectFile, k: usize) -> Result<(Equirect, String)> {
+    let eq = file.decode(k)?;
+    let words = if k > 1 {
+        format!("reduced {k}x on load to {}x{}", eq.width, eq.height)
+    } else {
+        "used as it is".to_string()
+    };
+    Ok((eq, words))
 }
 
 /// The model at `path`, or the built-in bunny. What the file has that is not drawn (optional

@@ -117,7 +117,7 @@ fn time_pass(
 
 /// The environment cube of `eq` with its MIP chain.
 pub(crate) fn environment_of(ctx: &Context, eq: &Equirect) -> Result<Environment> {
-    let env = Environment::new(ctx, environment::face_size_for(eq))?;
+    let env = Environment::new(ctx, environment::face_size_for(eq.width))?;
     let env = renderer::gpu::guard(ctx, env);
     let src = renderer::gpu::guard(ctx, environment::upload_equirect(ctx, &env, eq)?);
     ctx.run_commands(|cmd| {

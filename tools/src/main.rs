@@ -228,43 +228,43 @@ pub(crate) fn print_times(times: &PassTimes) {
 
 fn render(args: RenderArgs) -> Result<()> {
     let t0 = Instant::now();
-    let eq = assets::environment(args.env.as_deref())?;
+    // The header first: the sizes are chosen before a texel is decoded.
+    let file = assets::environment_file_header(args.env.as_deref())?;
     let model = assets::model(args.model.as_deref())?;
     let ctx = Context::new(&context_desc())?;
     println!("device: {}", ctx.device_description());
     println!(
         "environment: {} ({}x{}), model: {} ({} triangles)",
-        eq.name, eq.width, eq.height, model.name, model.triangle_count
+        file.name, file.width, file.height, model.name, model.triangle_count
     );
     if args.session > 0 {
+        // The virtual phone samples the map once per camera pixel: reduced to what it resolves.
+        let phone = renderer::virtual_phone::PhoneSettings::session(args.width, args.height);
+        let k = phone.map_reduction_for(file.width, file.height);
+        let (eq, words) = assets::reduced(&file, k)?;
+        println!(
+            "sizes: the virtual phone's {}x{} frames over {}°; map {words}",
+            args.width, args.height, phone.hfov_deg
+        );
         let desc = IblDesc::for_quality(quality(args.quality));
         return session::run(&ctx, &args, &eq, &model, desc, t0);
     }
     // Sizes from what the view needs, not from the map: the cube's faces from the output's
-    // angular resolution, the map reduced on load to what those faces can use.
+    // angular resolution, the map reduced while it is decoded to what those faces can use.
     let vfov = Camera::framing(Vec3::from(model.bounds_min), Vec3::from(model.bounds_max)).vfov_deg;
-    let face = environment::face_size_for_view(&eq, args.height, vfov);
-    let own = environment::face_size_for(&eq);
-    let k = environment::map_reduction_for(&eq, face);
-    let eq = if k > 1 {
-        envmap::downsample_equirect(&eq, k)
-    } else {
-        eq
-    };
+    let face = environment::face_size_for_view(file.width, args.height, vfov);
+    let own = environment::face_size_for(file.width);
+    let k = environment::map_reduction_for(file.width, file.height, face);
+    let (eq, words) = assets::reduced(&file, k)?;
+    drop(file);
     println!(
-        "sizes: {face}² cube faces for a {}x{} view at {vfov}° (its own resolution would give {}²); map {}",
-        args.width,
-        args.height,
-        own,
-        if k > 1 {
-            format!("reduced {k}x on load to {}x{}", eq.width, eq.height)
-        } else {
-            "used as it is".to_string()
-        }
+        "sizes: {face}² cube faces for a {}x{} view at {vfov}° (its own resolution would give {own}²); map {words}",
+        args.width, args.height,
     );
     let desc = IblDesc::for_quality(quality(args.quality));
     let (lighting, mut times) = render::prepare_lighting(&ctx, &eq, Some(face), desc)?;
     let lighting = renderer::gpu::guard(&ctx, lighting);
+    println!("{}", lighting_sizes(&lighting.ibl.desc));
     let settings = FrameSettings {
         width: args.width,
         height: args.height,
@@ -314,6 +314,29 @@ fn render(args: RenderArgs) -> Result<()> {
         println!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// The lighting's sizes, as `render` prints them: they follow the error budgets measured in
+/// docs/IBL_EVAL.md (the fitted glossy levels are fitted at their size), not the map.
+fn lighting_sizes(desc: &IblDesc) -> String {
+    use renderer::convolve::{Diffuse, Glossy};
+    let diffuse = match desc.diffuse {
+        Diffuse::Sh9 { .. } => "SH9".to_string(),
+        Diffuse::Lights(_) => "the dominant lights + the residual".to_string(),
+        _ => "a sum".to_string(),
+    };
+    let glossy = match desc.glossy {
+        Glossy::Fitted => format!(
+            "the fitted filter's {}² levels and {}² wide ones",
+            desc.specular_size,
+            renderer::shaders::config::GLOSSY_WIDE_SIZE
+        ),
+        Glossy::Prefiltered => format!("a {}² chain", desc.specular_size),
+    };
+    format!(
+        "lighting sizes: irradiance {}² ({diffuse} over the {}² level), glossy {glossy}, DFG {}²",
+        desc.irradiance_size, desc.irradiance_source_size, desc.dfg_size
+    )
 }
 
 /// The last line of `arlight render`: what it wrote and how long the whole run took.

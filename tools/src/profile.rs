@@ -143,11 +143,17 @@ pub fn run(args: ProfileArgs) -> Result<()> {
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }
-    let eq = crate::assets::environment(args.env.as_deref())?;
+    // The map reduced while it is decoded to what the virtual phone's frames resolve.
+    let file = crate::assets::environment_file_header(args.env.as_deref())?;
+    let k =
+        PhoneSettings::session(args.width, args.height).map_reduction_for(file.width, file.height);
+    let (eq, words) = crate::assets::reduced(&file, k)?;
+    drop(file);
     let model = crate::assets::model(args.model.as_deref())?;
     let ctx = Context::new(&crate::context_desc())?;
     let device = ctx.device_description();
     println!("device: {device}");
+    println!("environment: {}, map {words}", eq.name);
     if ctx.timestamp_period_ns.is_none() {
         bail!("{device}: its queue has no timestamps, nothing to profile");
     }

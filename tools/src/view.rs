@@ -150,14 +150,22 @@ fn ibl_desc(diffuse: usize) -> IblDesc {
 }
 
 pub fn run(args: ViewArgs) -> Result<()> {
-    let maps = if args.env.is_empty() {
-        vec![crate::assets::environment(None)?]
+    // Each map reduced while it is decoded to what the virtual phone's frames resolve at the
+    // window's first size.
+    let phone = PhoneSettings::session(args.width, args.height);
+    let paths: Vec<Option<&std::path::Path>> = if args.env.is_empty() {
+        vec![None]
     } else {
-        args.env
-            .iter()
-            .map(|p| crate::assets::environment(Some(p)))
-            .collect::<Result<Vec<_>>>()?
+        args.env.iter().map(|p| Some(p.as_path())).collect()
     };
+    let mut maps = Vec::new();
+    for path in paths {
+        let file = crate::assets::environment_file_header(path)?;
+        let k = phone.map_reduction_for(file.width, file.height);
+        let (eq, words) = crate::assets::reduced(&file, k)?;
+        println!("environment: {}, map {words}", file.name);
+        maps.push(eq);
+    }
     let model = crate::assets::model(args.model.as_deref())?;
     let event_loop = EventLoop::new().context("opening the window system (is DISPLAY set?)")?;
     event_loop.set_control_flow(ControlFlow::Poll);
