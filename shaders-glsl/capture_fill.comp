@@ -1,9 +1,9 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Capture stage, step 4: one face of the environment cube's level 0 (push-pull fill). Seen texels
+// Capture stage, step 4: a rectangle of one face of the environment cube's level 0 (push-pull fill). Seen texels
 // take their accumulated radiance; unseen ones take the finest coverage level at their direction
 // where at least 1/8 was seen, as rgb / alpha (the coverage cube's colour is premultiplied, see
-// capture_cover.comp). A texel no level reaches takes the estimate of its hemisphere (above or
+// capture_project.comp). A texel no level reaches takes the estimate of its hemisphere (above or
 // below the horizon, world +Y up) that capture_hemispheres.comp made of what was seen this frame:
 // no direction is black once anything was seen; real texels replace the estimate as
 // they arrive. Black only while nothing at all was seen. Sampling the coverage cube
@@ -15,7 +15,9 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(set = 0, binding = 0, rgba32f) uniform readonly image2DArray accum;
 layout(set = 0, binding = 1) uniform samplerCube coverage;
 layout(set = 0, binding = 2, rgba16f) uniform writeonly image2DArray dst; // this face only
-layout(push_constant) uniform Push { uint face; uint size; uint levels; } pc;
+// A rectangle [x0, x1) x [y0, y1) of the face (capture/fill.rs: the frame's rectangles, or a whole
+// face).
+layout(push_constant) uniform Push { uint face; uint size; uint levels; uint x0; uint y0; uint x1; uint y1; } pc;
 
 // The estimate above and below the horizon (capture_hemispheres.comp, once per frame).
 layout(std430, set = 0, binding = 3) readonly buffer Estimate { vec4 up; vec4 down; } est;
@@ -26,8 +28,8 @@ vec3 unseen_estimate(vec3 dir) {
 }
 
 void main() {
-    uvec2 t = gl_GlobalInvocationID.xy;
-    if (t.x >= pc.size || t.y >= pc.size) return;
+    uvec2 t = gl_GlobalInvocationID.xy + uvec2(pc.x0, pc.y0);
+    if (t.x >= pc.x1 || t.y >= pc.y1) return;
     vec4 a = imageLoad(accum, ivec3(t, pc.face));
     vec3 value = a.rgb;
     if (a.w == 0.0) {

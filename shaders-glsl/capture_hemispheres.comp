@@ -15,7 +15,7 @@ layout(set = 0, binding = 0) uniform samplerCube coverage;
 // What capture_fill.comp reads: the estimate above (up) and below (down) the horizon.
 layout(std430, set = 0, binding = 1) writeonly buffer Estimate { vec4 up; vec4 down; } est;
 // capture_fill.comp's push constants: only levels is read.
-layout(push_constant) uniform Push { uint face; uint size; uint levels; } pc;
+layout(push_constant) uniform Push { uint face; uint size; uint levels; uint x0; uint y0; uint x1; uint y1; } pc;
 
 shared vec4 texels[24];
 shared float above[24];

@@ -12,11 +12,13 @@ layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
 layout(set = 0, binding = 0, rgba16f) uniform readonly image2DArray src;
 layout(set = 0, binding = 1, rgba16f) uniform writeonly image2DArray dst;
 layout(std430, set = 0, binding = 2) readonly buffer SolidAngles { float solid_angle[]; } table;
-layout(push_constant) uniform Push { uint dst_size; uint table_offset; uint face_base; } pc; // faces face_base + z
+// Faces face_base + z, the rectangle [x0, x1) x [y0, y1) of this level (a whole face, or above the
+// texels a capture rewrote).
+layout(push_constant) uniform Push { uint dst_size; uint table_offset; uint face_base; uint x0; uint y0; uint x1; uint y1; } pc;
 
 void main() {
-    uvec3 id = gl_GlobalInvocationID + uvec3(0u, 0u, pc.face_base);
-    if (id.x >= pc.dst_size || id.y >= pc.dst_size) return;
+    uvec3 id = gl_GlobalInvocationID + uvec3(pc.x0, pc.y0, pc.face_base);
+    if (id.x >= pc.x1 || id.y >= pc.y1) return;
     uint child_size = 2u * pc.dst_size;
     vec4 sum = vec4(0.0);
     float wsum = 0.0;

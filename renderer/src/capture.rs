@@ -19,11 +19,13 @@ use glam::DMat3;
 use gpu_allocator::MemoryLocation;
 
 mod camera;
+mod fill;
 mod frame;
 #[cfg(feature = "lab")]
 mod probe;
 
 pub use camera::*;
+pub use fill::record_full_fill;
 pub use frame::*;
 #[cfg(feature = "lab")]
 pub use probe::probe_projection;
@@ -143,13 +145,18 @@ struct Pending {
     taps: u32,
 }
 
-/// Sub-samples per side of a cube texel for a frame: about the frame pixels across one texel at a
-/// face's centre (90° / size against the frame's horizontal pixel angle), 1..=8.
+/// Sub-samples per side of a cube texel for a frame: about half the frame pixels across one texel
+/// at a face's centre (90° / size against the frame's horizontal pixel angle), 1..=8. Each
+/// sub-sample is bilinear, two pixels wide, so sub-samples two pixels apart leave no pixel of the
+/// footprint out. Measured on the 39-frame virtual-phone sweep (tests/tests/capture.rs, 160×120
+/// into 32²), luminance relative RMS / median / p90: one pixel apart 0.0258 / 0.0027 / 0.0186, 1.5
+/// apart 0.0252 / 0.0025 / 0.0171, two 0.0245 / 0.0026 / 0.0165, three 0.0282 / 0.0036 / 0.0209;
+/// at 640×480 into 256² faces two apart is 4 sub-samples a texel instead of 16.
 pub fn texel_taps(camera: &FrameCamera, size: u32) -> u32 {
     let pixel =
         (0.5 * camera.width as f64 / camera.intrinsics.fx).atan() * 2.0 / camera.width as f64;
     let texel = std::f64::consts::FRAC_PI_2 / size as f64;
-    ((texel / pixel).ceil() as u32).clamp(1, 8)
+    ((texel / pixel / 2.0).ceil() as u32).clamp(1, 8)
 }
 
 /// The capture stage's GPU state: the accumulation cube (mean radiance and weight per texel), the
@@ -169,12 +176,15 @@ pub struct Capture {
     decode: Kernel,
     project: Kernel<ProjectPush>,
     /// One set per face.
-    cover: Pass<FacePush>,
-    fill: Pass<FillPush>,
-    hemispheres: Pass<FillPush>,
+    fill: Pass<RectPush>,
+    hemispheres: Pass<RectPush>,
     /// capture_hemispheres.comp's estimate of what is unseen, above and below the horizon.
     estimate: Buffer,
-    frame_sets: Option<[vk::DescriptorSet; 2]>,
+    /// The band of the unfinished faces whose fill is next (`fill.rs`).
+    fill_turn: u32,
+    /// The decode's set, then the projection's per face (each writes that face of the coverage
+    /// and of the environment).
+    frame_sets: Option<[vk::DescriptorSet; 7]>,
     pending: Option<Pending>,
     /// Texels seen so far per face, and their solid angle (sr).
     seen: [u64; 6],
@@ -196,22 +206,18 @@ struct ProjectPush {
     taps: u32,
 }
 
-/// `capture_cover.comp`: one face of `size`² texels.
+/// `capture_fill.comp`: a rectangle [x0, x1) × [y0, y1) of one face of `size`² texels, pulled
+/// through the coverage cube's `levels` levels (`capture_hemispheres.comp` reads `levels` alone).
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct FacePush {
-    face: u32,
-    size: u32,
-}
-
-/// `capture_fill.comp`: one face, pulled through the coverage cube's `levels` levels (and
-/// `capture_hemispheres.comp`, which reads `levels`).
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct FillPush {
+struct RectPush {
     face: u32,
     size: u32,
     levels: u32,
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
 }
 
 fn face_view(ctx: &Context, image: &Image, face: u32) -> Result<vk::ImageView> {
@@ -266,7 +272,6 @@ impl Destroy for Capture {
         self.fill.destroy(ctx);
         self.hemispheres.destroy(ctx);
         self.estimate.destroy(ctx);
-        self.cover.destroy(ctx);
         self.project.destroy(ctx);
         self.decode.destroy(ctx);
     }
@@ -344,16 +349,6 @@ impl Capture {
             "capture counters",
         )?;
         let counters = gpu::guard(ctx, counters);
-        let cover_sets: Vec<_> = (0..6)
-            .map(|f| {
-                [
-                    Bind::StorageImage(*accum_view),
-                    Bind::StorageImage(coverage_face_views[f]),
-                ]
-            })
-            .collect();
-        let cover = Pass::new(ctx, &shaders::CAPTURE_COVER_COMP, &cover_sets)?;
-        let cover = gpu::guard(ctx, cover);
         let estimate = gpu::create_storage_buffer(ctx, 32, "capture unseen estimate")?;
         let estimate = gpu::guard(ctx, estimate);
         let fill_sets: Vec<_> = (0..6)
@@ -390,7 +385,7 @@ impl Capture {
             fill: fill.keep(),
             hemispheres,
             estimate: estimate.keep(),
-            cover: cover.keep(),
+            fill_turn: 0,
             project: project.keep(),
             decode: decode.keep(),
             frame_sets: None,
@@ -404,18 +399,7 @@ impl Capture {
         // Nothing seen: accumulation 0, coverage 0, the environment black, every chain built.
         ctx.run_commands(|cmd| {
             gpu::record_clear(ctx, cmd, &cap.accum, GENERAL_RW);
-            for f in 0..6 {
-                gpu::image_barrier(
-                    ctx,
-                    cmd,
-                    cap.coverage.cube.handle,
-                    face_range(&cap.coverage.cube, f),
-                    state::UNDEFINED,
-                    state::COMPUTE_WRITE,
-                );
-            }
-            cap.record_cover(ctx, cmd, Faces::ALL);
-            environment::record_mip_chain(ctx, cmd, &cap.coverage);
+            gpu::record_clear(ctx, cmd, &cap.coverage.cube, state::SAMPLED);
             for f in 0..6 {
                 gpu::image_barrier(
                     ctx,
@@ -426,7 +410,7 @@ impl Capture {
                     state::COMPUTE_WRITE,
                 );
             }
-            cap.record_fill(ctx, cmd, Faces::ALL);
+            cap.record_fill(ctx, cmd, &cap.whole_faces(Faces::ALL).rects);
             environment::record_mip_chain(ctx, cmd, env);
             Ok(())
         })?;
@@ -586,17 +570,23 @@ impl Capture {
                     ],
                 )?,
             );
-            let project_set = self.project.set(
-                ctx,
-                &[
-                    Bind::UniformBuffer(self.params.handle),
-                    Bind::StorageImage(self.decoded.view),
-                    Bind::StorageImage(self.accum_view),
-                    Bind::StorageBuffer(self.counters.handle),
-                    Bind::StorageBuffer(self.coverage.solid_angles.handle),
-                ],
-            )?;
-            self.frame_sets = Some([decode_set.keep(), project_set]);
+            let mut sets = gpu::guard(ctx, vec![decode_set.keep()]);
+            for f in 0..6 {
+                sets.push(self.project.set(
+                    ctx,
+                    &[
+                        Bind::UniformBuffer(self.params.handle),
+                        Bind::StorageImage(self.decoded.view),
+                        Bind::StorageImage(self.accum_view),
+                        Bind::StorageBuffer(self.counters.handle),
+                        Bind::StorageBuffer(self.coverage.solid_angles.handle),
+                        Bind::StorageImage(self.coverage_face_views[f]),
+                        Bind::StorageImage(self.env_face_views[f]),
+                    ],
+                )?);
+            }
+            let sets: [vk::DescriptorSet; 7] = sets.keep().try_into().expect("seven sets");
+            self.frame_sets = Some(sets);
         }
         let rects = face_rects(camera, self.size);
         let texels = rects.iter().map(FaceRect::texels).sum();
@@ -617,29 +607,48 @@ impl Capture {
         gpu::destroy(ctx, self.frame_sets.take());
     }
 
-    fn record_cover(&self, ctx: &Context, cmd: vk::CommandBuffer, faces: Faces) {
-        let n = self.size;
-        for f in 0..6u32 {
-            if faces.0 & (1 << f) != 0 {
-                let push = FacePush { face: f, size: n };
-                self.cover.dispatch(ctx, cmd, f as usize, &push, [n, n, 1]);
-            }
+    fn rect_push(&self, r: &FaceRect) -> RectPush {
+        RectPush {
+            face: r.face,
+            size: self.size,
+            levels: self.coverage.levels(),
+            x0: r.x0,
+            y0: r.y0,
+            x1: r.x1,
+            y1: r.y1,
         }
     }
 
-    fn record_fill(&self, ctx: &Context, cmd: vk::CommandBuffer, faces: Faces) {
-        let n = self.size;
-        let mut push = FillPush {
-            face: 0,
-            size: n,
-            levels: self.coverage.levels(),
-        };
+    fn record_fill(&self, ctx: &Context, cmd: vk::CommandBuffer, rects: &[FaceRect]) {
+        // Reads `levels` alone.
+        let push = self.rect_push(&self.whole_faces(Faces(1)).rects[0]);
         self.hemispheres.dispatch(ctx, cmd, 0, &push, [32, 1, 1]);
         gpu::compute_barrier(ctx, cmd);
-        for f in 0..6u32 {
+        for r in rects {
+            self.fill
+                .dispatch(ctx, cmd, r.face as usize, &self.rect_push(r), r.threads());
+        }
+    }
+
+    /// Level 0 of `faces` of `env` from sampled to written by the fill.
+    fn record_env_write_barriers(
+        &self,
+        ctx: &Context,
+        cmd: vk::CommandBuffer,
+        env: &Environment,
+        faces: Faces,
+    ) {
+        for f in 0..6 {
             if faces.0 & (1 << f) != 0 {
-                push.face = f;
-                self.fill.dispatch(ctx, cmd, f as usize, &push, [n, n, 1]);
+                let range = face_range(&env.cube, f);
+                gpu::image_barrier(
+                    ctx,
+                    cmd,
+                    env.cube.handle,
+                    range,
+                    state::SAMPLED,
+                    state::COMPUTE_WRITE,
+                );
             }
         }
     }
@@ -647,9 +656,10 @@ impl Capture {
 
 /// Records the capture of the submitted frame into `env` (the one `capture` was created with):
 /// decode, projection over the frame's face rectangles, the coverage pyramid of the faces it
-/// touched, and the push-pull fill of level 0 of every face that changed. Returns those faces:
-/// the ones the frame touched, plus, when it touched any, the faces not yet completely seen
-/// (their filled texels depend on the coverage pyramid). Their level 0 is left written (GENERAL)
+/// touched, and the push-pull fill of level 0 (`fill.rs`: one band of an unfinished face in turn;
+/// every face until a frame has seen something; the projection writes the seen texels). Returns
+/// the faces it rewrote: the ones the frame touched and, when it touched any, the band's. Their level 0 is
+/// left written (GENERAL)
 /// for `render::record_lighting_update`, which rebuilds their MIP chains and the convolutions.
 /// Records nothing and returns no face without a submitted frame.
 pub fn record_capture(
@@ -661,9 +671,10 @@ pub fn record_capture(
     let Some(pending) = capture.pending.take() else {
         return Faces::NONE;
     };
-    let Some([decode_set, project_set]) = capture.frame_sets else {
+    let Some(sets) = capture.frame_sets else {
         return Faces::NONE;
     };
+    let (decode_set, project_sets) = (sets[0], &sets[1..]);
     let range = gpu::full_range(&capture.decoded);
     gpu::image_barrier(
         ctx,
@@ -679,7 +690,18 @@ pub fn record_capture(
         .dispatch(ctx, cmd, decode_set, &(), frame_size);
     // The decoded frame, and the previous frame's accumulation writes, before the projection.
     gpu::compute_barrier(ctx, cmd);
-    let mut touched = 0u8;
+    // The projection also writes the coverage cube's and the environment's level 0 where it
+    // changes the accumulation (the pull pyramid's base: (L, 1) seen, (0, 0) not; and the seen
+    // radiance; capture_project.comp).
+    let touched = Faces(pending.rects.iter().fold(0, |m, r| m | (1 << r.face)));
+    for f in 0..6 {
+        if touched.0 & (1 << f) != 0 {
+            let range = face_range(&capture.coverage.cube, f);
+            let cube = capture.coverage.cube.handle;
+            gpu::image_barrier(ctx, cmd, cube, range, state::SAMPLED, state::COMPUTE_WRITE);
+        }
+    }
+    capture.record_env_write_barriers(ctx, cmd, env, touched);
     for r in &pending.rects {
         let push = ProjectPush {
             face: r.face,
@@ -690,11 +712,8 @@ pub fn record_capture(
             size: capture.size,
             taps: pending.taps,
         };
-        let threads = [r.x1 - r.x0, r.y1 - r.y0, 1];
-        capture
-            .project
-            .dispatch(ctx, cmd, project_set, &push, threads);
-        touched |= 1 << r.face;
+        let set = project_sets[r.face as usize];
+        capture.project.dispatch(ctx, cmd, set, &push, r.threads());
     }
     capture.counters_pending = true;
     // The decoded frame stays readable for the forward pass (the AR background).
@@ -706,40 +725,16 @@ pub fn record_capture(
         GENERAL_RW,
         state::SAMPLED,
     );
-    let touched = Faces(touched);
     if touched.is_empty() {
         return Faces::NONE;
     }
     gpu::compute_barrier(ctx, cmd);
-    for f in 0..6 {
-        if touched.0 & (1 << f) != 0 {
-            gpu::image_barrier(
-                ctx,
-                cmd,
-                capture.coverage.cube.handle,
-                face_range(&capture.coverage.cube, f),
-                state::SAMPLED,
-                state::COMPUTE_WRITE,
-            );
-        }
-    }
-    capture.record_cover(ctx, cmd, touched);
-    environment::record_mip_update(ctx, cmd, &capture.coverage, touched);
-    let changed = Faces(touched.0 | (!capture.complete_faces().0 & 0x3f));
-    for f in 0..6 {
-        if changed.0 & (1 << f) != 0 {
-            gpu::image_barrier(
-                ctx,
-                cmd,
-                env.cube.handle,
-                face_range(&env.cube, f),
-                state::SAMPLED,
-                state::COMPUTE_WRITE,
-            );
-        }
-    }
-    capture.record_fill(ctx, cmd, changed);
-    changed
+    environment::record_mip_update_rects(ctx, cmd, &capture.coverage, &pending.rects);
+    // One band of an unfinished face in turn (fill.rs); the projection wrote the seen texels.
+    let plan = capture.fill_plan();
+    capture.record_env_write_barriers(ctx, cmd, env, Faces(plan.faces.0 & !touched.0));
+    capture.record_fill(ctx, cmd, &plan.rects);
+    Faces(plan.faces.0 | touched.0)
 }
 
 #[cfg(test)]

@@ -94,6 +94,10 @@ struct DownsamplePush {
     dst_size: u32,
     table_offset: u32,
     face_base: u32,
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
 }
 
 /// Taps per side of each cube texel when resampling the equirect map (see equirect_to_cube.comp).
@@ -337,6 +341,27 @@ pub fn six_colour_texels(size: usize) -> Vec<[f32; 4]> {
         .collect()
 }
 
+/// A rectangle of texels [x0, x1) × [y0, y1) of one face.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FaceRect {
+    pub face: u32,
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+impl FaceRect {
+    pub fn texels(&self) -> u64 {
+        u64::from(self.x1 - self.x0) * u64::from(self.y1 - self.y0)
+    }
+
+    /// One thread per texel, for a dispatch over the rectangle.
+    pub fn threads(&self) -> [u32; 3] {
+        [self.x1 - self.x0, self.y1 - self.y0, 1]
+    }
+}
+
 /// A set of cube faces, bit f for face f (Vulkan order +X, -X, +Y, -Y, +Z, -Z).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Faces(pub u8);
@@ -439,21 +464,55 @@ pub fn record_cube_from_texels(
 /// Records the MIP chain from level 0 (GENERAL, written by a compute pass) down to 1x1 for every
 /// face, then moves every level to SHADER_READ_ONLY_OPTIMAL for compute and fragment sampling.
 pub fn record_mip_chain(ctx: &Context, cmd: vk::CommandBuffer, env: &Environment) {
-    record_mip_faces(ctx, cmd, env, Faces::ALL, true);
+    record_mip_faces(
+        ctx,
+        cmd,
+        env,
+        Faces::ALL,
+        &[(0, 6, [0, 0, env.size, env.size])],
+        true,
+    );
 }
 
 /// Records the MIP chain of `faces` only, after their level 0 was rewritten (GENERAL, written)
 /// while the rest of the cube stayed sampled: no work for faces a frame did not touch. Leaves the
 /// whole cube SHADER_READ_ONLY_OPTIMAL. Nothing is recorded for an empty set.
 pub fn record_mip_update(ctx: &Context, cmd: vk::CommandBuffer, env: &Environment, faces: Faces) {
-    record_mip_faces(ctx, cmd, env, faces, false);
+    let whole = |(face_base, count)| (face_base, count, [0, 0, env.size, env.size]);
+    record_mip_faces(
+        ctx,
+        cmd,
+        env,
+        faces,
+        &faces.runs().into_iter().map(whole).collect::<Vec<_>>(),
+        false,
+    );
 }
 
+/// `record_mip_update` of the texels above `rects` only, after level 0 was rewritten there (their
+/// faces GENERAL, written): at each level the rectangles' footprints, rounded out.
+pub fn record_mip_update_rects(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    env: &Environment,
+    rects: &[FaceRect],
+) {
+    let faces = Faces(rects.iter().fold(0, |m, r| m | (1 << r.face)));
+    let regions: Vec<_> = rects
+        .iter()
+        .map(|r| (r.face, 1, [r.x0, r.y0, r.x1, r.y1]))
+        .collect();
+    record_mip_faces(ctx, cmd, env, faces, &regions, false);
+}
+
+/// The MIP levels above `regions` of level 0: (first face, faces, [x0, y0, x1, y1]) each, all
+/// within `faces`, whose level 0 was written (`fresh`: the whole cube is new).
 fn record_mip_faces(
     ctx: &Context,
     cmd: vk::CommandBuffer,
     env: &Environment,
     faces: Faces,
+    regions: &[(u32, u32, [u32; 4])],
     fresh: bool,
 ) {
     let runs = faces.runs();
@@ -511,15 +570,22 @@ fn record_mip_faces(
     }
     for level in 1..env.levels() {
         let dst_size = env.size >> level;
-        for &run in &runs {
+        for &(face_base, count, [x0, y0, x1, y1]) in regions {
+            // The region's footprint at this level, rounded out.
+            let (x0, y0) = (x0 >> level, y0 >> level);
+            let (x1, y1) = (x1.div_ceil(1 << level), y1.div_ceil(1 << level));
             let push = DownsamplePush {
                 dst_size,
                 table_offset: env.solid_angle_offsets[level as usize - 1],
-                face_base: run.0,
+                face_base,
+                x0,
+                y0,
+                x1,
+                y1,
             };
             let set = env.downsample_sets[level as usize - 1];
             env.downsample
-                .dispatch(ctx, cmd, set, &push, [dst_size, dst_size, run.1]);
+                .dispatch(ctx, cmd, set, &push, [x1 - x0, y1 - y0, count]);
         }
         // Level `level` is read by the next dispatch.
         gpu::compute_barrier(ctx, cmd);

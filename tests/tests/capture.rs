@@ -629,3 +629,98 @@ fn first_frame_leaves_no_direction_black() {
     );
     assert!(rms < 0.6, "irradiance rel RMS {rms}");
 }
+
+/// The fill rewrites each frame's rectangles and one band of an unfinished face in turn (capture/fill.rs;
+/// not every unfinished face: the first frame fills all six, each later one the faces it touched
+/// and at most one more; no texel is ever black or non-finite once anything was seen; seen texels are
+/// always current; and `record_full_fill` after the last frame gives, bit for bit, the cube that
+/// refilling every unfinished face after every frame gives.
+#[test]
+fn the_sliced_fill_keeps_seen_texels_current_and_catches_up() {
+    let courtyard = load_equirect(&shared_data().join("env/courtyard.hdr")).unwrap();
+    let map = downsample_equirect(&courtyard, 4);
+    let size = 32u32;
+    let phone = PhoneSettings {
+        width: 160,
+        height: 120,
+        format: PhoneFormat::Nv21 { padding: 0 },
+        ..Default::default()
+    };
+    let path = virtual_phone::scan_path(40);
+    let n = size as usize;
+    with_gpu(|ctx| {
+        // Freed when the closure returns, on every path: a capture that slices its fill, one that
+        // refills every face after every frame (the behaviour the slicing replaced).
+        let envs = [Environment::new(ctx, size)?, Environment::new(ctx, size)?];
+        let envs = renderer::gpu::guard(ctx, envs);
+        let cap = Capture::new(ctx, &envs[0], CaptureSettings::default())?;
+        let mut sliced = renderer::gpu::guard(ctx, cap);
+        let cap = Capture::new(ctx, &envs[1], CaptureSettings::default())?;
+        let mut every = renderer::gpu::guard(ctx, cap);
+        for (i, q) in path.iter().take(8).enumerate() {
+            let f = virtual_phone::capture_frame(&map, *q, &phone, i as u64);
+            let mut touched = Faces::NONE;
+            for (cap, env) in [(&mut *sliced, &envs[0]), (&mut *every, &envs[1])] {
+                let report = cap.submit_frame(ctx, "frame", &f.desc, &f.planes(), &f.camera)?;
+                touched = Faces(report.rects.iter().fold(0, |m, r| m | (1 << r.face)));
+                let is_sliced = std::ptr::eq(env, &envs[0]);
+                let mut rewrote = Faces::NONE;
+                ctx.run_commands(|cmd| {
+                    rewrote = capture::record_capture(ctx, cmd, cap, env);
+                    environment::record_mip_update(ctx, cmd, env, rewrote);
+                    if !is_sliced {
+                        let faces = capture::record_full_fill(ctx, cmd, cap, env);
+                        environment::record_mip_update(ctx, cmd, env, faces);
+                    }
+                    Ok(())
+                })?;
+                if is_sliced {
+                    let extra = rewrote.0 & !touched.0;
+                    if i == 0 {
+                        assert_eq!(rewrote, Faces::ALL, "the first frame fills every face");
+                    } else {
+                        // The face whose turn it was may be one the frame touched.
+                        assert!(
+                            rewrote.0 & touched.0 == touched.0 && extra.count_ones() <= 1,
+                            "frame {i}: rewrote {rewrote:?}, touched {touched:?}"
+                        );
+                    }
+                }
+            }
+            assert!(!touched.is_empty());
+            let level0 = environment::read_cube_level(ctx, &envs[0].cube, 0)?;
+            let bad = level0
+                .iter()
+                .filter(|t| !t.iter().all(|c| c.is_finite()) || t[..3] == [0.0; 3])
+                .count();
+            assert_eq!(bad, 0, "frame {i}: {bad} texels black or not finite");
+        }
+        let before = environment::read_cube_level(ctx, &envs[0].cube, 0)?;
+        ctx.run_commands(|cmd| {
+            let faces = capture::record_full_fill(ctx, cmd, &sliced, &envs[0]);
+            environment::record_mip_update(ctx, cmd, &envs[0], faces);
+            Ok(())
+        })?;
+        let caught_up = environment::read_cube_level(ctx, &envs[0].cube, 0)?;
+        let reference = environment::read_cube_level(ctx, &envs[1].cube, 0)?;
+        let seen = sliced.read_seen(ctx)?;
+        let mut stale = 0;
+        for t in 0..6 * n * n {
+            assert_eq!(
+                caught_up[t], reference[t],
+                "texel {t} after record_full_fill"
+            );
+            if seen[t] {
+                assert_eq!(before[t], reference[t], "seen texel {t} not current");
+            } else if before[t] != reference[t] {
+                stale += 1;
+            }
+        }
+        println!(
+            "8 frames into 32² faces: {} of {} texels seen; {stale} unseen texels a few frames old before the full fill",
+            seen.iter().filter(|s| **s).count(),
+            6 * n * n
+        );
+        Ok(())
+    });
+}

@@ -236,3 +236,81 @@ fn a_map_reduced_for_its_cube_keeps_the_cube() {
         );
     }
 }
+
+/// `record_mip_update_rects` rebuilds only the texels above a rewritten rectangle, and the cube
+/// it leaves is, bit for bit, the one a whole chain of the new level 0 gives (every level).
+#[test]
+fn a_mip_update_of_a_rectangle_is_the_whole_chain() {
+    use renderer::environment::{FaceRect, Faces};
+    let n = 32usize;
+    let texel = |f: usize, i: usize, j: usize, k: f32| {
+        [
+            (f + 1) as f32 * 0.1,
+            i as f32 / n as f32 + k,
+            j as f32 / n as f32,
+            1.0,
+        ]
+    };
+    let before: Vec<[f32; 4]> = (0..6 * n * n)
+        .map(|t| texel(t / (n * n), t % n, (t / n) % n, 0.0))
+        .collect();
+    // Face 3, texels [5, 19) x [9, 10): an odd rectangle, rounded out at every level.
+    let rect = FaceRect {
+        face: 3,
+        x0: 5,
+        y0: 9,
+        x1: 19,
+        y1: 10,
+    };
+    let mut after = before.clone();
+    for j in rect.y0..rect.y1 {
+        for i in rect.x0..rect.x1 {
+            after[(3 * n + j as usize) * n + i as usize] = texel(3, i as usize, j as usize, 7.0);
+        }
+    }
+    let [updated, whole] = with_gpu(|ctx| {
+        let mut out = Vec::new();
+        for rewrite in [true, false] {
+            let env = Environment::new(ctx, n as u32)?;
+            let env = renderer::gpu::guard(ctx, env);
+            let first = if rewrite { &before } else { &after };
+            let mut staging = Vec::new();
+            ctx.run_commands(|cmd| {
+                staging.push(environment::record_cube_from_texels(
+                    ctx,
+                    cmd,
+                    &env,
+                    first,
+                    Faces::ALL,
+                    true,
+                )?);
+                environment::record_mip_chain(ctx, cmd, &env);
+                if rewrite {
+                    staging.push(environment::record_cube_from_texels(
+                        ctx,
+                        cmd,
+                        &env,
+                        &after,
+                        Faces(1 << 3),
+                        false,
+                    )?);
+                    environment::record_mip_update_rects(ctx, cmd, &env, &[rect]);
+                }
+                Ok(())
+            })?;
+            renderer::gpu::destroy(ctx, staging);
+            let levels = (0..env.levels())
+                .map(|l| environment::read_cube_level(ctx, &env.cube, l))
+                .collect::<Result<Vec<_>, _>>()?;
+            out.push(levels);
+        }
+        Ok([out.remove(0), out.remove(0)])
+    });
+    for (l, (a, b)) in updated.iter().zip(&whole).enumerate() {
+        let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
+        assert_eq!(
+            differ, 0,
+            "level {l}: {differ} texels differ from the whole chain"
+        );
+    }
+}

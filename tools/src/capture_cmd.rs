@@ -304,6 +304,12 @@ fn capture_all(
         );
     }
     cap.read_counters()?;
+    // The frames' fills leave an unseen texel's estimate a few frames old: all current now.
+    ctx.run_commands(|cmd| {
+        let faces = capture::record_full_fill(ctx, cmd, cap, env);
+        environment::record_mip_update(ctx, cmd, env, faces);
+        Ok(())
+    })?;
     let (sr, texel_fraction) = cap.coverage_fraction();
     let texels = environment::read_cube_level(ctx, &env.cube, 0)?;
     let seen = cap.read_seen(ctx)?;

@@ -254,21 +254,7 @@ impl FrameCamera {
 // ---------------------------------------------------------------------------------------------
 // Which cube texels a frame can touch
 
-/// A rectangle of texels [x0, x1) × [y0, y1) of one face.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct FaceRect {
-    pub face: u32,
-    pub x0: u32,
-    pub y0: u32,
-    pub x1: u32,
-    pub y1: u32,
-}
-
-impl FaceRect {
-    pub fn texels(&self) -> u64 {
-        u64::from(self.x1 - self.x0) * u64::from(self.y1 - self.y0)
-    }
-}
+pub use crate::environment::FaceRect;
 
 /// Grid cells per face side of [`face_rects`].
 const RECT_GRID: u32 = 16;
