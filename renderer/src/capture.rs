@@ -238,6 +238,23 @@ fn face_view(ctx: &Context, image: &Image, face: u32) -> Result<vk::ImageView> {
     Ok(view)
 }
 
+/// Level 0 of `faces` of `cube` from sampled to written by a compute pass.
+fn face_write_barriers(ctx: &Context, cmd: vk::CommandBuffer, cube: &Image, faces: Faces) {
+    for f in 0..6 {
+        if faces.0 & (1 << f) != 0 {
+            let range = face_range(cube, f);
+            gpu::image_barrier(
+                ctx,
+                cmd,
+                cube.handle,
+                range,
+                state::SAMPLED,
+                state::COMPUTE_WRITE,
+            );
+        }
+    }
+}
+
 fn face_range(image: &Image, face: u32) -> vk::ImageSubresourceRange {
     vk::ImageSubresourceRange {
         base_array_layer: face,
@@ -621,35 +638,19 @@ impl Capture {
 
     fn record_fill(&self, ctx: &Context, cmd: vk::CommandBuffer, rects: &[FaceRect]) {
         // Reads `levels` alone.
-        let push = self.rect_push(&self.whole_faces(Faces(1)).rects[0]);
+        let whole = FaceRect {
+            face: 0,
+            x0: 0,
+            y0: 0,
+            x1: self.size,
+            y1: self.size,
+        };
+        let push = self.rect_push(&whole);
         self.hemispheres.dispatch(ctx, cmd, 0, &push, [32, 1, 1]);
         gpu::compute_barrier(ctx, cmd);
         for r in rects {
             self.fill
                 .dispatch(ctx, cmd, r.face as usize, &self.rect_push(r), r.threads());
-        }
-    }
-
-    /// Level 0 of `faces` of `env` from sampled to written by the fill.
-    fn record_env_write_barriers(
-        &self,
-        ctx: &Context,
-        cmd: vk::CommandBuffer,
-        env: &Environment,
-        faces: Faces,
-    ) {
-        for f in 0..6 {
-            if faces.0 & (1 << f) != 0 {
-                let range = face_range(&env.cube, f);
-                gpu::image_barrier(
-                    ctx,
-                    cmd,
-                    env.cube.handle,
-                    range,
-                    state::SAMPLED,
-                    state::COMPUTE_WRITE,
-                );
-            }
         }
     }
 }
@@ -694,14 +695,8 @@ pub fn record_capture(
     // changes the accumulation (the pull pyramid's base: (L, 1) seen, (0, 0) not; and the seen
     // radiance; capture_project.comp).
     let touched = Faces(pending.rects.iter().fold(0, |m, r| m | (1 << r.face)));
-    for f in 0..6 {
-        if touched.0 & (1 << f) != 0 {
-            let range = face_range(&capture.coverage.cube, f);
-            let cube = capture.coverage.cube.handle;
-            gpu::image_barrier(ctx, cmd, cube, range, state::SAMPLED, state::COMPUTE_WRITE);
-        }
-    }
-    capture.record_env_write_barriers(ctx, cmd, env, touched);
+    face_write_barriers(ctx, cmd, &capture.coverage.cube, touched);
+    face_write_barriers(ctx, cmd, &env.cube, touched);
     for r in &pending.rects {
         let push = ProjectPush {
             face: r.face,
@@ -732,7 +727,7 @@ pub fn record_capture(
     environment::record_mip_update_rects(ctx, cmd, &capture.coverage, &pending.rects);
     // One band of an unfinished face in turn (fill.rs); the projection wrote the seen texels.
     let plan = capture.fill_plan();
-    capture.record_env_write_barriers(ctx, cmd, env, Faces(plan.faces.0 & !touched.0));
+    face_write_barriers(ctx, cmd, &env.cube, Faces(plan.faces.0 & !touched.0));
     capture.record_fill(ctx, cmd, &plan.rects);
     Faces(plan.faces.0 | touched.0)
 }

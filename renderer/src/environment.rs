@@ -7,7 +7,7 @@ use crate::envmap::Equirect;
 use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel};
 use crate::shaders::{self, config};
 use crate::{directions, envmap};
-use anyhow::{bail, Context as _, Result};
+use anyhow::{bail, Result};
 use ash::vk;
 
 pub const CUBE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
@@ -281,12 +281,7 @@ fn mapped_buffer(
         "equirect texels",
     )?;
     let mut buffer = gpu::guard(ctx, buffer);
-    let mapped = buffer
-        .allocation
-        .as_mut()
-        .and_then(|a| a.mapped_slice_mut())
-        .context("the equirect buffer is not host visible")?;
-    Ok(fill(mapped).then(|| buffer.keep()))
+    Ok(fill(gpu::mapped_bytes_mut(&mut buffer)?).then(|| buffer.keep()))
 }
 
 impl Destroy for EquirectGpu {

@@ -151,31 +151,12 @@ pub fn downsample_equirect(e: &Equirect, factor: usize) -> Equirect {
         e.width,
         e.height
     );
-    use rayon::prelude::*;
-    let (w, h) = (e.width / factor, e.height / factor);
-    let texels: Vec<[f32; 3]> = (0..h)
-        .into_par_iter()
-        .flat_map_iter(|row| {
-            (0..w).map(move |col| {
-                let mut sum = DVec3::ZERO;
-                let mut omega_sum = 0.0;
-                for r in row * factor..(row + 1) * factor {
-                    let omega = directions::equirect_texel_solid_angle(e.width, e.height, r);
-                    for c in col * factor..(col + 1) * factor {
-                        sum += DVec3::from(e.texel(r, c).map(f64::from)) * omega;
-                        omega_sum += omega;
-                    }
-                }
-                (sum / omega_sum).as_vec3().into()
-            })
-        })
-        .collect();
-    Equirect {
-        width: w,
-        height: h,
-        texels,
-        name: format!("{} (downsampled {factor}x)", e.name),
+    // The same sums as a map reduced while it is decoded (`EquirectFile::decode`).
+    let mut sink = decode::Sink::new(e.width, e.height, factor);
+    for (i, t) in e.texels.iter().enumerate() {
+        sink.add(i / e.width, i % e.width, *t);
     }
+    sink.finish(format!("{} (downsampled {factor}x)", e.name))
 }
 
 /// Calls `f(direction, exact solid angle, radiance)` for every texel of `e`, row by row.

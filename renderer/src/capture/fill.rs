@@ -85,7 +85,7 @@ pub fn record_full_fill(
 ) -> Faces {
     let faces = Faces(!capture.complete_faces().0 & 0x3f);
     if !faces.is_empty() {
-        capture.record_env_write_barriers(ctx, cmd, env, faces);
+        super::face_write_barriers(ctx, cmd, &env.cube, faces);
         capture.record_fill(ctx, cmd, &capture.whole_faces(faces).rects);
     }
     faces

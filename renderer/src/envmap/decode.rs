@@ -30,6 +30,8 @@ pub struct EquirectFile<'a> {
     pub format: MapFormat,
     pub width: usize,
     pub height: usize,
+    /// EXR: where the data window starts in the display window (pixels are placed by it).
+    exr_offset: (i64, i64),
     data: Data<'a>,
 }
 
@@ -63,6 +65,7 @@ impl<'a> EquirectFile<'a> {
             format,
             width: 0,
             height: 0,
+            exr_offset: (0, 0),
             data,
         };
         let reader = file.reader()?;
@@ -75,8 +78,10 @@ impl<'a> EquirectFile<'a> {
                 let meta = exr::meta::MetaData::read_from_buffered(reader, false)
                     .map_err(|e| file.exr_error(e))?;
                 let header = rgb_header(&meta.headers).ok_or_else(|| file.no_rgb())?;
-                let size = header.shared_attributes.display_window.size;
-                (size.width(), size.height())
+                let display = header.shared_attributes.display_window;
+                let offset = header.own_attributes.layer_position - display.position;
+                file.exr_offset = (i64::from(offset.x()), i64::from(offset.y()));
+                (display.size.width(), display.size.height())
             }
         };
         if file.width != 2 * file.height {
@@ -91,9 +96,9 @@ impl<'a> EquirectFile<'a> {
     }
 
     /// The map reduced `factor`× in both dimensions while it is decoded (1: as it is). Each output
-    /// texel is the solid-angle-weighted mean of its source block, the same sums in the same order
-    /// as [`super::downsample_equirect`] of the whole map (so the same texels, for RGBE bit for
-    /// bit). Negative values are clamped to 0 and NaN or ±Inf texels are an error (module docs of
+    /// texel is the solid-angle-weighted mean of its source block, summed as
+    /// [`super::downsample_equirect`] of the whole map sums it (the same texels, for RGBE bit for
+    /// bit: its scanlines arrive in order). Negative values are clamped to 0 and NaN or ±Inf texels are an error (module docs of
     /// `envmap`).
     pub fn decode(&self, factor: usize) -> Result<Equirect> {
         if factor == 0 || !self.width.is_multiple_of(factor) || !self.height.is_multiple_of(factor)
@@ -113,7 +118,7 @@ impl<'a> EquirectFile<'a> {
                 for y in 0..self.height {
                     r.read_row(&mut row, &self.name)?;
                     for (x, t) in row.iter().enumerate() {
-                        sink.add(y, x, *t);
+                        sink.add_decoded(y, x, *t);
                     }
                 }
                 sink
@@ -139,22 +144,16 @@ impl<'a> EquirectFile<'a> {
         use exr::prelude::*;
         // As `image`'s decoder: the first RGB layer, its display window (pixels of the data
         // window outside it dropped, display pixels it does not cover black), alpha ignored.
-        let meta = exr::meta::MetaData::read_from_buffered(self.reader()?, false)
-            .map_err(|e| self.exr_error(e))?;
-        let header = rgb_header(&meta.headers).ok_or_else(|| self.no_rgb())?;
-        let display = header.shared_attributes.display_window;
-        let offset = header.own_attributes.layer_position - display.position;
-        let (w, h) = (self.width, self.height);
+        let (w, h, (dx, dy)) = (self.width, self.height, self.exr_offset);
         let image = read()
             .no_deep_data()
             .largest_resolution_level()
             .rgba_channels(
                 move |_, _| Sink::new(w, h, factor),
                 move |sink: &mut Sink, at: Vec2<usize>, (r, g, b, _a): (f32, f32, f32, f32)| {
-                    let x = at.x() as i64 + i64::from(offset.x());
-                    let y = at.y() as i64 + i64::from(offset.y());
+                    let (x, y) = (at.x() as i64 + dx, at.y() as i64 + dy);
                     if (0..w as i64).contains(&x) && (0..h as i64).contains(&y) {
-                        sink.add(y as usize, x as usize, [r, g, b]);
+                        sink.add_decoded(y as usize, x as usize, [r, g, b]);
                     }
                 },
             )
@@ -228,20 +227,22 @@ fn rgb_header(headers: &[exr::meta::header::Header]) -> Option<&exr::meta::heade
     })
 }
 
-/// Where decoded texels go: the map itself (factor 1), or float64 sums of radiance × solid angle
-/// per output texel.
-struct Sink {
+/// Where texels go: the map itself (factor 1), or float64 sums of radiance × solid angle per
+/// output texel, added source texel by source texel in row-major order (the decoders and
+/// [`super::downsample_equirect`] both reduce through it).
+pub(super) struct Sink {
     width: usize,
     factor: usize,
     texels: Vec<[f32; 3]>,
     sums: Vec<[f64; 3]>,
     /// Exact solid angle of a texel of each source row.
     omegas: Vec<f64>,
+    /// Decoded texels refused for holding NaN or ±Inf (`add_decoded`).
     non_finite: usize,
 }
 
 impl Sink {
-    fn new(width: usize, height: usize, factor: usize) -> Sink {
+    pub(super) fn new(width: usize, height: usize, factor: usize) -> Sink {
         let out = (width / factor) * (height / factor);
         let (texels, sums) = if factor == 1 {
             (vec![[0.0; 3]; out], Vec::new())
@@ -260,12 +261,16 @@ impl Sink {
         }
     }
 
-    fn add(&mut self, row: usize, col: usize, t: [f32; 3]) {
+    /// A texel from a file: NaN or ±Inf counted and left out, negative values clamped to 0.
+    fn add_decoded(&mut self, row: usize, col: usize, t: [f32; 3]) {
         if !t.iter().all(|c| c.is_finite()) {
             self.non_finite += 1;
             return;
         }
-        let t = t.map(|c| c.max(0.0));
+        self.add(row, col, t.map(|c| c.max(0.0)));
+    }
+
+    pub(super) fn add(&mut self, row: usize, col: usize, t: [f32; 3]) {
         let k = self.factor;
         if k == 1 {
             self.texels[row * self.width + col] = t;
@@ -278,7 +283,7 @@ impl Sink {
         }
     }
 
-    fn finish(self, name: String) -> Equirect {
+    pub(super) fn finish(self, name: String) -> Equirect {
         let (k, width, height) = (self.factor, self.width / self.factor, self.omegas.len());
         if k == 1 {
             return Equirect {
@@ -288,7 +293,7 @@ impl Sink {
                 name,
             };
         }
-        // The block's solid angle summed texel by texel, as downsample_equirect does.
+        // The block's solid angle summed texel by texel.
         let band_omega: Vec<f64> = self
             .omegas
             .chunks_exact(k)

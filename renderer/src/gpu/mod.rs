@@ -118,13 +118,17 @@ pub fn write_buffer<T: bytemuck::Pod>(buffer: &mut Buffer, data: &[T]) -> Result
     if bytes as u64 > buffer.size {
         bail!("write of {bytes} bytes into a buffer of {}", buffer.size);
     }
-    let mapped = buffer
+    mapped_bytes_mut(buffer)?[..bytes].copy_from_slice(src);
+    Ok(())
+}
+
+/// The mapping of a host-visible buffer, to write into in place.
+pub fn mapped_bytes_mut(buffer: &mut Buffer) -> Result<&mut [u8]> {
+    buffer
         .allocation
         .as_mut()
         .and_then(|a| a.mapped_slice_mut())
-        .context("buffer is not host visible")?;
-    mapped[..bytes].copy_from_slice(src);
-    Ok(())
+        .context("buffer is not host visible")
 }
 
 /// Reads a host-visible buffer back as `T`s.
