@@ -1,8 +1,13 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Capture stage, step 1: the camera frame's raw planes (uploaded as they came, no CPU conversion)
-// -> exposure-normalised linear radiance, one texel per pixel (yuv.glsl). The projection step then
-// samples this image; the forward pass can show it as the AR background.
+// -> exposure-normalised linear radiance, one texel per pixel (yuv.glsl). The forward pass can
+// show it as the AR background. The same pass writes it reduced 2x and 4x (each texel the mean of
+// the 2x2 / 4x4 pixels it covers), for the projection to sample where a cube texel covers many
+// pixels (capture_project.comp), when the frame has that many (capture.rs `needs_reductions`;
+// pc.block 4, else 1: the frame alone, one invocation per pixel). One invocation decodes a 4x4
+// block: the reductions need no workgroup barrier (a barrier per block made this pass 2x slower
+// on lavapipe).
 #define CAPTURE_PARAMS_BINDING 0
 #define CAPTURE_FRAME_BINDING 1
 #include "camera.glsl"
@@ -10,9 +15,51 @@
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(set = 0, binding = 2, rgba32f) uniform writeonly image2D decoded;
+layout(set = 0, binding = 3, rgba32f) uniform writeonly image2D half_size;
+layout(set = 0, binding = 4, rgba32f) uniform writeonly image2D quarter_size;
+
+// Texels in decode_pixel's states (1 valid, 2 saturated, 0 unusable), summed: rgb of the usable
+// ones, how many lie inside the frame, and the state of the sum (unusable if any inside is: the
+// projection drops a sample that touches an unusable pixel; saturated if any is: a lower bound).
+struct Sum { vec3 rgb; float inside; float state; };
+
+void add(inout Sum s, vec4 texel) {
+    s.inside += 1.0;
+    s.rgb += texel.rgb;
+    if (texel.w == 0.0) s.state = 0.0;
+    else if (texel.w > 1.5 && s.state != 0.0) s.state = 2.0;
+}
+
+vec4 mean(Sum s) {
+    return s.state == 0.0 ? vec4(0.0) : vec4(s.rgb / s.inside, s.state);
+}
+
+layout(push_constant) uniform Push { uint block; } pc;
 
 void main() {
-    uvec2 p = gl_GlobalInvocationID.xy;
-    if (p.x >= capture.size.x || p.y >= capture.size.y) return;
-    imageStore(decoded, ivec2(p), decode_pixel(p.x, p.y));
+    uvec2 block = gl_GlobalInvocationID.xy;
+    uvec2 size = capture.size.xy;
+    if (pc.block == 1u) {
+        if (block.x < size.x && block.y < size.y)
+            imageStore(decoded, ivec2(block), decode_pixel(block.x, block.y));
+        return;
+    }
+    if (block.x * 4u >= size.x || block.y * 4u >= size.y) return;
+    Sum quarter = Sum(vec3(0.0), 0.0, 1.0);
+    for (uint h = 0u; h < 4u; ++h) {
+        uvec2 hp = 2u * block + uvec2(h & 1u, h >> 1u);
+        if (hp.x * 2u >= size.x || hp.y * 2u >= size.y) continue;
+        Sum half_sum = Sum(vec3(0.0), 0.0, 1.0);
+        for (uint k = 0u; k < 4u; ++k) {
+            uvec2 p = 2u * hp + uvec2(k & 1u, k >> 1u);
+            if (p.x >= size.x || p.y >= size.y) continue;
+            vec4 value = decode_pixel(p.x, p.y);
+            imageStore(decoded, ivec2(p), value);
+            add(half_sum, value);
+        }
+        vec4 m = mean(half_sum);
+        imageStore(half_size, ivec2(hp), m);
+        add(quarter, m);
+    }
+    imageStore(quarter_size, ivec2(block), mean(quarter));
 }

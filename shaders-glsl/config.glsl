@@ -7,6 +7,7 @@
 #define LIGHT_RESIDUAL_SIZE 16u // face size of the lights' residual (dominant_lights.comp's blocks)
 #define LIGHT_SOURCE_SIZE 256u // the largest level the lights are extracted from
 #define GROUND_ALBEDO 0.3 // capture fill: the ground of a hemisphere not yet seen (0.2/0.3/0.4 measured: 0.3 best on 6 maps)
+#define CAPTURE_LEVEL_PIXELS 4.0 // capture: a texel samples the frame reduced 2x / 4x from 8 / 16 pixels across it (capture_project.comp)
 #define GLOSSY_TAPS 32u // taps per texel of the fitted glossy filter (glossy_taps.comp)
 #define GLOSSY_STEPS 10u // fitted glossy levels after the first, up to roughness 1 (glossy.glsl)
 #define GLOSSY_FIRST_ROUGHNESS 0.2 // roughness of the first fitted glossy level after the mirror

@@ -138,25 +138,35 @@ pub struct FrameReport {
     pub non_finite_pixels: usize,
 }
 
+impl FrameReport {
+    /// The faces the rectangles lie on.
+    pub fn faces(&self) -> Faces {
+        Faces(self.rects.iter().fold(0, |m, r| m | (1 << r.face)))
+    }
+}
+
 struct Pending {
     rects: Vec<FaceRect>,
     width: u32,
     height: u32,
-    taps: u32,
+    /// Whether the projection may sample the frame's reductions (the decode writes them then).
+    reduce: bool,
 }
 
-/// Sub-samples per side of a cube texel for a frame: about half the frame pixels across one texel
-/// at a face's centre (90° / size against the frame's horizontal pixel angle), 1..=8. Each
-/// sub-sample is bilinear, two pixels wide, so sub-samples two pixels apart leave no pixel of the
-/// footprint out. Measured on the 39-frame virtual-phone sweep (tests/tests/capture.rs, 160×120
-/// into 32²), luminance relative RMS / median / p90: one pixel apart 0.0258 / 0.0027 / 0.0186, 1.5
-/// apart 0.0252 / 0.0025 / 0.0171, two 0.0245 / 0.0026 / 0.0165, three 0.0282 / 0.0036 / 0.0209;
-/// at 640×480 into 256² faces two apart is 4 sub-samples a texel instead of 16.
-pub fn texel_taps(camera: &FrameCamera, size: u32) -> u32 {
-    let pixel =
-        (0.5 * camera.width as f64 / camera.intrinsics.fx).atan() * 2.0 / camera.width as f64;
-    let texel = std::f64::consts::FRAC_PI_2 / size as f64;
-    ((texel / pixel / 2.0).ceil() as u32).clamp(1, 8)
+/// Whether a texel of `size`² faces can have `2 × CAPTURE_LEVEL_PIXELS` of the frame's pixels
+/// across it (capture_project.comp then samples the 2x reduction): the largest texel (at a face's
+/// centre, 90° / size) where the frame's pixels are densest (its corners: the pinhole's pixels
+/// subtend cos²θ of the centre's angle), with a quarter to spare for the lens' distortion. Below,
+/// the decode writes the frame alone: the reductions were a quarter more of the decode's writes
+/// for no texel (640×480 frames).
+fn needs_reductions(camera: &FrameCamera, size: u32) -> bool {
+    let i = &camera.intrinsics;
+    let corner = ((0.5 * camera.width as f64 / i.fx).powi(2)
+        + (0.5 * camera.height as f64 / i.fy).powi(2))
+    .sqrt();
+    let density = i.fx * (1.0 + corner * corner); // pixels per radian at the corner: f / cos²θ
+    let across = density * std::f64::consts::FRAC_PI_2 / size as f64;
+    1.25 * across >= 2.0 * f64::from(shaders::config::CAPTURE_LEVEL_PIXELS)
 }
 
 /// The capture stage's GPU state: the accumulation cube (mean radiance and weight per texel), the
@@ -166,14 +176,14 @@ pub struct Capture {
     pub settings: CaptureSettings,
     params: Buffer,
     frame: Buffer,
-    decoded: Image,
+    images: FrameImages,
     accum: Image,
     accum_view: vk::ImageView,
     pub coverage: Environment,
     coverage_face_views: Vec<vk::ImageView>,
     env_face_views: Vec<vk::ImageView>,
     counters: Buffer,
-    decode: Kernel,
+    decode: Kernel<u32>,
     project: Kernel<ProjectPush>,
     /// One set per face.
     fill: Pass<RectPush>,
@@ -203,7 +213,8 @@ struct ProjectPush {
     x1: u32,
     y1: u32,
     size: u32,
-    taps: u32,
+    /// The coarsest level of the decoded frame written this frame (0, or 2 with the reductions).
+    max_level: u32,
 }
 
 /// `capture_fill.comp`: a rectangle [x0, x1) × [y0, y1) of one face of `size`² texels, pulled
@@ -265,6 +276,43 @@ fn face_range(image: &Image, face: u32) -> vk::ImageSubresourceRange {
 
 const DECODED_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
+/// The decoded frame (width × height) and its 2x and 4x reductions (sizes rounded up), which
+/// capture_decode.comp writes and the projection samples where a cube texel covers many pixels.
+struct FrameImages {
+    decoded: Image,
+    reduced: [Image; 2],
+}
+
+impl FrameImages {
+    fn new(ctx: &Context, width: u32, height: u32) -> Result<FrameImages> {
+        let usage = vk::ImageUsageFlags::STORAGE
+            | vk::ImageUsageFlags::SAMPLED
+            | vk::ImageUsageFlags::TRANSFER_SRC;
+        let image = |name, k: u32| {
+            let (w, h) = (width.div_ceil(1 << k), height.div_ceil(1 << k));
+            gpu::create_image(ctx, &ImageDesc::new_2d(name, DECODED_FORMAT, w, h, usage))
+        };
+        let decoded = gpu::guard(ctx, image("decoded frame", 0)?);
+        let half = gpu::guard(ctx, image("decoded frame, 2x reduced", 1)?);
+        let quarter = image("decoded frame, 4x reduced", 2)?;
+        Ok(FrameImages {
+            decoded: decoded.keep(),
+            reduced: [half.keep(), quarter],
+        })
+    }
+
+    fn all(&self) -> [&Image; 3] {
+        [&self.decoded, &self.reduced[0], &self.reduced[1]]
+    }
+}
+
+impl Destroy for FrameImages {
+    unsafe fn destroy(self, ctx: &Context) {
+        self.reduced.destroy(ctx);
+        self.decoded.destroy(ctx);
+    }
+}
+
 /// Storage images that compute shaders both read and write (GENERAL).
 const GENERAL_RW: (vk::ImageLayout, vk::PipelineStageFlags, vk::AccessFlags) = (
     vk::ImageLayout::GENERAL,
@@ -283,7 +331,7 @@ impl Destroy for Capture {
         self.coverage.destroy(ctx);
         self.accum_view.destroy(ctx);
         self.accum.destroy(ctx);
-        self.decoded.destroy(ctx);
+        self.images.destroy(ctx);
         self.frame.destroy(ctx);
         self.params.destroy(ctx);
         self.fill.destroy(ctx);
@@ -325,19 +373,7 @@ impl Capture {
             "camera frame",
         )?;
         let frame = gpu::guard(ctx, frame);
-        let decoded = gpu::create_image(
-            ctx,
-            &ImageDesc::new_2d(
-                "decoded frame",
-                DECODED_FORMAT,
-                1,
-                1,
-                vk::ImageUsageFlags::STORAGE
-                    | vk::ImageUsageFlags::SAMPLED
-                    | vk::ImageUsageFlags::TRANSFER_SRC,
-            ),
-        )?;
-        let decoded = gpu::guard(ctx, decoded);
+        let images = gpu::guard(ctx, FrameImages::new(ctx, 1, 1)?);
         let accum = gpu::create_image(
             ctx,
             &ImageDesc::new_cube(
@@ -396,7 +432,7 @@ impl Capture {
             coverage: coverage.keep(),
             accum_view: accum_view.keep(),
             accum: accum.keep(),
-            decoded: decoded.keep(),
+            images: images.keep(),
             frame: frame.keep(),
             params: params.keep(),
             fill: fill.keep(),
@@ -438,7 +474,7 @@ impl Capture {
     /// alpha = 1 valid, 2 saturated, 0 unusable), SHADER_READ_ONLY_OPTIMAL after the capture pass
     /// (the forward pass can show it as the AR background). Replaced when the frame size changes.
     pub fn decoded(&self) -> &Image {
-        &self.decoded
+        &self.images.decoded
     }
 
     /// Which texels have been seen (face-major, rows top to bottom), read from the accumulation
@@ -451,7 +487,14 @@ impl Capture {
     /// Reads the decoded frame back (RGBA per pixel, rows top to bottom) after a `record_capture`
     /// run has completed. For tests; waits for the GPU.
     pub fn read_decoded(&self, ctx: &Context) -> Result<Vec<[f32; 4]>> {
-        gpu::read_image_level(ctx, &self.decoded, 0, 1, state::SAMPLED)
+        gpu::read_image_level(ctx, &self.images.decoded, 0, 1, state::SAMPLED)
+    }
+
+    /// Reads the decoded frame's 2x (`level` 1) or 4x (2) reduction back, as `read_decoded`
+    /// (sizes rounded up; alpha as there).
+    pub fn read_reduced(&self, ctx: &Context, level: usize) -> Result<Vec<[f32; 4]>> {
+        let image = &self.images.reduced[level - 1];
+        gpu::read_image_level(ctx, image, 0, 1, GENERAL_RW)
     }
 
     /// Counts the decoded images made (one per frame size): a forward pass that binds `decoded`
@@ -550,25 +593,14 @@ impl Capture {
             bytes[o..o + *len as usize].copy_from_slice(&planes[k][..*len as usize]);
         }
         gpu::write_buffer(&mut self.frame, &bytes)?;
-        if self.decoded.extent
+        if self.images.decoded.extent
             != (vk::Extent2D {
                 width: desc.width,
                 height: desc.height,
             })
         {
-            let image = gpu::create_image(
-                ctx,
-                &ImageDesc::new_2d(
-                    "decoded frame",
-                    DECODED_FORMAT,
-                    desc.width,
-                    desc.height,
-                    vk::ImageUsageFlags::STORAGE
-                        | vk::ImageUsageFlags::SAMPLED
-                        | vk::ImageUsageFlags::TRANSFER_SRC,
-                ),
-            )?;
-            let old = std::mem::replace(&mut self.decoded, image);
+            let images = FrameImages::new(ctx, desc.width, desc.height)?;
+            let old = std::mem::replace(&mut self.images, images);
             gpu::destroy(ctx, old);
             self.drop_frame_sets(ctx);
             self.decoded_generation += 1;
@@ -583,7 +615,9 @@ impl Capture {
                     &[
                         Bind::UniformBuffer(self.params.handle),
                         Bind::StorageBuffer(self.frame.handle),
-                        Bind::StorageImage(self.decoded.view),
+                        Bind::StorageImage(self.images.decoded.view),
+                        Bind::StorageImage(self.images.reduced[0].view),
+                        Bind::StorageImage(self.images.reduced[1].view),
                     ],
                 )?,
             );
@@ -593,12 +627,14 @@ impl Capture {
                     ctx,
                     &[
                         Bind::UniformBuffer(self.params.handle),
-                        Bind::StorageImage(self.decoded.view),
+                        Bind::StorageImage(self.images.decoded.view),
                         Bind::StorageImage(self.accum_view),
                         Bind::StorageBuffer(self.counters.handle),
                         Bind::StorageBuffer(self.coverage.solid_angles.handle),
                         Bind::StorageImage(self.coverage_face_views[f]),
                         Bind::StorageImage(self.env_face_views[f]),
+                        Bind::StorageImage(self.images.reduced[0].view),
+                        Bind::StorageImage(self.images.reduced[1].view),
                     ],
                 )?);
             }
@@ -611,7 +647,7 @@ impl Capture {
             rects: rects.clone(),
             width: desc.width,
             height: desc.height,
-            taps: texel_taps(camera, self.size),
+            reduce: needs_reductions(camera, self.size),
         });
         Ok(FrameReport {
             rects,
@@ -655,6 +691,23 @@ impl Capture {
     }
 }
 
+/// Each face's bounding box of `rects`, in face order.
+fn face_bounds(rects: &[FaceRect]) -> Vec<FaceRect> {
+    let mut bounds: Vec<FaceRect> = Vec::new();
+    for face in 0..6 {
+        for r in rects.iter().filter(|r| r.face == face) {
+            match bounds.last_mut() {
+                Some(b) if b.face == face => {
+                    (b.x0, b.y0) = (b.x0.min(r.x0), b.y0.min(r.y0));
+                    (b.x1, b.y1) = (b.x1.max(r.x1), b.y1.max(r.y1));
+                }
+                _ => bounds.push(*r),
+            }
+        }
+    }
+    bounds
+}
+
 /// Records the capture of the submitted frame into `env` (the one `capture` was created with):
 /// decode, projection over the frame's face rectangles, the coverage pyramid of the faces it
 /// touched, and the push-pull fill of level 0 (`fill.rs`: one band of an unfinished face in turn;
@@ -676,19 +729,20 @@ pub fn record_capture(
         return Faces::NONE;
     };
     let (decode_set, project_sets) = (sets[0], &sets[1..]);
-    let range = gpu::full_range(&capture.decoded);
-    gpu::image_barrier(
-        ctx,
-        cmd,
-        capture.decoded.handle,
-        range,
-        state::UNDEFINED,
-        GENERAL_RW,
-    );
-    let frame_size = [pending.width, pending.height, 1];
+    for image in capture.images.all() {
+        let range = gpu::full_range(image);
+        gpu::image_barrier(ctx, cmd, image.handle, range, state::UNDEFINED, GENERAL_RW);
+    }
+    // One invocation per pixel, or per 4x4 block with the reductions (capture_decode.comp).
+    let block = if pending.reduce { 4 } else { 1 };
+    let frame_size = [
+        pending.width.div_ceil(block),
+        pending.height.div_ceil(block),
+        1,
+    ];
     capture
         .decode
-        .dispatch(ctx, cmd, decode_set, &(), frame_size);
+        .dispatch(ctx, cmd, decode_set, &block, frame_size);
     // The decoded frame, and the previous frame's accumulation writes, before the projection.
     gpu::compute_barrier(ctx, cmd);
     // The projection also writes the coverage cube's and the environment's level 0 where it
@@ -705,26 +759,23 @@ pub fn record_capture(
             x1: r.x1,
             y1: r.y1,
             size: capture.size,
-            taps: pending.taps,
+            max_level: if pending.reduce { 2 } else { 0 },
         };
         let set = project_sets[r.face as usize];
         capture.project.dispatch(ctx, cmd, set, &push, r.threads());
     }
     capture.counters_pending = true;
     // The decoded frame stays readable for the forward pass (the AR background).
-    gpu::image_barrier(
-        ctx,
-        cmd,
-        capture.decoded.handle,
-        range,
-        GENERAL_RW,
-        state::SAMPLED,
-    );
+    let decoded = &capture.images.decoded;
+    let range = gpu::full_range(decoded);
+    gpu::image_barrier(ctx, cmd, decoded.handle, range, GENERAL_RW, state::SAMPLED);
     if touched.is_empty() {
         return Faces::NONE;
     }
     gpu::compute_barrier(ctx, cmd);
-    environment::record_mip_update_rects(ctx, cmd, &capture.coverage, &pending.rects);
+    // Per face one region: the bands' footprints would overlap at the coarse levels.
+    let bounds = face_bounds(&pending.rects);
+    environment::record_mip_update_rects(ctx, cmd, &capture.coverage, &bounds);
     // One band of an unfinished face in turn (fill.rs); the projection wrote the seen texels.
     let plan = capture.fill_plan();
     face_write_barriers(ctx, cmd, &env.cube, Faces(plan.faces.0 & !touched.0));

@@ -369,6 +369,10 @@ impl Faces {
         self.0 & 0x3f == 0
     }
 
+    pub fn count(self) -> u32 {
+        (self.0 & 0x3f).count_ones()
+    }
+
     /// Runs of consecutive faces as (first face, count): one barrier and one dispatch each.
     pub fn runs(self) -> Vec<(u32, u32)> {
         let mut runs: Vec<(u32, u32)> = Vec::new();

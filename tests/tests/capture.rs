@@ -96,14 +96,17 @@ fn projection_matches_float64() {
     });
 }
 
-/// Submits one frame and runs the capture into a fresh 16² cube; returns the decoded frame.
+/// Submits one frame and runs the capture into a fresh `size`² cube; returns the decoded frame and
+/// its 2x and 4x reductions (written when the cube's texels span enough of the frame's pixels: at
+/// 8² for the test frames, not at 64²).
 fn decode_on_gpu(
     ctx: &Context,
     desc: &FrameDesc,
     planes: &[&[u8]],
     cam: &FrameCamera,
-) -> anyhow::Result<Vec<[f32; 4]>> {
-    let env = Environment::new(ctx, 16)?;
+    size: u32,
+) -> anyhow::Result<[Vec<[f32; 4]>; 3]> {
+    let env = Environment::new(ctx, size)?;
     let mut cap = Capture::new(ctx, &env, CaptureSettings::default())?;
     let result = (|| {
         cap.submit_frame(ctx, "test frame", desc, planes, cam)?;
@@ -112,7 +115,11 @@ fn decode_on_gpu(
             environment::record_mip_update(ctx, cmd, &env, changed);
             Ok(())
         })?;
-        cap.read_decoded(ctx)
+        Ok([
+            cap.read_decoded(ctx)?,
+            cap.read_reduced(ctx, 1)?,
+            cap.read_reduced(ctx, 2)?,
+        ])
     })();
     renderer::gpu::destroy(ctx, cap);
     renderer::gpu::destroy(ctx, env);
@@ -141,44 +148,108 @@ fn yuv_layouts_decode_like_the_cpu() {
         f_number: 3.3,
     };
     cam.white_balance = [1.1, 1.0, 0.9];
-    for format in [
+    // An RGBA32F frame too, with non-finite pixels (unusable) among finite ones.
+    let float_bytes: Vec<u8> = rgb
+        .iter()
+        .enumerate()
+        .flat_map(|(i, c)| {
+            let v = |k: usize| f32::from(c[k]) / 255.0;
+            let r = if i % 53 == 7 { f32::NAN } else { v(0) };
+            [r, v(1), v(2), 1.0].into_iter().flat_map(f32::to_le_bytes)
+        })
+        .collect();
+    type Frame = (String, FrameDesc, Vec<u8>, Vec<std::ops::Range<usize>>);
+    let mut frames: Vec<Frame> = [
         PhoneFormat::I420 { padding: 13 },
         PhoneFormat::Nv12 { padding: 6 },
         PhoneFormat::Nv21 { padding: 64 },
         PhoneFormat::Rgba8,
-    ] {
+    ]
+    .into_iter()
+    .map(|format| {
         let (desc, bytes, ranges) = virtual_phone::encode(&rgb, w, h, format);
+        (format!("{format:?}"), desc, bytes, ranges)
+    })
+    .collect();
+    let float_len = float_bytes.len();
+    frames.push((
+        "RGBA32F".into(),
+        FrameDesc::rgba_f32(w, h),
+        float_bytes,
+        std::iter::once(0..float_len).collect(),
+    ));
+    for (format, desc, bytes, ranges) in &frames {
         let planes: Vec<&[u8]> = ranges.iter().map(|r| &bytes[r.clone()]).collect();
-        let gpu = with_gpu(|ctx| decode_on_gpu(ctx, &desc, &planes, &cam));
+        let [gpu, half, quarter] = with_gpu(|ctx| decode_on_gpu(ctx, desc, &planes, &cam, 8));
+        // Without the reductions the decode runs one invocation per pixel: the same frame.
+        let [alone, _, _] = with_gpu(|ctx| decode_on_gpu(ctx, desc, &planes, &cam, 64));
+        assert!(
+            alone == gpu,
+            "{format}: the decode differs without the reductions"
+        );
         let mut worst = 0.0f64;
+        let mut cpu_pixels = Vec::new();
         for y in 0..h {
             for x in 0..w {
-                let (cpu, state) = capture::decode_pixel(&desc, &planes, &cam, &settings, x, y);
+                let (cpu, state) = capture::decode_pixel(desc, &planes, &cam, &settings, x, y);
+                cpu_pixels.push([cpu[0], cpu[1], cpu[2], f64::from(state)]);
                 let g = gpu[(y * w + x) as usize];
-                assert_eq!(g[3] as u32, state, "{format:?} pixel ({x}, {y}) state");
+                assert_eq!(g[3] as u32, state, "{format} pixel ({x}, {y}) state");
                 for c in 0..3 {
                     let rel = (f64::from(g[c]) - cpu[c]).abs() / cpu[c].abs().max(1e-3);
                     worst = worst.max(rel);
                 }
             }
         }
+        // The reductions against the same means of the CPU's pixels (states as the projection
+        // reads them: unusable if any pixel is, else saturated if any is).
+        let (half_cpu, hw, hh) = capture::reduce_decoded_2x(&cpu_pixels, w, h);
+        let (quarter_cpu, _, _) = capture::reduce_decoded_2x(&half_cpu, hw, hh);
+        let mut worst_reduced = 0.0f64;
+        for (cpu, gpu) in [(&half_cpu, &half), (&quarter_cpu, &quarter)] {
+            assert_eq!(cpu.len(), gpu.len());
+            for (i, (c, g)) in cpu.iter().zip(gpu.iter()).enumerate() {
+                assert_eq!(f64::from(g[3]), c[3], "{format} reduced texel {i} state");
+                for k in 0..3 {
+                    let rel = (f64::from(g[k]) - c[k]).abs() / c[k].abs().max(1e-3);
+                    worst_reduced = worst_reduced.max(rel);
+                }
+            }
+        }
+        let unusable = quarter_cpu.iter().filter(|c| c[3] == 0.0).count();
         println!(
-            "{format:?} ({}): worst relative difference {worst:.2e}",
+            "{format} ({}): worst relative difference {worst:.2e}, of its 2x / 4x reductions \
+             {worst_reduced:.2e} ({unusable} unusable 4x texels)",
             desc.yuv_name(&planes)
         );
         // fp32 arithmetic and the GPU's pow() (Vulkan allows a few ulp); measured 1.0e-5.
-        assert!(worst < 3e-5, "{format:?}: {worst}");
+        assert!(
+            worst < 3e-5 && worst_reduced < 3e-5,
+            "{format}: {worst} {worst_reduced}"
+        );
     }
 }
 
 #[test]
 fn virtual_phone_sweep_reconstructs_a_real_map() {
+    // Up to 6.9 frame pixels across a texel: the projection samples the frame itself.
+    sweep_reconstructs(160, 120);
+}
+
+#[test]
+fn virtual_phone_sweep_through_the_reductions() {
+    // 27.7 pixels across a texel at a face's centre, 9 at its corners: the projection samples the
+    // frame reduced 4x and 2x (capture_decode.comp), as at 1920x1080 into 128² faces.
+    sweep_reconstructs(640, 480);
+}
+
+fn sweep_reconstructs(width: u32, height: u32) {
     let courtyard = load_equirect(&shared_data().join("env/courtyard.hdr")).unwrap();
     let map = downsample_equirect(&courtyard, 2);
     let size = 32u32;
     let phone = PhoneSettings {
-        width: 160,
-        height: 120,
+        width,
+        height,
         format: PhoneFormat::Nv21 { padding: 32 },
         noise: 0.5,
         ..Default::default()
@@ -196,7 +267,7 @@ fn virtual_phone_sweep_reconstructs_a_real_map() {
                 let report =
                     cap.submit_frame(ctx, &format!("frame {i}"), &f.desc, &f.planes(), &f.camera)?;
                 worked += report.texels;
-                faces.push(report.rects.len());
+                faces.push(report.faces().count());
                 cameras.push(f.camera);
                 ctx.run_commands(|cmd| {
                     let changed = capture::record_capture(ctx, cmd, &mut cap, &env);
@@ -267,7 +338,7 @@ fn virtual_phone_sweep_reconstructs_a_real_map() {
     let rms = (sum2 / ref2).sqrt();
     let median = rel[rel.len() / 2];
     println!(
-        "{} frames 160x120 NV21 (read noise 0.5 code) into 32² faces: coverage {:.4} of the sphere \
+        "{} frames {width}x{height} NV21 (read noise 0.5 code) into 32² faces: coverage {:.4} of the sphere \
          ({:.4} of texels); on the {} texels within the sensor's range: luminance relative RMS \
          {rms:.4}, median |rel| {median:.4}, p90 {:.4}; {clipped} texels beyond it (clipped in \
          every frame); projected texels per frame {:.0} of {}; faces per frame {:?}",
@@ -389,36 +460,6 @@ fn reference_sky() -> renderer::envmap::Equirect {
         let t = d.y.max(0.0) as f32;
         [0.2 + 2.0 * t, 0.25 + 1.6 * t, 0.3 + t]
     })
-}
-
-#[test]
-fn a_frame_touches_only_the_faces_it_sees() {
-    let phone = PhoneSettings::default();
-    // Looking at the horizon towards -Z: +Z (behind) is never touched.
-    let cam = virtual_phone::phone_camera(&phone, capture::world_from_panotools(0.0, 0.0, 0.0));
-    let rects = capture::face_rects(&cam, 64);
-    let faces: Vec<u32> = rects.iter().map(|r| r.face).collect();
-    assert!(!faces.contains(&4), "{faces:?}");
-    assert!(faces.contains(&5));
-    let texels: u64 = rects.iter().map(|r| r.texels()).sum();
-    println!(
-        "65° frame at the horizon: rects {rects:?}, {texels} of {} texels",
-        6 * 64 * 64
-    );
-    assert!(texels < 2 * 64 * 64);
-    // Every texel the frame sees lies in a rectangle.
-    for face in 0..6 {
-        for j in 0..64 {
-            for i in 0..64 {
-                if cam.sees(reference::cube_texel_dir(face, 64, i, j)) {
-                    assert!(rects.iter().any(|r| r.face == face as u32
-                        && (r.x0..r.x1).contains(&(i as u32))
-                        && (r.y0..r.y1).contains(&(j as u32))));
-                }
-            }
-        }
-    }
-    let _ = IblDesc::default();
 }
 
 /// The AR background is the decoded camera frame: as it is through the desktop's identity map

@@ -48,7 +48,7 @@ fn every_stage_is_reflected() {
     );
     assert_eq!(shaders::SH_PROJECT_COMP.local_size, [64, 1, 1]);
     assert_eq!(shaders::SH_PROJECT_COMP.push_bytes, 32);
-    assert_eq!(shaders::CAPTURE_DECODE_COMP.push_bytes, 0);
+    assert_eq!(shaders::CAPTURE_DECODE_COMP.push_bytes, 4);
     assert_eq!(shaders::config::SH_GROUPS, 48);
 }
 
@@ -70,8 +70,8 @@ fn mismatches_are_errors_at_creation_and_leak_nothing() {
             msg.contains("equirect_to_cube.comp") && msg.contains("20 bytes") && msg.contains("12"),
             "{msg}"
         );
-        // No push constants at all, and a graphics stage, are refused too.
-        assert!(Kernel::<FiveWords>::new(ctx, &shaders::CAPTURE_DECODE_COMP).is_err());
+        // A missing push struct, and a graphics stage, are refused too.
+        assert!(Kernel::<()>::new(ctx, &shaders::CAPTURE_DECODE_COMP).is_err());
         let e = Kernel::<()>::new(ctx, &shaders::BACKGROUND_VERT)
             .err()
             .unwrap();

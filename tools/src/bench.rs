@@ -56,9 +56,13 @@ pub fn run(args: BenchCaptureArgs) -> Result<()> {
             .map(|(i, q)| virtual_phone::capture_frame(&eq, *q, &phone, i as u64))
             .collect();
         for size in [128u32, 256] {
-            let (cap_ms, copy_ms, texels) = measure(&ctx, &frames, size)?;
-            let ratio = cap_ms / copy_ms.max(1e-9);
-            println!("{w:>4}x{h:<5} {size:>4}²  {cap_ms:>10.2}  {copy_ms:>7.2}  {ratio:>5.1}  {texels:>12.0}");
+            let CaptureTiming {
+                capture_ms: cap_ms,
+                copy_ms,
+                ratio,
+                texels,
+            } = measure(&ctx, &frames, size)?;
+            println!("{w:>4}x{h:<5} {size:>4}²  {cap_ms:>10.2}  {copy_ms:>7.2}  {ratio:>5.2}  {texels:>12.0}");
             let _ = writeln!(
                 csv,
                 "{w},{h},{size},{cap_ms:.3},{copy_ms:.3},{ratio:.2},{texels:.0}"
@@ -96,12 +100,23 @@ struct CopyPush {
     dst_words: u32,
 }
 
-/// Median capture and copy times over the frames after two warm-ups, and texels per frame.
+/// Medians over the frames after two warm-ups.
+struct CaptureTiming {
+    capture_ms: f64,
+    copy_ms: f64,
+    /// The median of each frame's capture / copy (the two run back to back in one submission, so
+    /// the machine's drift between frames cancels; the ratio of the medians moved by ±0.2 between
+    /// runs on the 2-core machine).
+    ratio: f64,
+    /// Texels the projection ran over per frame.
+    texels: f64,
+}
+
 fn measure(
     ctx: &Context,
     frames: &[virtual_phone::PhoneFrame],
     size: u32,
-) -> Result<(f64, f64, f64)> {
+) -> Result<CaptureTiming> {
     // Freed when this returns, on every path (run_commands waits for each frame).
     let env = gpu::guard(ctx, Environment::new(ctx, size)?);
     let mut cap = gpu::guard(ctx, Capture::new(ctx, &env, CaptureSettings::default())?);
@@ -110,6 +125,7 @@ fn measure(
     let mut ts = gpu::guard(ctx, Timestamps::new(ctx, 3)?);
     {
         let (mut cap_ms, mut copy_ms, mut texels) = (Vec::new(), Vec::new(), Vec::new());
+        let mut ratios = Vec::new();
         for (i, f) in frames.iter().enumerate() {
             let planes = f.planes();
             let report =
@@ -157,10 +173,16 @@ fn measure(
             if i >= 2 {
                 cap_ms.push(t[0].1);
                 copy_ms.push(t[1].1);
+                ratios.push(t[0].1 / t[1].1.max(1e-9));
                 texels.push(report.texels as f64);
             }
         }
-        Ok((median(cap_ms), median(copy_ms), median(texels)))
+        Ok(CaptureTiming {
+            capture_ms: median(cap_ms),
+            copy_ms: median(copy_ms),
+            ratio: median(ratios),
+            texels: median(texels),
+        })
     }
 }
 
@@ -250,13 +272,11 @@ pub fn run_all(args: BenchAllArgs) -> Result<()> {
                 .enumerate()
                 .map(|(i, q)| virtual_phone::capture_frame(&eq, *q, &phone, i as u64))
                 .collect();
-            let (c, k, _) = measure(&ctx, &frames, face)?;
-            println!(
-                "  {w}x{h} into {face}²: capture {c:.2} ms, copy {k:.2} ms, ratio {:.2}",
-                c / k.max(1e-9)
-            );
-            let _ = writeln!(csv, "{w},{h},{face},{c:.3},{k:.3},{:.3}", c / k.max(1e-9));
-            points.push((f64::from(h), c / k.max(1e-9)));
+            let t = measure(&ctx, &frames, face)?;
+            let (c, k, r) = (t.capture_ms, t.copy_ms, t.ratio);
+            println!("  {w}x{h} into {face}²: capture {c:.2} ms, copy {k:.2} ms, ratio {r:.2}");
+            let _ = writeln!(csv, "{w},{h},{face},{c:.3},{k:.3},{r:.3}");
+            points.push((f64::from(h), r));
         }
         capture_series.push(Series {
             name: format!("{face}² faces"),

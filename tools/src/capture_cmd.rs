@@ -268,6 +268,18 @@ fn capture_all(
     args: &CaptureArgs,
     reference: Option<&renderer::envmap::Equirect>,
 ) -> Result<()> {
+    // The poses' exposure is the one used; where the photos' EXIF says otherwise, once.
+    let exif: Vec<(String, f64, f64)> = poses
+        .iter()
+        .filter_map(|entry| {
+            let e = crate::exif_exposure::read(&args.frames.join(&entry.file))?;
+            Some((entry.file.clone(), e.ev100(), entry.camera.exposure.ev100()))
+        })
+        .collect();
+    let source = args.poses.file_name().unwrap_or_default().to_string_lossy();
+    if let Some(line) = crate::exif_exposure::disagreement(&exif, poses.len(), &source) {
+        println!("{line}");
+    }
     let mut times = Vec::new();
     for entry in poses {
         let path = args.frames.join(&entry.file);
@@ -296,8 +308,9 @@ fn capture_all(
         let t = run.and_then(|_| ts.read(ctx))?;
         times.push(t.first().map(|x| x.1).unwrap_or(0.0));
         println!(
-            "  {} ({w}x{h}): {} face rectangle(s), {} texels projected, capture {:.2} ms",
+            "  {} ({w}x{h}): {} face(s), {} rectangle(s), {} texels projected, capture {:.2} ms",
             entry.file,
+            report.faces().count(),
             report.rects.len(),
             report.texels,
             times[times.len() - 1]

@@ -21,6 +21,7 @@ mod bench_forward;
 mod capture_cmd;
 mod eval_ibl;
 mod eval_shadows;
+mod exif_exposure;
 mod fit_cmd;
 mod fit_glossy;
 mod json;

@@ -140,7 +140,8 @@ fn session(
         capture_ms.push(times[0].1);
         update_ms.push(times[1..].iter().map(|t| t.1).sum::<f64>());
         println!(
-            "  frame {i:>3}: {} face rectangle(s), {} texels; capture {:.1} ms, lighting update {:.1} ms",
+            "  frame {i:>3}: {} face(s), {} rectangle(s), {} texels; capture {:.1} ms, lighting update {:.1} ms",
+            report.faces().count(),
             report.rects.len(),
             report.texels,
             times[0].1,

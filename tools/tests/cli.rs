@@ -218,6 +218,18 @@ fn durlach_photos_reconstruct_the_authors_stitch() {
     assert!(coverage > 80.0, "{coverage}");
     assert!(rms < 0.25, "{rms}");
     assert!((yaw + 28.0).abs() < 2.0, "{yaw}");
+    // Hugin's photometric optimiser moved 10 of the 25 exposures more than 1/3 EV from the EXIF
+    // (P1060380.JPG most: EXIF 13.41 EV, Eev 12.15): said once, the poses' exposure used.
+    assert_eq!(
+        stdout.matches("exposure: the EXIF of").count(),
+        1,
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("the EXIF of 10 of 25 frames differs by more than 1/3 EV from the Eev")
+            && stdout.contains("most P1060380.JPG: EXIF EV 13.41, Eev 12.15"),
+        "{stdout}"
+    );
     // The JSON holds the printed numbers (printed rounded).
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.with_extension("json")).unwrap())

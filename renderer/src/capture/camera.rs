@@ -257,12 +257,18 @@ impl FrameCamera {
 pub use crate::environment::FaceRect;
 
 /// Grid cells per face side of [`face_rects`].
-const RECT_GRID: u32 = 16;
+const RECT_GRID: u32 = 32;
 
-/// The part of each face a frame can touch, conservatively: the face is sampled on a 17×17 grid of
-/// directions (and the frame's border is sampled back onto the faces), every grid cell with a
-/// corner inside the frame is kept, and the kept cells' bounding box grows by one cell. Faces the
-/// frame cannot see get no rectangle and no work.
+/// How much larger than its rows' spans a band of [`face_rects`] may be.
+const BAND_SLACK: f64 = 1.15;
+
+/// The part of each face a frame can touch, conservatively, as rectangles that do not overlap: the
+/// face is sampled on a 17×17 grid of directions (and the frame's border is sampled back onto the
+/// faces), every grid cell with a corner inside the frame is kept, each row of cells takes the span
+/// of its kept cells and its neighbour rows', grown by one cell, and consecutive rows are bands
+/// while a band's rectangle is within `BAND_SLACK` of their spans. One bounding box per face was
+/// 2.1x the texels a 640×480 frame sees in 256² faces (the frame's footprint on a face is a
+/// quadrilateral, rolled with the phone). Faces the frame cannot see get no rectangle and no work.
 pub fn face_rects(camera: &FrameCamera, size: u32) -> Vec<FaceRect> {
     let g = RECT_GRID as usize;
     let mut marked = [[false; RECT_GRID as usize * RECT_GRID as usize]; 6];
@@ -303,33 +309,63 @@ pub fn face_rects(camera: &FrameCamera, size: u32) -> Vec<FaceRect> {
             marked[face][cj * g + ci] = true;
         }
     }
-    let cell = size.div_ceil(RECT_GRID);
+    let n = size as usize;
     let mut rects = Vec::new();
     for (face, cells) in marked.iter().enumerate() {
-        let (mut lo_i, mut lo_j, mut hi_i, mut hi_j) = (g, g, 0, 0);
-        for j in 0..g {
-            for i in 0..g {
-                if cells[j * g + i] {
-                    lo_i = lo_i.min(i);
-                    lo_j = lo_j.min(j);
-                    hi_i = hi_i.max(i + 1);
-                    hi_j = hi_j.max(j + 1);
+        // Each row's span of kept cells, grown by one cell sideways.
+        let span = |j: usize| {
+            let row = &cells[j * g..(j + 1) * g];
+            let lo = row.iter().position(|&c| c)?;
+            let hi = g - row.iter().rev().position(|&c| c)?;
+            Some((lo.saturating_sub(1), (hi + 1).min(g)))
+        };
+        let spans: Vec<Option<(usize, usize)>> = (0..g).map(span).collect();
+        // Each texel row takes the spans of the cell rows it overlaps and of their neighbours (one
+        // cell up and down), in texels rounded outwards (grid line k lies at texel k·size/g).
+        let rows: Vec<Option<(usize, usize)>> = (0..n)
+            .map(|y| {
+                let (j0, j1) = (y * g / n, ((y + 1) * g).div_ceil(n).min(g));
+                (j0.saturating_sub(1)..(j1 + 1).min(g))
+                    .filter_map(|k| spans[k])
+                    .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+                    .map(|(lo, hi)| (lo * n / g, (hi * n).div_ceil(g)))
+            })
+            .collect();
+        // Consecutive rows merge into one rectangle while it stays within BAND_SLACK of the rows'
+        // own area: one dispatch per band, each texel in at most one band.
+        let mut band: Option<(usize, usize, usize, usize, usize)> = None; // y0, y1, x0, x1, area
+        let mut flush = |b: (usize, usize, usize, usize, usize)| {
+            rects.push(FaceRect {
+                face: face as u32,
+                x0: b.2 as u32,
+                y0: b.0 as u32,
+                x1: b.3 as u32,
+                y1: b.1 as u32,
+            })
+        };
+        for (y, row) in rows.iter().enumerate() {
+            band = match (band, row) {
+                (None, None) => None,
+                (Some(b), None) => {
+                    flush(b);
+                    None
                 }
-            }
+                (None, Some((lo, hi))) => Some((y, y + 1, *lo, *hi, hi - lo)),
+                (Some(b), Some((lo, hi))) => {
+                    let (l, h) = (b.2.min(*lo), b.3.max(*hi));
+                    let area = b.4 + (hi - lo);
+                    if ((h - l) * (y + 1 - b.0)) as f64 <= BAND_SLACK * area as f64 {
+                        Some((b.0, y + 1, l, h, area))
+                    } else {
+                        flush(b);
+                        Some((y, y + 1, *lo, *hi, hi - lo))
+                    }
+                }
+            };
         }
-        if lo_i >= hi_i {
-            continue;
+        if let Some(b) = band {
+            flush(b);
         }
-        let grow = |lo: usize, hi: usize| (lo.saturating_sub(1), (hi + 1).min(g));
-        let (lo_i, hi_i) = grow(lo_i, hi_i);
-        let (lo_j, hi_j) = grow(lo_j, hi_j);
-        rects.push(FaceRect {
-            face: face as u32,
-            x0: (lo_i as u32 * cell).min(size),
-            y0: (lo_j as u32 * cell).min(size),
-            x1: (hi_i as u32 * cell).min(size),
-            y1: (hi_j as u32 * cell).min(size),
-        });
     }
     rects
 }

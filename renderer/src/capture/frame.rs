@@ -317,3 +317,36 @@ pub fn decode_pixel(
         if saturated { 2 } else { 1 },
     )
 }
+
+/// The float64 twin of capture_decode.comp's reductions: `texels` (w × h of (rgb, state), as
+/// [`decode_pixel`] gives them) reduced 2x, each texel the mean of the (up to) 2×2 it covers,
+/// unusable (state 0, black) if any is, else saturated (2) if any is; with its size. Applied twice
+/// it gives the 4x reduction.
+pub fn reduce_decoded_2x(texels: &[[f64; 4]], w: u32, h: u32) -> (Vec<[f64; 4]>, u32, u32) {
+    let (rw, rh) = (w.div_ceil(2), h.div_ceil(2));
+    let mut out = Vec::new();
+    for y in 0..rh {
+        for x in 0..rw {
+            let covered: Vec<[f64; 4]> = (0..4)
+                .map(|k| (2 * x + k % 2, 2 * y + k / 2))
+                .filter(|&(px, py)| px < w && py < h)
+                .map(|(px, py)| texels[(py * w + px) as usize])
+                .collect();
+            let n = covered.len() as f64;
+            let state = if covered.iter().any(|t| t[3] == 0.0) {
+                0.0
+            } else if covered.iter().any(|t| t[3] == 2.0) {
+                2.0
+            } else {
+                1.0
+            };
+            let mean = |k: usize| covered.iter().map(|t| t[k]).sum::<f64>() / n;
+            out.push(if state == 0.0 {
+                [0.0; 4]
+            } else {
+                [mean(0), mean(1), mean(2), state]
+            });
+        }
+    }
+    (out, rw, rh)
+}

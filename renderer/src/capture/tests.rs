@@ -102,3 +102,81 @@ fn projection_centre_and_distortion() {
     let s = -0.01 * r * r + 1.01;
     assert!((p.x - (320.0 + 320.0 * s)).abs() < 1e-9, "{p}");
 }
+
+#[test]
+fn a_frame_touches_only_the_faces_it_sees() {
+    // A 640×480 phone over 65°, as the virtual phone's default.
+    let camera_at = |pose: DQuat| FrameCamera {
+        width: 640,
+        height: 480,
+        intrinsics: Intrinsics::from_hfov(640, 480, 65.0, DVec2::ZERO),
+        distortion: PanoToolsRadial::default(),
+        world_from_camera: pose,
+        exposure: Exposure::REFERENCE,
+        response: Response::Srgb,
+        white_balance: [1.0; 3],
+    };
+    // Looking at the horizon towards -Z: +Z (behind) is never touched.
+    let cam = camera_at(world_from_panotools(0.0, 0.0, 0.0));
+    let rects = face_rects(&cam, 64);
+    let faces: Vec<u32> = rects.iter().map(|r| r.face).collect();
+    assert!(!faces.contains(&4), "{faces:?}");
+    assert!(faces.contains(&5));
+    let texels: u64 = rects.iter().map(|r| r.texels()).sum();
+    println!(
+        "65° frame at the horizon: rects {rects:?}, {texels} of {} texels",
+        6 * 64 * 64
+    );
+    assert!(texels < 2 * 64 * 64);
+    // Pitched and rolled poses, at sizes below, at and off the rectangle grid's:
+    // every texel the frame sees lies in exactly one rectangle (the bands of a face do not overlap,
+    // or the projection would blend a texel twice).
+    let mut seen = 0usize;
+    let mut in_rects = 0u64;
+    let poses = [
+        (0.0, 0.0, 0.0),
+        (-150.0, 35.0, 0.0),
+        (-20.0, -35.0, 30.0),
+        (45.0, 70.0, -20.0),
+        (120.0, -70.0, 0.0),
+        (80.0, 90.0, 0.0),
+        (10.0, -90.0, 45.0),
+        (-95.0, 10.0, 90.0),
+    ];
+    for (k, &(yaw, pitch, roll)) in poses.iter().enumerate() {
+        let cam = camera_at(world_from_panotools(yaw, pitch, roll));
+        for n in [16u32, 64, 100] {
+            let rects = face_rects(&cam, n);
+            in_rects += rects.iter().map(|r| r.texels()).sum::<u64>();
+            for face in 0..6u32 {
+                for j in 0..n {
+                    for i in 0..n {
+                        let holding = rects
+                            .iter()
+                            .filter(|r| {
+                                r.face == face
+                                    && (r.x0..r.x1).contains(&i)
+                                    && (r.y0..r.y1).contains(&j)
+                            })
+                            .count();
+                        assert!(
+                            holding <= 1,
+                            "pose {k}, {n}²: texel {face} ({i}, {j}) twice"
+                        );
+                        let dir = crate::directions::cube_texel_dir(
+                            face as usize,
+                            n as usize,
+                            i as usize,
+                            j as usize,
+                        );
+                        if cam.sees(dir) {
+                            seen += 1;
+                            assert_eq!(holding, 1, "pose {k}, {n}²: texel {face} ({i}, {j})");
+                        }
+                    }
+                }
+            }
+        }
+    }
+    println!("8 poses: {in_rects} texels in the rectangles for {seen} seen");
+}
