@@ -2,12 +2,13 @@
 #extension GL_GOOGLE_include_directive : require
 // Capture stage, step 1: the camera frame's raw planes (uploaded as they came, no CPU conversion)
 // -> exposure-normalised linear radiance, one texel per pixel (yuv.glsl). The forward pass can
-// show it as the AR background. The same pass writes it reduced 2x and 4x (each texel the mean of
-// the 2x2 / 4x4 pixels it covers), for the projection to sample where a cube texel covers many
-// pixels (capture_project.comp), when the frame has that many (capture.rs `needs_reductions`;
-// pc.block 4, else 1: the frame alone, one invocation per pixel). One invocation decodes a 4x4
-// block: the reductions need no workgroup barrier (a barrier per block made this pass 2x slower
-// on lavapipe).
+// show it as the AR background. The same pass writes it reduced 2x (each texel the mean of the
+// pixels of its 2x2 inside the frame) and 4x (the mean of the 2x texels of its 2x2 inside the
+// frame: at an odd edge not quite the mean of its pixels), for the projection to sample where a
+// cube texel covers many pixels (capture_project.comp), when a texel can (capture.rs
+// `needs_reductions`; pc.block 4, else 1: the frame alone, one invocation per pixel). One
+// invocation decodes a 4x4 block: the reductions need no workgroup barrier (a barrier per block
+// made this pass 2x slower on lavapipe).
 #define CAPTURE_PARAMS_BINDING 0
 #define CAPTURE_FRAME_BINDING 1
 #include "camera.glsl"
@@ -18,9 +19,10 @@ layout(set = 0, binding = 2, rgba32f) uniform writeonly image2D decoded;
 layout(set = 0, binding = 3, rgba32f) uniform writeonly image2D half_size;
 layout(set = 0, binding = 4, rgba32f) uniform writeonly image2D quarter_size;
 
-// Texels in decode_pixel's states (1 valid, 2 saturated, 0 unusable), summed: rgb of the usable
-// ones, how many lie inside the frame, and the state of the sum (unusable if any inside is: the
-// projection drops a sample that touches an unusable pixel; saturated if any is: a lower bound).
+// Texels in decode_pixel's states (1 valid, 2 saturated, 0 unusable), summed: their rgb (an
+// unusable one, black, makes the whole sum unusable), how many lie inside the frame, and the state
+// of the sum (unusable if any is: the projection drops a sample that touches an unusable pixel;
+// saturated if any is: a lower bound).
 struct Sum { vec3 rgb; float inside; float state; };
 
 void add(inout Sum s, vec4 texel) {

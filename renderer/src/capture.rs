@@ -155,18 +155,20 @@ struct Pending {
 
 /// Whether a texel of `size`² faces can have `2 × CAPTURE_LEVEL_PIXELS` of the frame's pixels
 /// across it (capture_project.comp then samples the 2x reduction): the largest texel (at a face's
-/// centre, 90° / size) where the frame's pixels are densest (its corners: the pinhole's pixels
-/// subtend cos²θ of the centre's angle), with a quarter to spare for the lens' distortion. Below,
-/// the decode writes the frame alone: the reductions were a quarter more of the decode's writes
-/// for no texel (640×480 frames).
+/// centre: 2·atan(1/size), 4/π of the mean 90° / size) where the frame's pixels are densest (its
+/// corners: along the radius a pinhole puts f / cos²θ pixels per radian there). The lens's
+/// distortion is not counted: the projection caps its level at what the decode wrote
+/// (`ProjectPush::max_level`), so an underestimate only keeps some texels on the frame itself.
+/// Below, the decode writes the frame alone: the reductions were a quarter more of the decode's
+/// writes for no texel (640×480 frames into 256² faces).
 fn needs_reductions(camera: &FrameCamera, size: u32) -> bool {
     let i = &camera.intrinsics;
     let corner = ((0.5 * camera.width as f64 / i.fx).powi(2)
         + (0.5 * camera.height as f64 / i.fy).powi(2))
     .sqrt();
-    let density = i.fx * (1.0 + corner * corner); // pixels per radian at the corner: f / cos²θ
-    let across = density * std::f64::consts::FRAC_PI_2 / size as f64;
-    1.25 * across >= 2.0 * f64::from(shaders::config::CAPTURE_LEVEL_PIXELS)
+    let density = i.fx * (1.0 + corner * corner);
+    let across = density * 2.0 * (1.0 / size as f64).atan();
+    across >= 2.0 * f64::from(shaders::config::CAPTURE_LEVEL_PIXELS)
 }
 
 /// The capture stage's GPU state: the accumulation cube (mean radiance and weight per texel), the
@@ -276,7 +278,8 @@ fn face_range(image: &Image, face: u32) -> vk::ImageSubresourceRange {
 
 const DECODED_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
-/// The decoded frame (width × height) and its 2x and 4x reductions (sizes rounded up), which
+/// The decoded frame (width × height) and its 2x and 4x reductions (sizes rounded up; a 4x texel
+/// is the mean of the 2x texels it covers), which
 /// capture_decode.comp writes and the projection samples where a cube texel covers many pixels.
 struct FrameImages {
     decoded: Image,
@@ -731,7 +734,8 @@ pub fn record_capture(
     let (decode_set, project_sets) = (sets[0], &sets[1..]);
     for image in capture.images.all() {
         let range = gpu::full_range(image);
-        gpu::image_barrier(ctx, cmd, image.handle, range, state::UNDEFINED, GENERAL_RW);
+        // The last frame's projection read the reductions, its forward pass sampled the frame.
+        gpu::image_barrier(ctx, cmd, image.handle, range, state::REWRITE, GENERAL_RW);
     }
     // One invocation per pixel, or per 4x4 block with the reductions (capture_decode.comp).
     let block = if pending.reduce { 4 } else { 1 };

@@ -263,12 +263,13 @@ const RECT_GRID: u32 = 32;
 const BAND_SLACK: f64 = 1.15;
 
 /// The part of each face a frame can touch, conservatively, as rectangles that do not overlap: the
-/// face is sampled on a 17×17 grid of directions (and the frame's border is sampled back onto the
-/// faces), every grid cell with a corner inside the frame is kept, each row of cells takes the span
-/// of its kept cells and its neighbour rows', grown by one cell, and consecutive rows are bands
-/// while a band's rectangle is within `BAND_SLACK` of their spans. One bounding box per face was
-/// 2.1x the texels a 640×480 frame sees in 256² faces (the frame's footprint on a face is a
-/// quadrilateral, rolled with the phone). Faces the frame cannot see get no rectangle and no work.
+/// face is sampled on a (RECT_GRID + 1)² grid of directions (and the frame's border is sampled
+/// back onto the faces), every grid cell with a corner inside the frame is kept, each row of cells
+/// takes the span of its kept cells and its neighbour rows', grown by one cell, and consecutive
+/// texel rows are bands while a band's rectangle is within `BAND_SLACK` of their spans (the
+/// frame's footprint on a face is a quadrilateral, rolled with the phone). At 640×480 into 256²
+/// faces along the scan path: 43 648 texels a frame, against 53 248 for one bounding box per face
+/// on a 16×16 grid (`arlight bench capture`). Faces the frame cannot see get no rectangle.
 pub fn face_rects(camera: &FrameCamera, size: u32) -> Vec<FaceRect> {
     let g = RECT_GRID as usize;
     let mut marked = [[false; RECT_GRID as usize * RECT_GRID as usize]; 6];
