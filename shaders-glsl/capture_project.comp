@@ -85,17 +85,17 @@ void main() {
     vec3 sum = vec3(0.0);
     float conf = 0.0;
     bool any_saturated = false;
-    // The texel's footprint in frame pixels, from its centre's and its neighbours' projections: the
-    // sub-samples lie on that linearised projection (within a texel the projection's curvature
-    // moves a sub-sample by well under a hundredth of a pixel; one projection per sub-sample was
-    // 40% of this pass at 640x480 into 256² faces). A texel whose centre is outside the frame is
-    // not seen whole (below): it ends here.
+    // The texel's footprint in frame pixels, from the projections of its centre and of the
+    // midpoints of its edges (central differences): the sub-samples lie on that linearised
+    // projection, five projections a texel instead of one per sub-sample (on the sweep below, p90
+    // 0.0166 against 0.0165 projecting each; forward differences from the centre and two
+    // neighbours' centres: 0.0188). A texel whose centre is outside the frame is not seen whole
+    // (below): it ends here.
     float step = 1.0 / float(pc.size);
     vec2 st0 = (vec2(texel) + 0.5) * step;
-    vec2 centre, right, below;
+    vec2 centre, right, below, left, above;
     if (!camera_project(cube_dir(pc.face, st0), centre)) return;
     if (any(lessThan(centre, vec2(0.0))) || any(greaterThanEqual(centre, size))) return;
-    vec2 left, above;
     if (!camera_project(cube_dir(pc.face, st0 + vec2(0.5 * step, 0.0)), right)) return;
     if (!camera_project(cube_dir(pc.face, st0 + vec2(0.0, 0.5 * step)), below)) return;
     if (!camera_project(cube_dir(pc.face, st0 - vec2(0.5 * step, 0.0)), left)) return;

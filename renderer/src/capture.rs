@@ -141,7 +141,7 @@ pub struct FrameReport {
 impl FrameReport {
     /// The faces the rectangles lie on.
     pub fn faces(&self) -> Faces {
-        Faces(self.rects.iter().fold(0, |m, r| m | (1 << r.face)))
+        Faces::of(&self.rects)
     }
 }
 
@@ -752,7 +752,7 @@ pub fn record_capture(
     // The projection also writes the coverage cube's and the environment's level 0 where it
     // changes the accumulation (the pull pyramid's base: (L, 1) seen, (0, 0) not; and the seen
     // radiance; capture_project.comp).
-    let touched = Faces(pending.rects.iter().fold(0, |m, r| m | (1 << r.face)));
+    let touched = Faces::of(&pending.rects);
     face_write_barriers(ctx, cmd, &capture.coverage.cube, touched);
     face_write_barriers(ctx, cmd, &env.cube, touched);
     for r in &pending.rects {

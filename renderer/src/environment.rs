@@ -373,6 +373,11 @@ impl Faces {
         (self.0 & 0x3f).count_ones()
     }
 
+    /// The faces `rects` lie on.
+    pub fn of(rects: &[FaceRect]) -> Faces {
+        Faces(rects.iter().fold(0, |m, r| m | (1 << r.face)))
+    }
+
     /// Runs of consecutive faces as (first face, count): one barrier and one dispatch each.
     pub fn runs(self) -> Vec<(u32, u32)> {
         let mut runs: Vec<(u32, u32)> = Vec::new();
@@ -496,7 +501,7 @@ pub fn record_mip_update_rects(
     env: &Environment,
     rects: &[FaceRect],
 ) {
-    let faces = Faces(rects.iter().fold(0, |m, r| m | (1 << r.face)));
+    let faces = Faces::of(rects);
     let regions: Vec<_> = rects
         .iter()
         .map(|r| (r.face, 1, [r.x0, r.y0, r.x1, r.y1]))

@@ -703,7 +703,7 @@ fn the_sliced_fill_keeps_seen_texels_current_and_catches_up() {
             let mut touched = Faces::NONE;
             for (cap, env) in [(&mut *sliced, &envs[0]), (&mut *every, &envs[1])] {
                 let report = cap.submit_frame(ctx, "frame", &f.desc, &f.planes(), &f.camera)?;
-                touched = Faces(report.rects.iter().fold(0, |m, r| m | (1 << r.face)));
+                touched = report.faces();
                 let is_sliced = std::ptr::eq(env, &envs[0]);
                 let mut rewrote = Faces::NONE;
                 ctx.run_commands(|cmd| {
