@@ -696,19 +696,18 @@ impl Capture {
 
 /// Each face's bounding box of `rects`, in face order.
 fn face_bounds(rects: &[FaceRect]) -> Vec<FaceRect> {
-    let mut bounds: Vec<FaceRect> = Vec::new();
-    for face in 0..6 {
-        for r in rects.iter().filter(|r| r.face == face) {
-            match bounds.last_mut() {
-                Some(b) if b.face == face => {
-                    (b.x0, b.y0) = (b.x0.min(r.x0), b.y0.min(r.y0));
-                    (b.x1, b.y1) = (b.x1.max(r.x1), b.y1.max(r.y1));
-                }
-                _ => bounds.push(*r),
-            }
-        }
-    }
-    bounds
+    (0..6)
+        .filter_map(|face| {
+            let on_face = rects.iter().filter(|r| r.face == face).copied();
+            on_face.reduce(|a, b| FaceRect {
+                face,
+                x0: a.x0.min(b.x0),
+                y0: a.y0.min(b.y0),
+                x1: a.x1.max(b.x1),
+                y1: a.y1.max(b.y1),
+            })
+        })
+        .collect()
 }
 
 /// Records the capture of the submitted frame into `env` (the one `capture` was created with):

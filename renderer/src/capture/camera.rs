@@ -334,39 +334,40 @@ pub fn face_rects(camera: &FrameCamera, size: u32) -> Vec<FaceRect> {
             .collect();
         // Consecutive rows merge into one rectangle while it stays within BAND_SLACK of the rows'
         // own area: one dispatch per band, each texel in at most one band.
-        let mut band: Option<(usize, usize, usize, usize, usize)> = None; // y0, y1, x0, x1, area
-        let mut flush = |b: (usize, usize, usize, usize, usize)| {
-            rects.push(FaceRect {
-                face: face as u32,
-                x0: b.2 as u32,
-                y0: b.0 as u32,
-                x1: b.3 as u32,
-                y1: b.1 as u32,
-            })
-        };
+        // The band being grown, and its rows' own area.
+        let mut band: Option<(FaceRect, u64)> = None;
         for (y, row) in rows.iter().enumerate() {
-            band = match (band, row) {
-                (None, None) => None,
-                (Some(b), None) => {
-                    flush(b);
-                    None
-                }
-                (None, Some((lo, hi))) => Some((y, y + 1, *lo, *hi, hi - lo)),
-                (Some(b), Some((lo, hi))) => {
-                    let (l, h) = (b.2.min(*lo), b.3.max(*hi));
-                    let area = b.4 + (hi - lo);
-                    if ((h - l) * (y + 1 - b.0)) as f64 <= BAND_SLACK * area as f64 {
-                        Some((b.0, y + 1, l, h, area))
+            let Some((lo, hi)) = *row else {
+                rects.extend(band.take().map(|b| b.0));
+                continue;
+            };
+            let this = FaceRect {
+                face: face as u32,
+                x0: lo as u32,
+                y0: y as u32,
+                x1: hi as u32,
+                y1: y as u32 + 1,
+            };
+            band = Some(match band {
+                None => (this, this.texels()),
+                Some((b, area)) => {
+                    let grown = FaceRect {
+                        x0: b.x0.min(this.x0),
+                        x1: b.x1.max(this.x1),
+                        y1: this.y1,
+                        ..b
+                    };
+                    let area = area + this.texels();
+                    if grown.texels() as f64 <= BAND_SLACK * area as f64 {
+                        (grown, area)
                     } else {
-                        flush(b);
-                        Some((y, y + 1, *lo, *hi, hi - lo))
+                        rects.push(b);
+                        (this, this.texels())
                     }
                 }
-            };
+            });
         }
-        if let Some(b) = band {
-            flush(b);
-        }
+        rects.extend(band.map(|b| b.0));
     }
     rects
 }
