@@ -9,6 +9,7 @@ layout(set = 0, binding = 2) uniform samplerCube irradiance_cube;
 layout(set = 0, binding = 3) uniform samplerCubeArray specular_cube;
 layout(set = 0, binding = 4) uniform sampler2D dfg_table;
 layout(set = 0, binding = 6) uniform samplerCubeArray specular_wide;
+layout(set = 0, binding = 7) uniform sampler2D split_weight_table;
 
 layout(set = 1, binding = 0) uniform sampler2D base_color_tex;
 layout(set = 1, binding = 1) uniform sampler2D metallic_roughness_tex;
@@ -93,8 +94,8 @@ void main() {
     // comparison mode for the seed's Fig. 4.
     vec3 e = frame.mcguire_diffuse != 0u ? textureLod(environment, n, frame.mcguire_lod).rgb
                                    : ibl_irradiance(irradiance_cube, n);
-    vec3 color = ibl_shade(e, specular_cube, specular_wide, dfg_table, frame.specular, n, v, base.rgb, metallic,
-                           roughness, occlusion);
+    vec3 color = ibl_shade(e, specular_cube, specular_wide, dfg_table, split_weight_table, frame.specular, n, v,
+                           base.rgb, metallic, roughness, occlusion);
     color += material.emissive_normal_scale.xyz * texture(emissive_tex, slot_uv(EMISSIVE)).rgb;
     out_color = finish(color, base.a);
 }

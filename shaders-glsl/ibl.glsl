@@ -3,7 +3,8 @@
 // - Diffuse: the irradiance cube (E(n)/pi per texel, see irradiance.comp).
 // - Specular: the split-sum approximation (Karis 2013): the GGX-prefiltered cube, times the
 //   environment BRDF (A, B) from the DFG table, read at the view-dependent direction and roughness
-//   fitted offline against the full GGX lobe (ibl_specular_lookup).
+//   and mixed with the irradiance by a weight, all three fitted offline against the full GGX lobe
+//   (ibl_split_sum_radiance).
 // - Energy lost by single-scattering GGX at high roughness is restored with the multiple-scattering
 //   term of Fdez-Aguera 2019 ("A Multiple-Scattering Microfacet Model for Real-Time Image-Based
 //   Lighting", JCGT 8(1)), so a white furnace returns its albedo for rough metals too.
@@ -38,15 +39,34 @@ vec3 ibl_specular_lookup(samplerCubeArray specular, samplerCubeArray wide, vec4 
                            lookup);
 }
 
+// The radiance the split sum multiplies by F0 A + B: the lookup above mixed with the irradiance
+// e = E(n)/pi by the weight w fitted beside (f, s) (split_sum.rs). E(n)/pi is the prefilter at
+// roughness 1 around n (GGX's D is constant there): the share of a rough, oblique lobe that lies
+// around n rather than along the mirror direction, lifted over the horizon. In float64 on the
+// courtyard map at 30° / 70° views, roughness 0.4-0.8, with each (n.v, roughness) fitted alone:
+// 11.2% / 23.4% RMS against the full lobe with (f, s), 4.7% / 14.9% with (f, s, w).
+vec3 ibl_split_sum_radiance(samplerCubeArray specular, samplerCubeArray wide, vec4 dfg, float w, vec3 e,
+                            SpecularLookup lookup, vec3 n, vec3 v, float roughness) {
+    return mix(ibl_specular_lookup(specular, wide, dfg, lookup, n, v, roughness), e, w);
+}
+
+// The irradiance weight w of the split sum at (n.v, roughness), from its own table (same texel
+// layout as the DFG table).
+float ibl_split_weight(sampler2D split_weight, float n_dot_v, float roughness) {
+    return textureLod(split_weight, vec2(n_dot_v, roughness), 0.0).r;
+}
+
 // `e`: the irradiance at n (E(n)/pi), from whichever diffuse method the caller uses.
-vec3 ibl_shade(vec3 e, samplerCubeArray specular, samplerCubeArray wide, sampler2D dfg, SpecularLookup lookup,
-               vec3 n, vec3 v, vec3 base_color, float metallic, float roughness, float occlusion) {
+vec3 ibl_shade(vec3 e, samplerCubeArray specular, samplerCubeArray wide, sampler2D dfg, sampler2D split_weight,
+               SpecularLookup lookup, vec3 n, vec3 v, vec3 base_color, float metallic, float roughness,
+               float occlusion) {
     float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
     vec3 f0 = mix(vec3(0.04), base_color, metallic);
     vec3 diffuse_color = base_color * (1.0 - metallic);
     vec4 t = ibl_dfg(dfg, n_dot_v, roughness);
     vec2 ab = t.xy;
-    vec3 prefiltered = ibl_specular_lookup(specular, wide, t, lookup, n, v, roughness);
+    float w = ibl_split_weight(split_weight, n_dot_v, roughness);
+    vec3 prefiltered = ibl_split_sum_radiance(specular, wide, t, w, e, lookup, n, v, roughness);
     // Fdez-Aguera 2019, eq. 15-19: roughness-dependent Fresnel, single and multiple scattering.
     vec3 fr = max(vec3(1.0 - roughness), f0) - f0;
     vec3 k_s = f0 + fr * pow(1.0 - n_dot_v, 5.0);

@@ -185,8 +185,10 @@ pub struct Ibl {
     pub specular: Image,
     /// The fitted layout's wide levels (glossy.glsl); None for the chain.
     pub specular_wide: Option<Image>,
+    /// The split-sum tables (`dfg::upload`): (A, B, f, s), and the irradiance weight w.
     pub dfg: Image,
-    /// Trilinear, clamp-to-edge; shared by the three.
+    pub split_weight: Image,
+    /// Trilinear, clamp-to-edge; shared by the cubes and the tables.
     pub sampler: vk::Sampler,
     /// The level of the environment that the irradiance sum runs over.
     pub irradiance_source_level: u32,
@@ -345,8 +347,8 @@ impl Ibl {
                 &uncorrected
             }
         };
-        let dfg = upload_dfg(ctx, desc.dfg_size, desc.dfg_samples, fit)?;
-        let dfg = gpu::guard(ctx, dfg);
+        let (dfg, split_weight) = dfg::upload(ctx, desc.dfg_size, desc.dfg_samples, fit)?;
+        let (dfg, split_weight) = (gpu::guard(ctx, dfg), gpu::guard(ctx, split_weight));
         let levels = desc.specular_levels;
         let roughness_of = |level: u32| {
             if levels > 1 {
@@ -604,6 +606,7 @@ impl Ibl {
             convolve_kernel: convolve_kernel.keep(),
             table: table.keep(),
             dfg: dfg.keep(),
+            split_weight: split_weight.keep(),
             sampler: sampler.keep(),
             specular: specular.keep(),
             specular_wide: specular_wide.keep(),
@@ -657,56 +660,13 @@ impl Destroy for Ibl {
         self.prefilter_kernel.destroy(ctx);
         self.convolve_kernel.destroy(ctx);
         self.table.destroy(ctx);
+        self.split_weight.destroy(ctx);
         self.dfg.destroy(ctx);
         self.sampler.destroy(ctx);
         self.specular_wide.destroy(ctx);
         self.specular.destroy(ctx);
         self.irradiance.destroy(ctx);
     }
-}
-
-/// The split-sum table as R16G16B16A16_SFLOAT: (A, B) computed in float64 (dfg::dfg_lut) and the
-/// lookup correction (f, s) of `fit` at each texel's (n·v, roughness).
-fn upload_dfg(ctx: &Context, size: u32, samples: u32, fit: &SplitSumFit) -> Result<Image> {
-    let lut = dfg::dfg_lut(size as usize, samples as usize);
-    let halves: Vec<u16> = lut
-        .iter()
-        .enumerate()
-        .flat_map(|(k, ab)| {
-            let at = |i: usize| (i as f64 + 0.5) / size as f64;
-            let (f, s) = fit.at(at(k % size as usize), at(k / size as usize));
-            [ab[0], ab[1], f as f32, s as f32].map(|x| half::f16::from_f32(x).to_bits())
-        })
-        .collect();
-    let image = gpu::guard(
-        ctx,
-        gpu::create_image(
-            ctx,
-            &ImageDesc::new_2d(
-                "dfg table",
-                vk::Format::R16G16B16A16_SFLOAT,
-                size,
-                size,
-                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
-            ),
-        )?,
-    );
-    let bytes: Vec<u8> = halves.iter().flat_map(|h| h.to_le_bytes()).collect();
-    // Freed when this returns, on every path (run_commands waits for the GPU).
-    let mut staging = gpu::guard(ctx, None);
-    ctx.run_commands(|cmd| {
-        *staging = Some(gpu::record_upload_image(ctx, cmd, &image, &bytes)?);
-        gpu::image_barrier(
-            ctx,
-            cmd,
-            image.handle,
-            gpu::full_range(&image),
-            state::TRANSFER_DST,
-            state::SAMPLED,
-        );
-        Ok(())
-    })?;
-    Ok(image.keep())
 }
 
 /// Records the irradiance convolution. Expects `env` sampled (after `record_mip_chain`); leaves the

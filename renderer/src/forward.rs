@@ -169,15 +169,15 @@ const UNIFORM: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
 const STORAGE: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
 
 /// The forward pass's descriptor sets: 0 the frame (uniforms, environment, irradiance, the two
-/// specular arrays, DFG, camera frame), 1 a material (five textures, their uv matrices), 2 the
+/// specular arrays, DFG, camera frame, the split sum's irradiance weight), 1 a material (five textures, their uv matrices), 2 the
 /// shadow (spheres, lights, ground texture). Checked against GRAPHICS_STAGES' reflection.
 pub const SET_LAYOUTS: (
-    [vk::DescriptorType; 7],
+    [vk::DescriptorType; 8],
     [vk::DescriptorType; 6],
     [vk::DescriptorType; 3],
 ) = (
     [
-        UNIFORM, SAMPLED, SAMPLED, SAMPLED, SAMPLED, SAMPLED, SAMPLED,
+        UNIFORM, SAMPLED, SAMPLED, SAMPLED, SAMPLED, SAMPLED, SAMPLED, SAMPLED,
     ],
     [SAMPLED, SAMPLED, SAMPLED, SAMPLED, SAMPLED, UNIFORM],
     [STORAGE, STORAGE, SAMPLED],
@@ -414,6 +414,7 @@ impl ForwardPass {
                 Bind::Sampled(ibl.dfg.view, ibl.sampler),
                 Bind::Sampled(camera_view, *camera_sampler),
                 Bind::Sampled(ibl.specular_wide_view(), ibl.sampler),
+                Bind::Sampled(ibl.split_weight.view, ibl.sampler),
             ],
         )?;
         ctx.name(*render_pass, "forward pass");

@@ -141,15 +141,16 @@ pub fn shade_reference(
     let f0 = DVec3::splat(0.04).lerp(base, metallic);
     let diffuse_color = base * (1.0 - metallic);
     let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 4096);
-    // ibl.glsl's ibl_specular_lookup: the mirror direction pulled towards n by f, read at roughness
-    // · s, (f, s) from the shipped fit; a read between two stored roughnesses of `lookup`'s layout
-    // is glossy.glsl's blend of the two.
-    let (f, s) = SplitSumFit::shipped().at(n_dot_v, roughness);
+    // ibl.glsl's ibl_split_sum_radiance: the mirror direction pulled towards n by f, read at
+    // roughness · s, mixed with the irradiance by w, (f, s, w) from the shipped fit; a read between
+    // two stored roughnesses of `lookup`'s layout is glossy.glsl's blend of the two.
+    let (f, s, w) = SplitSumFit::shipped().at(n_dot_v, roughness);
     let refl = (2.0 * n.dot(v) * n - v).normalize().lerp(n, f).normalize();
     let (lo, hi, t) = glossy::level_blend((roughness * s).min(1.0), lookup);
+    let irr = r::irradiance(e, n);
     let prefiltered =
         r::prefiltered_ggx(e, refl, lo) * (1.0 - t) + r::prefiltered_ggx(e, refl, hi) * t;
-    let irr = r::irradiance(e, n);
+    let prefiltered = prefiltered.lerp(irr, w);
     let fr = DVec3::splat(1.0 - roughness).max(f0) - f0;
     let k_s = f0 + fr * (1.0 - n_dot_v).powi(5);
     let fss_ess = k_s * a + DVec3::splat(b);

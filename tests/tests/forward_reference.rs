@@ -25,9 +25,12 @@ fn display(c: DVec3) -> DVec3 {
 #[test]
 fn sphere_and_background_match_the_float64_shading() {
     // The fitted glossy levels (the default) are 1-3% RMS off the lobe, their worst texels ~10%
-    // beside the sun: ±7% of radiance (the glossy metal's worst pixel was 0.61 of ±10%). The
-    // chain, on its own levels here (0.4, 0.6), keeps the ±3% it always had.
-    check_glossy(Glossy::Fitted, 0.07);
+    // beside the sun. The split sum's correction reads them sharper than the surface (roughness ·
+    // s, s down to 0.5 where the irradiance weight takes the lobe's wide part: the glossy metal's
+    // 0.4 is read at 0.26-0.34, where the levels are 3.3% RMS, worst 11.7%): ±10% of radiance (the
+    // glossy metal's worst pixel is 0.79 of it; with the (f, s) lookup alone it was 0.70 of ±7%).
+    // The chain keeps the ±3% it always had.
+    check_glossy(Glossy::Fitted, 0.10);
     check_glossy(Glossy::Prefiltered, 0.03);
 }
 

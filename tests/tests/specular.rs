@@ -166,11 +166,16 @@ fn dfg_table_matches_float64() {
         renderer::gpu::destroy(ctx, lighting);
         r
     });
+    let fit = renderer::convolve::split_sum::SplitSumFit::shipped();
     for (g, &(nv, r)) in got.iter().zip(&checks) {
         let (a, b) = reference::dfg_split_sum(nv, r, 8192);
         let (ea, eb) = ((g.dfg[0] as f64 - a).abs(), (g.dfg[1] as f64 - b).abs());
+        // The split sum's correction as the shader reads it (f, s beside A, B; the irradiance
+        // weight from its own table) against the table's own bilinear interpolation of its nodes.
+        let (f, s, w) = fit.at(nv, r);
+        let got_fsw = [g.dfg[2], g.dfg[3], g.specular[3]].map(f64::from);
         println!(
-            "n.v {nv} roughness {r}: GPU ({:.4}, {:.4}) float64 ({a:.4}, {b:.4})",
+            "n.v {nv} roughness {r}: GPU ({:.4}, {:.4}) float64 ({a:.4}, {b:.4}); (f, s, w) GPU {got_fsw:.3?}, table ({f:.3}, {s:.3}, {w:.3})",
             g.dfg[0], g.dfg[1]
         );
         // 64² table, bilinear: interpolation error of a smooth function plus fp16 storage.
@@ -178,30 +183,31 @@ fn dfg_table_matches_float64() {
             ea < 0.01 && eb < 0.01,
             "DFG at n.v {nv}, roughness {r}: |ΔA| {ea}, |ΔB| {eb}"
         );
+        // The texture's texels sample the node table and the filter interpolates them again: equal
+        // inside a cell, a texel's width of blur across the node lines; plus fp16.
+        let worst = (got_fsw[0] - f)
+            .abs()
+            .max((got_fsw[1] - s).abs())
+            .max((got_fsw[2] - w).abs());
+        assert!(
+            worst < 0.01,
+            "split-sum correction at n.v {nv}, roughness {r}: GPU {got_fsw:?}, table ({f}, {s}, {w})"
+        );
     }
 }
 
-/// The split sum as the pass evaluates it (ibl_specular_lookup's prefiltered radiance times F0·A + B
-/// from the GPU DFG table, here for a white metal, F0 = 1) against the float64 GGX lobe integral at
-/// (n, v, roughness): the error of the whole single-scattering specular approximation, grazing
-/// views included, with the fitted lookup and with Filament's (mix(r, n, alpha²)).
+/// The split sum as the pass evaluates it (ibl_split_sum_radiance: the prefiltered cube at the
+/// fitted lookup mixed with the irradiance by the fitted weight, times F0·A + B from the GPU DFG
+/// table, here for a white metal, F0 = 1) against the float64 GGX lobe integral at (n, v,
+/// roughness): the error of the whole single-scattering specular approximation, grazing views
+/// included, with the fitted correction and with Filament's lookup (mix(r, n, alpha²), no
+/// irradiance).
 #[test]
 fn split_sum_against_the_full_ggx_lobe() {
     let eq = load_equirect(&renderer::default_environment_path()).unwrap();
-    let normals = reference::fibonacci_sphere(12);
-    let mut cases = Vec::new();
-    for n in &normals {
-        // A view 30° and 70° off the normal, in a plane through n.
-        let t = n
-            .cross(if n.y.abs() < 0.9 { DVec3::Y } else { DVec3::X })
-            .normalize();
-        for angle in [30f64, 70.0] {
-            let v = (*n * angle.to_radians().cos() + t * angle.to_radians().sin()).normalize();
-            for r in [0.4, 0.6, 0.8] {
-                cases.push((*n, v, r));
-            }
-        }
-    }
+    // 12 normals, a view 30° and 70° off each in a plane through n, roughness 0.4, 0.6, 0.8 (the
+    // views `arlight fit split-sum` checks every map at).
+    let cases = reference::split_sum_fit::test_views();
     let probes: Vec<Probe> = cases
         .iter()
         .map(|(n, v, r)| Probe {
@@ -261,18 +267,19 @@ fn split_sum_against_the_full_ggx_lobe() {
             m.3 * 100.0
         );
     }
-    // Measured on the courtyard map: Filament's lookup 17.7% / 62.7% RMS at 30° / 70° (46% over
-    // all, worst 207%); the fitted lookup 12.7% / 28.2% (21.9%, worst 62%).
+    // Measured on the courtyard map (lavapipe): Filament's lookup 18.2% / 60.6% RMS at 30° / 70°
+    // (44.8% over all, worst 193%); the fitted correction 5.5% / 17.8% (13.2%, worst 50.5%), the
+    // (f, s) lookup alone before it 11.7% / 27.3%. Issue #13's goals: 10% / 25%.
     assert!(
         before.2 < 0.6 && before.3 < 2.5,
         "uncorrected split sum: {before:?}"
     );
     assert!(
-        after.0 < 0.14 && after.1 < 0.31 && after.3 < 0.7,
+        after.0 < 0.08 && after.1 < 0.22 && after.3 < 0.6,
         "fitted split sum: {after:?}"
     );
     assert!(
-        after.2 < 0.55 * before.2,
+        after.2 < 0.4 * before.2,
         "the fit must cut the error: {before:?} → {after:?}"
     );
 }

@@ -24,6 +24,10 @@ pub struct FitSplitSumArgs {
     /// Where the table goes (the shipped one: renderer/assets/split_sum_fit.json).
     #[arg(long, default_value = "split_sum_fit.json")]
     out: PathBuf,
+    /// After the fit, each map reduced by this factor is checked at the GPU test's views (0: no
+    /// check).
+    #[arg(long, default_value_t = 2)]
+    check_reduce: usize,
 }
 
 pub fn run(args: FitSplitSumArgs) -> Result<()> {
@@ -84,11 +88,71 @@ pub fn run(args: FitSplitSumArgs) -> Result<()> {
         .map(|i| format!("{:>12.3}", (i as f64 + 0.5) / n as f64))
         .collect();
     println!("  n·v:             {}", nv.join(""));
+    println!("irradiance weight w (shading mixes the lookup with E(n)/π by it):");
+    for j in (0..n).rev() {
+        let row: Vec<String> = (0..n)
+            .map(|i| format!("{:>12.2}", table.irradiance_weight[j * n + i]))
+            .collect();
+        println!(
+            "  roughness {:.3}:{}",
+            (j as f64 + 0.5) / n as f64,
+            row.join("")
+        );
+    }
     crate::json::write(&args.out, &table)?;
     println!(
         "wrote {} in {:.0} s",
         args.out.display(),
         t0.elapsed().as_secs_f64()
     );
+    if args.check_reduce > 0 {
+        let t1 = std::time::Instant::now();
+        check(&args, &table, &settings)?;
+        println!("checked in {:.0} s", t1.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+/// The fitted table against Filament's lookup on every map, at the views of the GPU test
+/// (`split_sum_fit::test_views`), in float64.
+fn check(
+    args: &FitSplitSumArgs,
+    table: &renderer::convolve::split_sum::SplitSumFit,
+    settings: &FitSettings,
+) -> Result<()> {
+    let uncorrected = renderer::convolve::split_sum::SplitSumFit::uncorrected(table.nodes);
+    println!(
+        "at the GPU test's views (12 normals, roughness 0.4, 0.6, 0.8), maps reduced {}x, float64: relative RMS at 30° / 70° views",
+        args.check_reduce
+    );
+    println!(
+        "  {:<20} {:>17} {:>17}",
+        "map", "Filament's lookup", "fitted"
+    );
+    for path in &args.env {
+        let e = envmap::load_equirect(path)?;
+        let reduce = args.check_reduce;
+        if e.width % reduce != 0 || e.height % reduce != 0 {
+            bail!(
+                "{}: {}x{} is not divisible by --check-reduce {reduce}",
+                path.display(),
+                e.width,
+                e.height
+            );
+        }
+        let e = downsample_equirect(&e, reduce);
+        let before = split_sum_fit::test_views_error(&e, &uncorrected, &settings.lookup);
+        let after = split_sum_fit::test_views_error(&e, table, &settings.lookup);
+        let name = path
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        println!(
+            "  {name:<20} {:>7.1}% / {:>5.1}% {:>7.1}% / {:>5.1}%",
+            before.0 * 100.0,
+            before.1 * 100.0,
+            after.0 * 100.0,
+            after.1 * 100.0
+        );
+    }
     Ok(())
 }

@@ -1,6 +1,12 @@
-//! The split-sum environment BRDF (Karis 2013) in float64: the DFG table the convolve stage
-//! uploads once (`reference` re-exports it beside the other float64 truths).
+//! The split-sum environment BRDF (Karis 2013) in float64, and the tables the convolve stage
+//! uploads once from it and the split sum's fitted correction (`reference` re-exports the float64
+//! part beside the other float64 truths).
 
+use super::split_sum::SplitSumFit;
+use crate::context::Context;
+use crate::gpu::{self, state, Image, ImageDesc};
+use anyhow::Result;
+use ash::vk;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -79,4 +85,67 @@ pub fn dfg_lut(size: usize, samples: usize) -> Vec<[f32; 2]> {
             out
         })
         .collect()
+}
+
+/// The split-sum tables shading reads at (n·v, roughness), both `size`×`size` at the texel centres
+/// of `dfg_lut`: R16G16B16A16_SFLOAT (A, B) from `dfg_lut` with `samples` and the lookup
+/// correction (f, s) of `fit`; and R16_SFLOAT the irradiance weight w of `fit`.
+pub fn upload(ctx: &Context, size: u32, samples: u32, fit: &SplitSumFit) -> Result<(Image, Image)> {
+    let lut = dfg_lut(size as usize, samples as usize);
+    let at = |k: usize| {
+        let centre = |i: usize| (i as f64 + 0.5) / size as f64;
+        fit.at(centre(k % size as usize), centre(k / size as usize))
+    };
+    let to_half = |x: f32| half::f16::from_f32(x).to_bits();
+    let dfg: Vec<u16> = lut
+        .iter()
+        .enumerate()
+        .flat_map(|(k, ab)| {
+            let (f, s, _) = at(k);
+            [ab[0], ab[1], f as f32, s as f32].map(to_half)
+        })
+        .collect();
+    let weight: Vec<u16> = (0..lut.len()).map(|k| to_half(at(k).2 as f32)).collect();
+    let dfg = gpu::guard(
+        ctx,
+        upload_table(
+            ctx,
+            "dfg table",
+            vk::Format::R16G16B16A16_SFLOAT,
+            size,
+            &dfg,
+        )?,
+    );
+    let weight = upload_table(
+        ctx,
+        "split-sum irradiance weight",
+        vk::Format::R16_SFLOAT,
+        size,
+        &weight,
+    )?;
+    Ok((dfg.keep(), weight))
+}
+
+/// A `size`² sampled image of `format` holding `halves`, left SHADER_READ_ONLY_OPTIMAL.
+fn upload_table(
+    ctx: &Context,
+    name: &str,
+    format: vk::Format,
+    size: u32,
+    halves: &[u16],
+) -> Result<Image> {
+    let usage = vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST;
+    let desc = ImageDesc::new_2d(name, format, size, size, usage);
+    let image = gpu::guard(ctx, gpu::create_image(ctx, &desc)?);
+    let bytes: Vec<u8> = halves.iter().flat_map(|h| h.to_le_bytes()).collect();
+    // Freed when this returns, on every path (run_commands waits for the GPU).
+    let mut staging = gpu::guard(ctx, None);
+    ctx.run_commands(|cmd| {
+        *staging = Some(gpu::record_upload_image(ctx, cmd, &image, &bytes)?);
+        let range = gpu::full_range(&image);
+        let (from, to) = (state::TRANSFER_DST, state::SAMPLED);
+        gpu::image_barrier(ctx, cmd, image.handle, range, from, to);
+        Ok(())
+    })?;
+    Ok(image.keep())
 }

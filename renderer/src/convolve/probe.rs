@@ -33,8 +33,9 @@ pub struct ProbeResult {
     /// McGuire et al. 2013: the environment's box MIP chain at r = n, level from the Blinn-Phong
     /// exponent matching the probe's roughness.
     pub mcguire_glossy: [f32; 4],
-    /// The prefiltered radiance the split sum uses for view v (ibl_specular_lookup: the fitted
-    /// direction and roughness).
+    /// The radiance the split sum multiplies by F0 A + B for view v (ibl_split_sum_radiance: the
+    /// prefiltered cube at the fitted direction and roughness, mixed with the irradiance by the
+    /// fitted weight), and in `[3]` that weight as the shader read it.
     pub specular: [f32; 4],
 }
 
@@ -67,6 +68,7 @@ pub fn probe(
         Bind::Sampled(ibl.dfg.view, ibl.sampler),
         Bind::Sampled(env.cube.view, env.sampler),
         Bind::Sampled(ibl.specular_wide_view(), ibl.sampler),
+        Bind::Sampled(ibl.split_weight.view, ibl.sampler),
     ];
     gpu::run_queries(ctx, &shaders::PROBE_IBL_COMP, &samplers, probes, &push)
 }

@@ -1,12 +1,15 @@
-//! The split sum's view-dependent correction: where to read the prefiltered cube and at which
-//! roughness, for a view `n·v` and a perceptual roughness. The split sum prefilters with n = v = r
-//! (an isotropic lobe around the mirror direction); at oblique views the real GGX lobe is
-//! stretched, lifted towards the normal and cut by the horizon. Per node of an 8 x 8 grid over
-//! (n·v, roughness) the table holds the lerp factor `f` of the lookup direction from the mirror
-//! direction towards n and the factor `s` of the lookup roughness, fitted offline in float64
-//! against the full lobe integral on the real maps (`reference::split_sum_fit`, `arlight fit
-//! split-sum`). The convolve stage stores them beside (A, B) in the DFG table, so shading reads
-//! one texel.
+//! The split sum's view-dependent correction: where to read the prefiltered cube, at which
+//! roughness, and how much of the irradiance to mix in, for a view `n·v` and a perceptual
+//! roughness. The split sum prefilters with n = v = r (an isotropic lobe around the mirror
+//! direction); at oblique views the real GGX lobe is stretched, lifted towards the normal and cut
+//! by the horizon, and a rough one gathers much of its light from around n, like the clamped
+//! cosine. Per node of an 8 x 8 grid over (n·v, roughness) the table holds the lerp factor `f` of
+//! the lookup direction from the mirror direction towards n, the factor `s` of the lookup
+//! roughness, and the weight `w` of the irradiance E(n)/π — the prefilter at roughness 1 around n,
+//! which shading has already read for the diffuse term — against that lookup; all three fitted
+//! offline in float64 against the full lobe integral on the real maps (`reference::split_sum_fit`,
+//! `arlight fit split-sum`). The convolve stage stores (f, s) beside (A, B) in the DFG table and w
+//! in a table of its own, so shading reads one more texel and no more of the cube.
 
 use anyhow::{bail, Context as _, Result};
 use serde::{Deserialize, Serialize};
@@ -24,6 +27,9 @@ pub struct SplitSumFit {
     pub f: Vec<f64>,
     /// Lookup roughness: min(1, roughness * s).
     pub roughness_scale: Vec<f64>,
+    /// The share of the irradiance E(n)/π in the radiance the split sum multiplies by F0·A + B:
+    /// mix(prefiltered at the lookup, E(n)/π, w).
+    pub irradiance_weight: Vec<f64>,
     /// Relative RMS error of the white-metal split sum against the full lobe on the fitted maps,
     /// per node, before (f = alpha², s = 1) and after; `null` where the node was not fitted (its
     /// lobes too narrow for the reduced maps of the fit, which then could not measure it either).
@@ -43,23 +49,31 @@ impl SplitSumFit {
     pub fn parse(json: &str) -> Result<SplitSumFit> {
         let t: SplitSumFit = serde_json::from_str(json).context("split-sum table")?;
         let n = t.nodes * t.nodes;
-        if t.nodes < 2 || t.f.len() != n || t.roughness_scale.len() != n {
+        let lengths = [
+            t.f.len(),
+            t.roughness_scale.len(),
+            t.irradiance_weight.len(),
+        ];
+        if t.nodes < 2 || lengths.iter().any(|&l| l != n) {
             bail!(
-                "split-sum table: {} nodes per axis but {} f and {} scales",
+                "split-sum table: {} nodes per axis but {} f, {} scales and {} irradiance weights",
                 t.nodes,
-                t.f.len(),
-                t.roughness_scale.len()
+                lengths[0],
+                lengths[1],
+                lengths[2]
             );
         }
         let finite = t.f.iter().all(|f| (0.0..=1.0).contains(f))
+            && t.irradiance_weight.iter().all(|w| (0.0..=1.0).contains(w))
             && t.roughness_scale.iter().all(|s| *s > 0.0 && s.is_finite());
         if !finite {
-            bail!("split-sum table: f must be in [0, 1] and every scale positive and finite");
+            bail!("split-sum table: f and w must be in [0, 1] and every scale positive and finite");
         }
         Ok(t)
     }
 
-    /// The uncorrected split sum (Filament's lookup: f = alpha², s = 1), at `nodes` per axis.
+    /// The uncorrected split sum (Filament's lookup: f = alpha², s = 1, w = 0), at `nodes` per
+    /// axis.
     pub fn uncorrected(nodes: usize) -> SplitSumFit {
         let mut f = Vec::with_capacity(nodes * nodes);
         for j in 0..nodes {
@@ -71,14 +85,15 @@ impl SplitSumFit {
             nodes,
             f,
             roughness_scale: vec![1.0; nodes * nodes],
+            irradiance_weight: vec![0.0; nodes * nodes],
             rms_before: Vec::new(),
             rms_after: Vec::new(),
         }
     }
 
-    /// (f, s) at (`n_dot_v`, `roughness`): bilinear between the nodes, clamped beyond the outer
-    /// ones (what a linearly filtered, clamp-to-edge texture of the nodes returns).
-    pub fn at(&self, n_dot_v: f64, roughness: f64) -> (f64, f64) {
+    /// (f, s, w) at (`n_dot_v`, `roughness`): bilinear between the nodes, clamped beyond the
+    /// outer ones (what a linearly filtered, clamp-to-edge texture of the nodes returns).
+    pub fn at(&self, n_dot_v: f64, roughness: f64) -> (f64, f64, f64) {
         let n = self.nodes;
         let axis = |x: f64| {
             let p = (x * n as f64 - 0.5).clamp(0.0, (n - 1) as f64);
@@ -91,7 +106,11 @@ impl SplitSumFit {
             let row = |j: usize| v[j * n + i] * (1.0 - ti) + v[j * n + i + 1] * ti;
             row(j) * (1.0 - tj) + row(j + 1) * tj
         };
-        (lerp2(&self.f), lerp2(&self.roughness_scale))
+        (
+            lerp2(&self.f),
+            lerp2(&self.roughness_scale),
+            lerp2(&self.irradiance_weight),
+        )
     }
 }
 
@@ -105,10 +124,11 @@ mod tests {
         let n = t.nodes;
         for j in 0..n {
             for i in 0..n {
-                let (f, s) = t.at((i as f64 + 0.5) / n as f64, (j as f64 + 0.5) / n as f64);
+                let (f, s, w) = t.at((i as f64 + 0.5) / n as f64, (j as f64 + 0.5) / n as f64);
                 assert!(
                     (f - t.f[j * n + i]).abs() < 1e-12
                         && (s - t.roughness_scale[j * n + i]).abs() < 1e-12
+                        && (w - t.irradiance_weight[j * n + i]).abs() < 1e-12
                 );
             }
         }
@@ -123,8 +143,8 @@ mod tests {
     #[test]
     fn uncorrected_is_alpha_squared() {
         let t = SplitSumFit::uncorrected(8);
-        let (f, s) = t.at(0.3, 0.5625);
-        assert!((f - 0.5625f64.powi(4)).abs() < 1e-12 && s == 1.0);
+        let (f, s, w) = t.at(0.3, 0.5625);
+        assert!((f - 0.5625f64.powi(4)).abs() < 1e-12 && s == 1.0 && w == 0.0);
     }
 
     #[test]
@@ -134,6 +154,10 @@ mod tests {
         let json = serde_json::to_string(&t).unwrap();
         assert!(SplitSumFit::parse(&json).is_err());
         t.f[3] = 0.5;
+        t.irradiance_weight[2] = -0.1;
+        let json = serde_json::to_string(&t).unwrap();
+        assert!(SplitSumFit::parse(&json).is_err());
+        t.irradiance_weight[2] = 0.1;
         t.roughness_scale.pop();
         let json = serde_json::to_string(&t).unwrap();
         let e = SplitSumFit::parse(&json).unwrap_err().to_string();

@@ -1,7 +1,9 @@
 //! The offline fit behind `split_sum::SplitSumFit` (lab): per node of the (n·v, roughness) grid,
-//! the lookup direction factor `f` and roughness factor `s` that minimise the relative RMS error
-//! of the white-metal split sum — the float64 prefiltered radiance at the corrected lookup times
-//! A + B — against the float64 full GGX lobe integral, over views at that n·v on every map given.
+//! the lookup direction factor `f`, roughness factor `s` and irradiance weight `w` that minimise
+//! the relative RMS error of the white-metal split sum — mix(the float64 prefiltered radiance at
+//! the corrected lookup, E(n)/π, w) times A + B — against the float64 full GGX lobe integral, over
+//! views at that n·v on every map given. (f, s) are searched on a grid; for each candidate the
+//! best w in [0, 1] is exact (the error is quadratic in it).
 
 use crate::convolve::glossy::{level_blend, GlossyTable, SpecularLookup};
 use crate::convolve::reference::{self as r, Texel};
@@ -42,6 +44,18 @@ struct View {
     n: DVec3,
     v: DVec3,
     truth: DVec3,
+    /// E(n)/π: the prefilter at roughness 1 around n (D is constant there, the weight n·l).
+    irradiance: DVec3,
+}
+
+/// One node's fit: its (f, s, w) and its error before (Filament's lookup) and after (None where
+/// not fitted).
+struct Node {
+    f: f64,
+    s: f64,
+    w: f64,
+    before: Option<f64>,
+    after: Option<f64>,
 }
 
 /// Fits the table on `maps` (use reduced maps: every candidate costs a pass over every texel).
@@ -50,27 +64,34 @@ pub fn fit(maps: &[Equirect], settings: &FitSettings, generated_by: &str) -> Spl
     let n = settings.nodes;
     let normals = r::fibonacci_sphere(settings.normals);
     let cells: Vec<(usize, usize)> = (0..n).flat_map(|j| (0..n).map(move |i| (i, j))).collect();
-    let fitted: Vec<(f64, f64, Option<f64>, Option<f64>)> = cells
+    let fitted: Vec<Node> = cells
         .par_iter()
         .map(|&(i, j)| {
             let n_dot_v = (i as f64 + 0.5) / n as f64;
             let roughness = (j as f64 + 0.5) / n as f64;
             let f0 = roughness.powi(4);
             if roughness < settings.min_roughness {
-                return (f0, 1.0, None, None);
+                return Node {
+                    f: f0,
+                    s: 1.0,
+                    w: 0.0,
+                    before: None,
+                    after: None,
+                };
             }
-            let views = views(maps, &normals, n_dot_v, roughness);
+            let views = views(maps, &texels, &normals, n_dot_v, roughness);
             let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 1024);
             let lookup = settings.lookup;
             let error = |f: f64, s: f64| rms(&texels, &views, &lookup, roughness, a + b, f, s);
-            let before = error(f0, 1.0);
+            let (before, _) = rms(&texels, &views, &lookup, roughness, a + b, f0, 1.0);
+            let before = before.0;
             // A coarse grid, then two refinements around the best point.
-            let mut best = (before, f0, 1.0);
-            let consider = |f: f64, s: f64, best: &mut (f64, f64, f64)| {
+            let mut best = (before, f0, 1.0, 0.0);
+            let consider = |f: f64, s: f64, best: &mut (f64, f64, f64, f64)| {
                 let (f, s) = (f.clamp(0.0, 1.0), s.clamp(0.3, 2.0));
-                let e = error(f, s);
+                let ((_, e), w) = error(f, s);
                 if e < best.0 {
-                    *best = (e, f, s);
+                    *best = (e, f, s, w);
                 }
             };
             for fi in 0..=16 {
@@ -79,29 +100,42 @@ pub fn fit(maps: &[Equirect], settings: &FitSettings, generated_by: &str) -> Spl
                 }
             }
             for (df, ds) in [(1.0 / 32.0, 0.05), (1.0 / 64.0, 0.025)] {
-                let (_, f, s) = best;
+                let (_, f, s, _) = best;
                 for a in -1..=1 {
                     for b in -1..=1 {
                         consider(f + a as f64 * df, s + b as f64 * ds, &mut best);
                     }
                 }
             }
-            (best.1, best.2, Some(before), Some(best.0))
+            Node {
+                f: best.1,
+                s: best.2,
+                w: best.3,
+                before: Some(before),
+                after: Some(best.0),
+            }
         })
         .collect();
     SplitSumFit {
         generated_by: generated_by.to_string(),
         nodes: n,
-        f: fitted.iter().map(|c| c.0).collect(),
-        roughness_scale: fitted.iter().map(|c| c.1).collect(),
-        rms_before: fitted.iter().map(|c| c.2).collect(),
-        rms_after: fitted.iter().map(|c| c.3).collect(),
+        f: fitted.iter().map(|c| c.f).collect(),
+        roughness_scale: fitted.iter().map(|c| c.s).collect(),
+        irradiance_weight: fitted.iter().map(|c| c.w).collect(),
+        rms_before: fitted.iter().map(|c| c.before).collect(),
+        rms_after: fitted.iter().map(|c| c.after).collect(),
     }
 }
 
 /// Views at `n_dot_v` around each normal on each map (the azimuth turns by the golden angle from
-/// one normal to the next), with their float64 full-lobe truth.
-fn views(maps: &[Equirect], normals: &[DVec3], n_dot_v: f64, roughness: f64) -> Vec<View> {
+/// one normal to the next), with their float64 full-lobe truth and irradiance.
+fn views(
+    maps: &[Equirect],
+    texels: &[Vec<Texel>],
+    normals: &[DVec3],
+    n_dot_v: f64,
+    roughness: f64,
+) -> Vec<View> {
     let sin_v = (1.0 - n_dot_v * n_dot_v).sqrt();
     let mut out = Vec::new();
     for (m, e) in maps.iter().enumerate() {
@@ -118,6 +152,7 @@ fn views(maps: &[Equirect], normals: &[DVec3], n_dot_v: f64, roughness: f64) -> 
                 n,
                 v,
                 truth,
+                irradiance: r::prefiltered_ggx_over(&texels[m], n, 1.0),
             });
         }
     }
@@ -125,7 +160,10 @@ fn views(maps: &[Equirect], normals: &[DVec3], n_dot_v: f64, roughness: f64) -> 
 }
 
 /// The white-metal split sum's relative RMS error over `views` for lookup factors (f, s), the
-/// lookup blending the two stored roughnesses around roughness · s as the shader does.
+/// lookup blending the two stored roughnesses around roughness · s as the shader does: as
+/// ((RMS with no irradiance, RMS with the best weight), that weight in [0, 1]). With u the error
+/// of the lookup alone and g = (A + B)(E/π − lookup) per view, the error at weight w is
+/// Σ |u + w g|² / |truth|², least at w = −Σ u·g / |truth|² over Σ |g|² / |truth|².
 fn rms(
     texels: &[Vec<Texel>],
     views: &[View],
@@ -134,9 +172,9 @@ fn rms(
     dfg: f64,
     f: f64,
     s: f64,
-) -> f64 {
+) -> ((f64, f64), f64) {
     let (lo, hi, t) = level_blend((roughness * s).min(1.0), lookup);
-    let sum: f64 = views
+    let terms: Vec<(DVec3, DVec3, f64)> = views
         .iter()
         .map(|w| {
             let mirror = (2.0 * w.n.dot(w.v) * w.n - w.v).normalize();
@@ -148,9 +186,82 @@ fn rms(
             } else {
                 at(lo)
             };
-            let p = blend * dfg;
-            (p - w.truth).length_squared() / w.truth.length_squared().max(1e-24)
+            let u = blend * dfg - w.truth;
+            let g = (w.irradiance - blend) * dfg;
+            (u, g, 1.0 / w.truth.length_squared().max(1e-24))
         })
-        .sum();
-    (sum / views.len() as f64).sqrt()
+        .collect();
+    let (ug, gg) = terms.iter().fold((0.0, 0.0), |(ug, gg), (u, g, k)| {
+        (ug + u.dot(*g) * k, gg + g.length_squared() * k)
+    });
+    let w = if gg > 0.0 {
+        (-ug / gg).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mean = |w: f64| {
+        let sum: f64 = terms
+            .iter()
+            .map(|(u, g, k)| (*u + *g * w).length_squared() * k)
+            .sum();
+        (sum / views.len() as f64).sqrt()
+    };
+    ((mean(0.0), mean(w)), w)
+}
+
+/// The views of the GPU test `specular::split_sum_against_the_full_ggx_lobe`, as (n, v,
+/// roughness): 12 spread normals, a view 30° and one 70° off each in a plane through n, each at
+/// roughness 0.4, 0.6 and 0.8.
+pub fn test_views() -> Vec<(DVec3, DVec3, f64)> {
+    let mut cases = Vec::new();
+    for n in r::fibonacci_sphere(12) {
+        let t = n
+            .cross(if n.y.abs() < 0.9 { DVec3::Y } else { DVec3::X })
+            .normalize();
+        for angle in [30f64, 70.0] {
+            let (sin, cos) = angle.to_radians().sin_cos();
+            let v = (n * cos + t * sin).normalize();
+            for roughness in [0.4, 0.6, 0.8] {
+                cases.push((n, v, roughness));
+            }
+        }
+    }
+    cases
+}
+
+/// The white-metal split sum of `table` on `map` against the float64 full lobe at `test_views`,
+/// in float64 (exact prefiltered levels, the shader's blend between two of `lookup`'s stored
+/// roughnesses): relative RMS over the views at n·v ≥ 0.5 (30°) and below (70°).
+pub fn test_views_error(
+    map: &Equirect,
+    table: &SplitSumFit,
+    lookup: &SpecularLookup,
+) -> (f64, f64) {
+    let texels = r::texels(map);
+    let errors: Vec<(bool, f64)> = test_views()
+        .par_iter()
+        .map(|&(n, v, roughness)| {
+            let n_dot_v = n.dot(v);
+            let truth = r::ggx_lobe_integral(map, n, v, roughness, DVec3::ONE);
+            let (f, s, w) = table.at(n_dot_v, roughness);
+            let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 1024);
+            let dir = (2.0 * n_dot_v * n - v).normalize().lerp(n, f).normalize();
+            let (lo, hi, t) = level_blend((roughness * s).min(1.0), lookup);
+            let at = |level| r::prefiltered_ggx_over(&texels, dir, level);
+            let lookup = at(lo) * (1.0 - t) + at(hi) * t;
+            let irradiance = r::prefiltered_ggx_over(&texels, n, 1.0);
+            let split = lookup.lerp(irradiance, w) * (a + b);
+            let e = (split - truth).length() / truth.length().max(1e-24);
+            (n_dot_v >= 0.5, e)
+        })
+        .collect();
+    let rms = |oblique: bool| {
+        let e: Vec<f64> = errors
+            .iter()
+            .filter(|x| x.0 != oblique)
+            .map(|x| x.1)
+            .collect();
+        (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt()
+    };
+    (rms(false), rms(true))
 }
