@@ -91,11 +91,12 @@ void main() {
     n = shading_normal(n);
     vec3 v = normalize(frame.camera_pos.xyz - in_position);
     // McGuire et al. 2013's diffuse (the lowest MIP level in the normal's direction) is kept as a
-    // comparison mode for the seed's Fig. 4.
-    vec3 e = frame.mcguire_diffuse != 0u ? textureLod(environment, n, frame.mcguire_lod).rgb
-                                   : ibl_irradiance(irradiance_cube, n);
-    vec3 color = ibl_shade(e, specular_cube, specular_wide, dfg_table, split_weight_table, frame.specular, n, v,
-                           base.rgb, metallic, roughness, occlusion);
+    // comparison mode for the seed's Fig. 4; it changes the diffuse term alone (the split sum mixes
+    // in the irradiance cube it was fitted with).
+    vec3 e_cube = ibl_irradiance(irradiance_cube, n);
+    vec3 e = frame.mcguire_diffuse != 0u ? textureLod(environment, n, frame.mcguire_lod).rgb : e_cube;
+    vec3 color = ibl_shade(e, e_cube, specular_cube, specular_wide, dfg_table, split_weight_table, frame.specular,
+                           n, v, base.rgb, metallic, roughness, occlusion);
     color += material.emissive_normal_scale.xyz * texture(emissive_tex, slot_uv(EMISSIVE)).rgb;
     out_color = finish(color, base.a);
 }

@@ -28,11 +28,12 @@ vec4 ibl_dfg(sampler2D dfg, float n_dot_v, float roughness) {
     return textureLod(dfg, vec2(n_dot_v, roughness), 0.0);
 }
 
-// The prefiltered radiance the split sum uses for view v: the prefiltered cube read in direction
-// mix(r, n, f) at roughness min(1, roughness * s), with (f, s) = dfg.zw fitted in float64 against
-// the full GGX lobe per (n.v, roughness) (renderer/src/convolve/split_sum.rs; `arlight fit
-// split-sum`): the isotropic lobe of the prefilter placed and sized where the view's stretched,
-// horizon-cut lobe gathers its light.
+// The split sum's lookup of the prefiltered cube for view v (its radiance is this mixed with the
+// irradiance, ibl_split_sum_radiance): the cube read in direction mix(r, n, f) at roughness
+// min(1, roughness * s), with (f, s) = dfg.zw fitted in float64 against the full GGX lobe per
+// (n.v, roughness) (renderer/src/convolve/split_sum.rs; `arlight fit split-sum`): the isotropic
+// lobe of the prefilter placed and sized where the view's stretched, horizon-cut lobe gathers the
+// light the irradiance does not stand for.
 vec3 ibl_specular_lookup(samplerCubeArray specular, samplerCubeArray wide, vec4 dfg,
                          SpecularLookup lookup, vec3 n, vec3 v, float roughness) {
     return ibl_prefiltered(specular, wide, ibl_specular_dir(n, v, dfg.z), min(roughness * dfg.w, 1.0),
@@ -42,9 +43,9 @@ vec3 ibl_specular_lookup(samplerCubeArray specular, samplerCubeArray wide, vec4 
 // The radiance the split sum multiplies by F0 A + B: the lookup above mixed with the irradiance
 // e = E(n)/pi by the weight w fitted beside (f, s) (split_sum.rs). E(n)/pi is the prefilter at
 // roughness 1 around n (GGX's D is constant there): the share of a rough, oblique lobe that lies
-// around n rather than along the mirror direction, lifted over the horizon. In float64 on the
-// courtyard map at 30° / 70° views, roughness 0.4-0.8, with each (n.v, roughness) fitted alone:
-// 11.2% / 23.4% RMS against the full lobe with (f, s), 4.7% / 14.9% with (f, s, w).
+// around n rather than along the mirror direction, lifted over the horizon. Against the full lobe
+// at 30° / 70° views (test specular::split_sum_against_the_full_ggx_lobe, courtyard, roughness
+// 0.4-0.8): 5.5% / 17.8% RMS, against 11.7% / 27.3% with the (f, s) lookup alone.
 vec3 ibl_split_sum_radiance(samplerCubeArray specular, samplerCubeArray wide, vec4 dfg, float w, vec3 e,
                             SpecularLookup lookup, vec3 n, vec3 v, float roughness) {
     return mix(ibl_specular_lookup(specular, wide, dfg, lookup, n, v, roughness), e, w);
@@ -56,17 +57,18 @@ float ibl_split_weight(sampler2D split_weight, float n_dot_v, float roughness) {
     return textureLod(split_weight, vec2(n_dot_v, roughness), 0.0).r;
 }
 
-// `e`: the irradiance at n (E(n)/pi), from whichever diffuse method the caller uses.
-vec3 ibl_shade(vec3 e, samplerCubeArray specular, samplerCubeArray wide, sampler2D dfg, sampler2D split_weight,
-               SpecularLookup lookup, vec3 n, vec3 v, vec3 base_color, float metallic, float roughness,
-               float occlusion) {
+// `e`: the irradiance at n (E(n)/pi) the diffuse term uses, from whichever diffuse method the
+// caller chose; `e_split`: the one the split sum mixes in (the irradiance cube's, as fitted).
+vec3 ibl_shade(vec3 e, vec3 e_split, samplerCubeArray specular, samplerCubeArray wide, sampler2D dfg,
+               sampler2D split_weight, SpecularLookup lookup, vec3 n, vec3 v, vec3 base_color, float metallic,
+               float roughness, float occlusion) {
     float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
     vec3 f0 = mix(vec3(0.04), base_color, metallic);
     vec3 diffuse_color = base_color * (1.0 - metallic);
     vec4 t = ibl_dfg(dfg, n_dot_v, roughness);
     vec2 ab = t.xy;
     float w = ibl_split_weight(split_weight, n_dot_v, roughness);
-    vec3 prefiltered = ibl_split_sum_radiance(specular, wide, t, w, e, lookup, n, v, roughness);
+    vec3 prefiltered = ibl_split_sum_radiance(specular, wide, t, w, e_split, lookup, n, v, roughness);
     // Fdez-Aguera 2019, eq. 15-19: roughness-dependent Fresnel, single and multiple scattering.
     vec3 fr = max(vec3(1.0 - roughness), f0) - f0;
     vec3 k_s = f0 + fr * pow(1.0 - n_dot_v, 5.0);

@@ -41,6 +41,6 @@ void main() {
     float s = max(2.0 / (alpha * alpha) - 2.0, 0.0);
     float level = log2(pc.env_size * sqrt(3.0)) - 0.5 * log2(s + 1.0);
     results[i].mcguire_glossy = vec4(textureLod(environment, n, clamp(level, 0.0, pc.env_max_lod)).rgb, 0.0);
-    results[i].shaded = vec4(ibl_shade(e, specular_cube, specular_wide, dfg_table, split_weight_table, pc.lookup, n,
+    results[i].shaded = vec4(ibl_shade(e, e, specular_cube, specular_wide, dfg_table, split_weight_table, pc.lookup, n,
                                        v, p.base_color.rgb, p.v_metallic.w, rough, 1.0), 0.0);
 }

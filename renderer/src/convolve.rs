@@ -7,8 +7,8 @@
 //! - glossy: a GGX-prefiltered cube whose level m holds perceptual roughness m / (levels - 1):
 //!   filtered importance sampling for the narrow lobes (`prefilter_ggx.comp`), the same brute-force
 //!   sum as the diffuse for the wide ones (`convolve_cube.comp`, mode 1, from a source level whose
-//!   texels are at most a fifth of the lobe's width), plus the split-sum DFG table (computed once, in
-//!   float64, on the CPU).
+//!   texels are at most a fifth of the lobe's width), plus the split-sum tables (the DFG table and
+//!   the correction's irradiance weight, computed once, in float64, on the CPU: `dfg::upload`).
 
 use crate::context::Context;
 use crate::environment::{Environment, CUBE_FORMAT};
@@ -185,8 +185,9 @@ pub struct Ibl {
     pub specular: Image,
     /// The fitted layout's wide levels (glossy.glsl); None for the chain.
     pub specular_wide: Option<Image>,
-    /// The split-sum tables (`dfg::upload`): (A, B, f, s), and the irradiance weight w.
+    /// The split-sum table (`dfg::upload`): (A, B) and the lookup correction (f, s).
     pub dfg: Image,
+    /// The split sum's irradiance weight w, on the same (n·v, roughness) texels (`dfg::upload`).
     pub split_weight: Image,
     /// Trilinear, clamp-to-edge; shared by the cubes and the tables.
     pub sampler: vk::Sampler,

@@ -169,8 +169,9 @@ const UNIFORM: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
 const STORAGE: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
 
 /// The forward pass's descriptor sets: 0 the frame (uniforms, environment, irradiance, the two
-/// specular arrays, DFG, camera frame, the split sum's irradiance weight), 1 a material (five textures, their uv matrices), 2 the
-/// shadow (spheres, lights, ground texture). Checked against GRAPHICS_STAGES' reflection.
+/// specular arrays, DFG, camera frame, the split sum's irradiance weight), 1 a material (five
+/// textures, their uv matrices), 2 the shadow (spheres, lights, ground texture). Checked against
+/// GRAPHICS_STAGES' reflection.
 pub const SET_LAYOUTS: (
     [vk::DescriptorType; 8],
     [vk::DescriptorType; 6],

@@ -144,13 +144,11 @@ pub fn shade_reference(
     // ibl.glsl's ibl_split_sum_radiance: the mirror direction pulled towards n by f, read at
     // roughness · s, mixed with the irradiance by w, (f, s, w) from the shipped fit; a read between
     // two stored roughnesses of `lookup`'s layout is glossy.glsl's blend of the two.
-    let (f, s, w) = SplitSumFit::shipped().at(n_dot_v, roughness);
-    let refl = (2.0 * n.dot(v) * n - v).normalize().lerp(n, f).normalize();
-    let (lo, hi, t) = glossy::level_blend((roughness * s).min(1.0), lookup);
     let irr = r::irradiance(e, n);
+    let prefiltered = |d: DVec3, level: f64| r::prefiltered_ggx(e, d, level);
+    let table = SplitSumFit::shipped();
     let prefiltered =
-        r::prefiltered_ggx(e, refl, lo) * (1.0 - t) + r::prefiltered_ggx(e, refl, hi) * t;
-    let prefiltered = prefiltered.lerp(irr, w);
+        r::split_sum_fit::split_sum_radiance(prefiltered, irr, n, v, roughness, table, lookup);
     let fr = DVec3::splat(1.0 - roughness).max(f0) - f0;
     let k_s = f0 + fr * (1.0 - n_dot_v).powi(5);
     let fss_ess = k_s * a + DVec3::splat(b);

@@ -27,9 +27,10 @@ fn sphere_and_background_match_the_float64_shading() {
     // The fitted glossy levels (the default) are 1-3% RMS off the lobe, their worst texels ~10%
     // beside the sun. The split sum's correction reads them sharper than the surface (roughness ·
     // s, s down to 0.5 where the irradiance weight takes the lobe's wide part: the glossy metal's
-    // 0.4 is read at 0.26-0.34, where the levels are 3.3% RMS, worst 11.7%): ±10% of radiance (the
-    // glossy metal's worst pixel is 0.79 of it; with the (f, s) lookup alone it was 0.70 of ±7%).
-    // The chain keeps the ±3% it always had.
+    // 0.4 is read at 0.24-0.40, most of the sphere below 0.35, where the levels are 3.3% RMS,
+    // worst 11.7%): ±10% of radiance (the glossy metal's worst pixel is 0.79 of it; with the (f, s)
+    // lookup alone it was 0.70 of ±7%). The chain keeps its ±3% (worst 0.65 of it, 0.41 before:
+    // the sharper reads fall between its 0.2 and 0.4 levels).
     check_glossy(Glossy::Fitted, 0.10);
     check_glossy(Glossy::Prefiltered, 0.03);
 }

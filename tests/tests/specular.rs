@@ -258,7 +258,7 @@ fn split_sum_against_the_full_ggx_lobe() {
     };
     let before = measure(&results[0]);
     let after = measure(&results[1]);
-    for (name, m) in [("Filament's lookup", before), ("fitted lookup", after)] {
+    for (name, m) in [("Filament's lookup", before), ("fitted correction", after)] {
         println!(
             "split sum vs full GGX lobe (white metal, roughness 0.4-0.8), {name}: 30° {:.1}%, 70° {:.1}%, all {:.1}% RMS, max {:.1}%",
             m.0 * 100.0,

@@ -37,22 +37,14 @@ pub fn run(args: FitSplitSumArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let mut maps: Vec<Equirect> = Vec::new();
     let mut names = Vec::new();
+    let mut checked = Vec::new();
     for path in &args.env {
         let e = envmap::load_equirect(path)?;
-        if e.width % args.reduce != 0 || e.height % args.reduce != 0 {
-            bail!(
-                "{}: {}x{} is not divisible by --reduce {}",
-                path.display(),
-                e.width,
-                e.height,
-                args.reduce
-            );
+        names.push(file_name(path));
+        maps.push(reduced(&e, path, args.reduce, "--reduce")?);
+        if args.check_reduce > 0 {
+            checked.push(reduced(&e, path, args.check_reduce, "--check-reduce")?);
         }
-        names.push(
-            path.file_name()
-                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
-        );
-        maps.push(downsample_equirect(&e, args.reduce));
     }
     let settings = FitSettings {
         nodes: args.nodes,
@@ -107,7 +99,7 @@ pub fn run(args: FitSplitSumArgs) -> Result<()> {
     );
     if args.check_reduce > 0 {
         let t1 = std::time::Instant::now();
-        check(&args, &table, &settings)?;
+        check(&args, &checked, &table, &settings)?;
         println!("checked in {:.0} s", t1.elapsed().as_secs_f64());
     }
     Ok(())
@@ -117,6 +109,7 @@ pub fn run(args: FitSplitSumArgs) -> Result<()> {
 /// (`split_sum_fit::test_views`), in float64.
 fn check(
     args: &FitSplitSumArgs,
+    maps: &[Equirect],
     table: &renderer::convolve::split_sum::SplitSumFit,
     settings: &FitSettings,
 ) -> Result<()> {
@@ -129,23 +122,10 @@ fn check(
         "  {:<20} {:>17} {:>17}",
         "map", "Filament's lookup", "fitted"
     );
-    for path in &args.env {
-        let e = envmap::load_equirect(path)?;
-        let reduce = args.check_reduce;
-        if e.width % reduce != 0 || e.height % reduce != 0 {
-            bail!(
-                "{}: {}x{} is not divisible by --check-reduce {reduce}",
-                path.display(),
-                e.width,
-                e.height
-            );
-        }
-        let e = downsample_equirect(&e, reduce);
-        let before = split_sum_fit::test_views_error(&e, &uncorrected, &settings.lookup);
-        let after = split_sum_fit::test_views_error(&e, table, &settings.lookup);
-        let name = path
-            .file_name()
-            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    for (path, e) in args.env.iter().zip(maps) {
+        let before = split_sum_fit::test_views_error(e, &uncorrected, &settings.lookup);
+        let after = split_sum_fit::test_views_error(e, table, &settings.lookup);
+        let name = file_name(path);
         println!(
             "  {name:<20} {:>7.1}% / {:>5.1}% {:>7.1}% / {:>5.1}%",
             before.0 * 100.0,
@@ -155,4 +135,22 @@ fn check(
         );
     }
     Ok(())
+}
+
+/// `e` (loaded from `path`) reduced `reduce` times (`flag` names the option in the error).
+fn reduced(e: &Equirect, path: &std::path::Path, reduce: usize, flag: &str) -> Result<Equirect> {
+    if !e.width.is_multiple_of(reduce) || !e.height.is_multiple_of(reduce) {
+        bail!(
+            "{}: {}x{} is not divisible by {flag} {reduce}",
+            path.display(),
+            e.width,
+            e.height
+        );
+    }
+    Ok(downsample_equirect(e, reduce))
+}
+
+fn file_name(path: &std::path::Path) -> String {
+    path.file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
 }

@@ -133,6 +133,20 @@ fn bad_inputs_give_one_clear_line_and_exit_code_1() {
         ],
         "no-such-gpu",
     );
+    // The split-sum fit refuses a map its check cannot reduce before it spends a minute fitting.
+    let courtyard =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../renderer/assets/courtyard.hdr");
+    expect_user_error(
+        &[
+            "fit".as_ref(),
+            "split-sum".as_ref(),
+            "--check-reduce".as_ref(),
+            "3".as_ref(),
+            "--env".as_ref(),
+            courtyard.as_os_str(),
+        ],
+        "courtyard.hdr: 1024x512 is not divisible by --check-reduce 3",
+    );
 }
 
 #[test]

@@ -31,7 +31,7 @@ pub struct SplitSumFit {
     /// mix(prefiltered at the lookup, E(n)/π, w).
     pub irradiance_weight: Vec<f64>,
     /// Relative RMS error of the white-metal split sum against the full lobe on the fitted maps,
-    /// per node, before (f = alpha², s = 1) and after; `null` where the node was not fitted (its
+    /// per node, before (f = alpha², s = 1, w = 0) and after; `null` where the node was not fitted (its
     /// lobes too narrow for the reduced maps of the fit, which then could not measure it either).
     pub rms_before: Vec<Option<f64>>,
     pub rms_after: Vec<Option<f64>>,

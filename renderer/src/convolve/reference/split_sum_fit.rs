@@ -69,10 +69,11 @@ pub fn fit(maps: &[Equirect], settings: &FitSettings, generated_by: &str) -> Spl
         .map(|&(i, j)| {
             let n_dot_v = (i as f64 + 0.5) / n as f64;
             let roughness = (j as f64 + 0.5) / n as f64;
-            let f0 = roughness.powi(4);
+            // Filament's pull of the lookup direction towards n: alpha².
+            let filament_f = roughness.powi(4);
             if roughness < settings.min_roughness {
                 return Node {
-                    f: f0,
+                    f: filament_f,
                     s: 1.0,
                     w: 0.0,
                     before: None,
@@ -83,15 +84,14 @@ pub fn fit(maps: &[Equirect], settings: &FitSettings, generated_by: &str) -> Spl
             let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 1024);
             let lookup = settings.lookup;
             let error = |f: f64, s: f64| rms(&texels, &views, &lookup, roughness, a + b, f, s);
-            let (before, _) = rms(&texels, &views, &lookup, roughness, a + b, f0, 1.0);
-            let before = before.0;
-            // A coarse grid, then two refinements around the best point.
-            let mut best = (before, f0, 1.0, 0.0);
+            let before = error(filament_f, 1.0).unmixed;
+            // A coarse grid, then two refinements around the best point: (error, f, s, w).
+            let mut best = (before, filament_f, 1.0, 0.0);
             let consider = |f: f64, s: f64, best: &mut (f64, f64, f64, f64)| {
                 let (f, s) = (f.clamp(0.0, 1.0), s.clamp(0.3, 2.0));
-                let ((_, e), w) = error(f, s);
-                if e < best.0 {
-                    *best = (e, f, s, w);
+                let e = error(f, s);
+                if e.mixed < best.0 {
+                    *best = (e.mixed, f, s, e.w);
                 }
             };
             for fi in 0..=16 {
@@ -159,11 +159,19 @@ fn views(
     out
 }
 
+/// The split sum's error over a node's views for one lookup (f, s).
+struct Candidate {
+    /// Relative RMS with no irradiance mixed in (w = 0), and with the best weight `w` in [0, 1].
+    unmixed: f64,
+    mixed: f64,
+    w: f64,
+}
+
 /// The white-metal split sum's relative RMS error over `views` for lookup factors (f, s), the
-/// lookup blending the two stored roughnesses around roughness · s as the shader does: as
-/// ((RMS with no irradiance, RMS with the best weight), that weight in [0, 1]). With u the error
-/// of the lookup alone and g = (A + B)(E/π − lookup) per view, the error at weight w is
-/// Σ |u + w g|² / |truth|², least at w = −Σ u·g / |truth|² over Σ |g|² / |truth|².
+/// lookup blending the two stored roughnesses around roughness · s as the shader does, without
+/// and with the best irradiance weight. With u the error of the lookup alone and g = (A + B)(E/π −
+/// lookup) per view, the error at weight w is Σ |u + w g|² / |truth|², least at w = −Σ u·g /
+/// |truth|² over Σ |g|² / |truth|².
 fn rms(
     texels: &[Vec<Texel>],
     views: &[View],
@@ -172,23 +180,16 @@ fn rms(
     dfg: f64,
     f: f64,
     s: f64,
-) -> ((f64, f64), f64) {
-    let (lo, hi, t) = level_blend((roughness * s).min(1.0), lookup);
+) -> Candidate {
     let terms: Vec<(DVec3, DVec3, f64)> = views
         .iter()
-        .map(|w| {
-            let mirror = (2.0 * w.n.dot(w.v) * w.n - w.v).normalize();
-            let dir = mirror.lerp(w.n, f).normalize();
-            let at =
-                |level_roughness| r::prefiltered_ggx_over(&texels[w.map], dir, level_roughness);
-            let blend = if t > 0.0 {
-                at(lo) * (1.0 - t) + at(hi) * t
-            } else {
-                at(lo)
-            };
-            let u = blend * dfg - w.truth;
-            let g = (w.irradiance - blend) * dfg;
-            (u, g, 1.0 / w.truth.length_squared().max(1e-24))
+        .map(|view| {
+            let prefiltered =
+                |d: DVec3, level| r::prefiltered_ggx_over(&texels[view.map], d, level);
+            let at = lookup_radiance(prefiltered, view.n, view.v, roughness, (f, s), lookup);
+            let u = at * dfg - view.truth;
+            let g = (view.irradiance - at) * dfg;
+            (u, g, 1.0 / view.truth.length_squared().max(1e-24))
         })
         .collect();
     let (ug, gg) = terms.iter().fold((0.0, 0.0), |(ug, gg), (u, g, k)| {
@@ -206,7 +207,46 @@ fn rms(
             .sum();
         (sum / views.len() as f64).sqrt()
     };
-    ((mean(0.0), mean(w)), w)
+    Candidate {
+        unmixed: mean(0.0),
+        mixed: mean(w),
+        w,
+    }
+}
+
+/// ibl.glsl's ibl_specular_lookup in float64: `prefiltered(direction, stored roughness)` read in
+/// direction mix(r, n, f) at roughness · s, blending the two stored roughnesses of `lookup`'s
+/// layout around it as glossy.glsl does.
+pub fn lookup_radiance(
+    prefiltered: impl Fn(DVec3, f64) -> DVec3,
+    n: DVec3,
+    v: DVec3,
+    roughness: f64,
+    (f, s): (f64, f64),
+    lookup: &SpecularLookup,
+) -> DVec3 {
+    let dir = (2.0 * n.dot(v) * n - v).normalize().lerp(n, f).normalize();
+    let (lo, hi, t) = level_blend((roughness * s).min(1.0), lookup);
+    if t > 0.0 {
+        prefiltered(dir, lo) * (1.0 - t) + prefiltered(dir, hi) * t
+    } else {
+        prefiltered(dir, lo)
+    }
+}
+
+/// ibl.glsl's ibl_split_sum_radiance in float64: `lookup_radiance` at `table`'s (f, s), mixed with
+/// the irradiance E(n)/π by its w (what the split sum multiplies by F0·A + B).
+pub fn split_sum_radiance(
+    prefiltered: impl Fn(DVec3, f64) -> DVec3,
+    irradiance: DVec3,
+    n: DVec3,
+    v: DVec3,
+    roughness: f64,
+    table: &SplitSumFit,
+    lookup: &SpecularLookup,
+) -> DVec3 {
+    let (f, s, w) = table.at(n.dot(v).clamp(1e-4, 1.0), roughness);
+    lookup_radiance(prefiltered, n, v, roughness, (f, s), lookup).lerp(irradiance, w)
 }
 
 /// The views of the GPU test `specular::split_sum_against_the_full_ggx_lobe`, as (n, v,
@@ -243,22 +283,18 @@ pub fn test_views_error(
         .map(|&(n, v, roughness)| {
             let n_dot_v = n.dot(v);
             let truth = r::ggx_lobe_integral(map, n, v, roughness, DVec3::ONE);
-            let (f, s, w) = table.at(n_dot_v, roughness);
             let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 1024);
-            let dir = (2.0 * n_dot_v * n - v).normalize().lerp(n, f).normalize();
-            let (lo, hi, t) = level_blend((roughness * s).min(1.0), lookup);
-            let at = |level| r::prefiltered_ggx_over(&texels, dir, level);
-            let lookup = at(lo) * (1.0 - t) + at(hi) * t;
+            let prefiltered = |d: DVec3, level| r::prefiltered_ggx_over(&texels, d, level);
             let irradiance = r::prefiltered_ggx_over(&texels, n, 1.0);
-            let split = lookup.lerp(irradiance, w) * (a + b);
-            let e = (split - truth).length() / truth.length().max(1e-24);
-            (n_dot_v >= 0.5, e)
+            let split = split_sum_radiance(prefiltered, irradiance, n, v, roughness, table, lookup);
+            let e = (split * (a + b) - truth).length() / truth.length().max(1e-24);
+            (n_dot_v < 0.5, e)
         })
         .collect();
-    let rms = |oblique: bool| {
+    let rms = |grazing: bool| {
         let e: Vec<f64> = errors
             .iter()
-            .filter(|x| x.0 != oblique)
+            .filter(|x| x.0 == grazing)
             .map(|x| x.1)
             .collect();
         (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt()
