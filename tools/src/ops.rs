@@ -120,14 +120,10 @@ struct Summary {
     max: Ops,
 }
 
+/// The median as `profile --json` takes it (`stats::quantile` at 0.5: by nearest rank, the lower
+/// middle value of an even count), so a pass's counts and its times describe the same frame.
 fn median(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => 0.0,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
+    crate::stats::quantile(v, 0.5)
 }
 
 fn summary(each: impl Iterator<Item = Ops>) -> Summary {

@@ -391,12 +391,16 @@ fn profile_ops_counts_every_pass_and_estimates_a_phone_frame() {
         assert!(p["mean"]["taps"].as_f64().unwrap() > 0.0, "{name}: {p}");
         assert!(p["max"]["alu"].as_f64().unwrap() >= p["mean"]["alu"].as_f64().unwrap());
     }
-    // The median of the irradiance's two runs is their average, twice the mean over all 4 frames
-    // (2 of which it did not run in).
+    // The median of the irradiance's two runs a ≤ b is a (nearest rank, as `profile --json`
+    // takes it): at most their average, twice the mean over all 4 frames (2 of which it did not
+    // run in), and not 0.
     let irradiance = pass("irradiance");
     let (median, mean) = (&irradiance["median"]["alu"], &irradiance["mean"]["alu"]);
     let (median, mean) = (median.as_f64().unwrap(), mean.as_f64().unwrap());
-    assert!((median / (2.0 * mean) - 1.0).abs() < 1e-6, "{irradiance}");
+    assert!(
+        median > 0.0 && median <= 2.0 * mean * (1.0 + 1e-9),
+        "{irradiance}"
+    );
     // The frame is the passes together; the estimate is each pass's slowest pipe, summed.
     let frame_alu = json["frame"]["mean"]["alu"].as_f64().unwrap();
     let sum: f64 = passes
