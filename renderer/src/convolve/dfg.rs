@@ -92,20 +92,17 @@ pub fn dfg_lut(size: usize, samples: usize) -> Vec<[f32; 2]> {
 /// correction (f, s) of `fit`; and R16_SFLOAT the irradiance weight w of `fit`.
 pub fn upload(ctx: &Context, size: u32, samples: u32, fit: &SplitSumFit) -> Result<(Image, Image)> {
     let lut = dfg_lut(size as usize, samples as usize);
-    let at = |k: usize| {
-        let centre = |i: usize| (i as f64 + 0.5) / size as f64;
-        fit.at(centre(k % size as usize), centre(k / size as usize))
-    };
+    let centre = |i: usize| (i as f64 + 0.5) / size as f64;
+    let correction: Vec<(f64, f64, f64)> = (0..lut.len())
+        .map(|k| fit.at(centre(k % size as usize), centre(k / size as usize)))
+        .collect();
     let to_half = |x: f32| half::f16::from_f32(x).to_bits();
     let dfg: Vec<u16> = lut
         .iter()
-        .enumerate()
-        .flat_map(|(k, ab)| {
-            let (f, s, _) = at(k);
-            [ab[0], ab[1], f as f32, s as f32].map(to_half)
-        })
+        .zip(&correction)
+        .flat_map(|(ab, &(f, s, _))| [ab[0], ab[1], f as f32, s as f32].map(to_half))
         .collect();
-    let weight: Vec<u16> = (0..lut.len()).map(|k| to_half(at(k).2 as f32)).collect();
+    let weight: Vec<u16> = correction.iter().map(|c| to_half(c.2 as f32)).collect();
     let dfg = gpu::guard(
         ctx,
         upload_table(

@@ -63,6 +63,14 @@ pub fn fit(maps: &[Equirect], settings: &FitSettings, generated_by: &str) -> Spl
     let texels: Vec<Vec<Texel>> = maps.iter().map(r::texels).collect();
     let n = settings.nodes;
     let normals = r::fibonacci_sphere(settings.normals);
+    // E(n)/π per map and normal: the same at every node.
+    let irradiance: Vec<Vec<DVec3>> = texels
+        .iter()
+        .map(|t| {
+            let at = |n: &DVec3| r::prefiltered_ggx_over(t, *n, 1.0);
+            normals.iter().map(at).collect()
+        })
+        .collect();
     let cells: Vec<(usize, usize)> = (0..n).flat_map(|j| (0..n).map(move |i| (i, j))).collect();
     let fitted: Vec<Node> = cells
         .par_iter()
@@ -80,7 +88,7 @@ pub fn fit(maps: &[Equirect], settings: &FitSettings, generated_by: &str) -> Spl
                     after: None,
                 };
             }
-            let views = views(maps, &texels, &normals, n_dot_v, roughness);
+            let views = views(maps, &irradiance, &normals, n_dot_v, roughness);
             let (a, b) = r::dfg_split_sum(n_dot_v, roughness, 1024);
             let lookup = settings.lookup;
             let error = |f: f64, s: f64| rms(&texels, &views, &lookup, roughness, a + b, f, s);
@@ -128,10 +136,11 @@ pub fn fit(maps: &[Equirect], settings: &FitSettings, generated_by: &str) -> Spl
 }
 
 /// Views at `n_dot_v` around each normal on each map (the azimuth turns by the golden angle from
-/// one normal to the next), with their float64 full-lobe truth and irradiance.
+/// one normal to the next), with their float64 full-lobe truth and (from `irradiance`, per map
+/// and normal) their irradiance.
 fn views(
     maps: &[Equirect],
-    texels: &[Vec<Texel>],
+    irradiance: &[Vec<DVec3>],
     normals: &[DVec3],
     n_dot_v: f64,
     roughness: f64,
@@ -152,7 +161,7 @@ fn views(
                 n,
                 v,
                 truth,
-                irradiance: r::prefiltered_ggx_over(&texels[m], n, 1.0),
+                irradiance: irradiance[m][k],
             });
         }
     }
