@@ -5,10 +5,15 @@
 // show it as the AR background. The same pass writes it reduced 2x (each texel the mean of the
 // pixels of its 2x2 inside the frame) and 4x (the mean of the 2x texels of its 2x2 inside the
 // frame: at an odd edge not quite the mean of its pixels), for the projection to sample where a
-// cube texel covers many pixels (capture_project.comp), when a texel can (capture.rs
-// `needs_reductions`; pc.block 4, else 1: the frame alone, one invocation per pixel). One
-// invocation decodes a 4x4 block: the reductions need no workgroup barrier (a barrier per block
-// made this pass 2x slower on lavapipe).
+// cube texel covers many pixels (capture_project.comp), as far as a texel can (capture/camera.rs
+// `reduction_levels`, pc.levels: 0 the frame alone, 1 with the 2x, 2 with both).
+// One invocation decodes a 4x4 block, its four 2x2 quads each with the one chroma sample they
+// share: the reductions need no workgroup barrier (a barrier per block made this pass 2x slower on
+// lavapipe), and without them a block per invocation still beats a pixel. With the chroma read
+// once per quad and the reductions only as far as used, at 640x480 NV21 into 256² faces the
+// capture went from 1.53 to 1.36 x the copy kernel (`arlight bench capture`, five alternating
+// runs, median), and the decode's census at 640x480 from 32.0 M to 23.2 M ALU operations and
+// from 3 to 1.5 plane reads a pixel.
 #define CAPTURE_PARAMS_BINDING 0
 #define CAPTURE_FRAME_BINDING 1
 #include "camera.glsl"
@@ -36,32 +41,29 @@ vec4 mean(Sum s) {
     return s.state == 0.0 ? vec4(0.0) : vec4(s.rgb / s.inside, s.state);
 }
 
-layout(push_constant) uniform Push { uint block; } pc;
+layout(push_constant) uniform Push { uint levels; } pc;
 
 void main() {
     uvec2 block = gl_GlobalInvocationID.xy;
     uvec2 size = capture.size.xy;
-    if (pc.block == 1u) {
-        if (block.x < size.x && block.y < size.y)
-            imageStore(decoded, ivec2(block), decode_pixel(block.x, block.y));
-        return;
-    }
     if (block.x * 4u >= size.x || block.y * 4u >= size.y) return;
     Sum quarter = Sum(vec3(0.0), 0.0, 1.0);
     for (uint h = 0u; h < 4u; ++h) {
         uvec2 hp = 2u * block + uvec2(h & 1u, h >> 1u);
         if (hp.x * 2u >= size.x || hp.y * 2u >= size.y) continue;
+        vec2 chroma = quad_chroma(hp);
         Sum half_sum = Sum(vec3(0.0), 0.0, 1.0);
         for (uint k = 0u; k < 4u; ++k) {
             uvec2 p = 2u * hp + uvec2(k & 1u, k >> 1u);
             if (p.x >= size.x || p.y >= size.y) continue;
-            vec4 value = decode_pixel(p.x, p.y);
+            vec4 value = decode_pixel(p, chroma);
             imageStore(decoded, ivec2(p), value);
             add(half_sum, value);
         }
+        if (pc.levels == 0u) continue;
         vec4 m = mean(half_sum);
         imageStore(half_size, ivec2(hp), m);
         add(quarter, m);
     }
-    imageStore(quarter_size, ivec2(block), mean(quarter));
+    if (pc.levels == 2u) imageStore(quarter_size, ivec2(block), mean(quarter));
 }

@@ -48,6 +48,9 @@ layout(push_constant) uniform Push { uint face; uint x0; uint y0; uint x1; uint 
 uint level = 0u;
 
 vec4 load_level(ivec2 p) {
+    // On pc.max_level first, uniform: lavapipe runs every side of a divergent branch.
+    if (pc.max_level == 0u) return imageLoad(decoded, p);
+    if (pc.max_level == 1u) return level == 0u ? imageLoad(decoded, p) : imageLoad(half_size, p);
     if (level == 0u) return imageLoad(decoded, p);
     return level == 1u ? imageLoad(half_size, p) : imageLoad(quarter_size, p);
 }

@@ -27,34 +27,24 @@ float srgb_to_linear(float v) {
     return v <= 0.04045 ? v / 12.92 : pow((v + 0.055) / 1.055, 2.4);
 }
 
-// The encoded R'G'B' (0..1) of pixel (x, y), before the inverse response.
-vec3 frame_encoded(uint x, uint y, out bool is_float) {
-    uint layout_kind = capture.size.z;
-    is_float = layout_kind == 2u;
-    if (layout_kind == 0u) {
+// The encoded R'G'B' (0..1, or radiance for RGBA32F) of pixel (x, y) of an RGBA layout.
+vec3 rgba_encoded(uint x, uint y) {
+    if (capture.size.z == 0u) {
         uint o = capture.plane_offset.x + y * capture.row_stride.x + x * 4u;
         return vec3(frame_byte(o), frame_byte(o + 1u), frame_byte(o + 2u)) / 255.0;
     }
-    if (layout_kind == 2u) {
-        uint o = (capture.plane_offset.x + y * capture.row_stride.x + x * 16u) >> 2;
-        return vec3(uintBitsToFloat(frame_bytes.words[o]), uintBitsToFloat(frame_bytes.words[o + 1u]),
-                    uintBitsToFloat(frame_bytes.words[o + 2u]));
-    }
-    float yy = float(frame_byte(capture.plane_offset.x + y * capture.row_stride.x + x * capture.pixel_stride.x));
-    uint cx = x >> 1, cy = y >> 1;
-    float u = float(frame_byte(capture.plane_offset.y + cy * capture.row_stride.y + cx * capture.pixel_stride.y));
-    float v = float(frame_byte(capture.plane_offset.z + cy * capture.row_stride.z + cx * capture.pixel_stride.z));
-    return clamp(yuv_to_rgb(yy, u, v, capture.size.w == 1u), 0.0, 1.0);
+    uint o = (capture.plane_offset.x + y * capture.row_stride.x + x * 16u) >> 2;
+    return vec3(uintBitsToFloat(frame_bytes.words[o]), uintBitsToFloat(frame_bytes.words[o + 1u]),
+                uintBitsToFloat(frame_bytes.words[o + 2u]));
 }
 
-// Pixel (x, y) as radiance (rgb) and a state (w): 1 valid, 2 saturated (a lower bound of the
+// Encoded `e` as radiance (rgb) and a state (w): 1 valid, 2 saturated (a lower bound of the
 // truth), 0 unusable (non-finite).
-vec4 decode_pixel(uint x, uint y) {
-    bool is_float;
-    vec3 e = frame_encoded(x, y, is_float);
-    if (any(isnan(e)) || any(isinf(e))) return vec4(0.0);
+vec4 to_radiance(vec3 e, bool is_float) {
     vec3 lin;
     if (is_float) {
+        // Only floats can be non-finite: codes are bytes, and clamped after YUV -> RGB.
+        if (any(isnan(e)) || any(isinf(e))) return vec4(0.0);
         lin = max(e, vec3(0.0));
     } else if (capture.blend.z == 0.0) {
         lin = vec3(srgb_to_linear(e.r), srgb_to_linear(e.g), srgb_to_linear(e.b));
@@ -66,6 +56,25 @@ vec4 decode_pixel(uint x, uint y) {
     // 1e-6: the threshold's own f32 rounding must not decide a pixel exactly at it.
     bool saturated = !is_float && max(e.r, max(e.g, e.b)) >= capture.gain.w - 1e-6;
     return vec4(lin * capture.gain.rgb, saturated ? 2.0 : 1.0);
+}
+
+// The chroma sample (u, v codes) that 4:2:0 pixels (2 q.x .. 2 q.x + 1, 2 q.y .. 2 q.y + 1) share
+// ((0, 0) in the RGBA layouts): read once per such quad, it leaves one plane read per pixel
+// instead of three.
+vec2 quad_chroma(uvec2 q) {
+    if (capture.size.z != 1u) return vec2(0.0);
+    uvec2 row = q.y * capture.row_stride.yz, column = q.x * capture.pixel_stride.yz;
+    uvec2 at = capture.plane_offset.yz + row + column;
+    return vec2(frame_byte(at.x), frame_byte(at.y));
+}
+
+// Pixel p as radiance and state (to_radiance), with its quad's chroma (quad_chroma(p / 2)).
+vec4 decode_pixel(uvec2 p, vec2 chroma) {
+    uint layout_kind = capture.size.z;
+    if (layout_kind != 1u) return to_radiance(rgba_encoded(p.x, p.y), layout_kind == 2u);
+    uint at = capture.plane_offset.x + p.y * capture.row_stride.x + p.x * capture.pixel_stride.x;
+    vec3 rgb = yuv_to_rgb(float(frame_byte(at)), chroma.x, chroma.y, capture.size.w == 1u);
+    return to_radiance(clamp(rgb, 0.0, 1.0), false);
 }
 
 #endif

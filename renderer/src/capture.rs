@@ -150,26 +150,8 @@ struct Pending {
     rects: Vec<FaceRect>,
     width: u32,
     height: u32,
-    /// Whether the projection may sample the frame's reductions (the decode writes them then).
-    reduce: bool,
-}
-
-/// Whether a texel of `size`² faces can have `2 × CAPTURE_LEVEL_PIXELS` of the frame's pixels
-/// across it (capture_project.comp then samples the 2x reduction): the largest texel (at a face's
-/// centre: 2·atan(1/size), 4/π of the mean 90° / size) where the frame's pixels are densest (its
-/// corners: along the radius a pinhole puts f / cos²θ pixels per radian there). The lens's
-/// distortion is not counted: the projection caps its level at what the decode wrote
-/// (`ProjectPush::max_level`), so an underestimate only keeps some texels on the frame itself.
-/// Below, the decode writes the frame alone: the reductions were a quarter more of the decode's
-/// writes for no texel (640×480 frames into 256² faces).
-fn needs_reductions(camera: &FrameCamera, size: u32) -> bool {
-    let i = &camera.intrinsics;
-    let corner = ((0.5 * camera.width as f64 / i.fx).powi(2)
-        + (0.5 * camera.height as f64 / i.fy).powi(2))
-    .sqrt();
-    let density = i.fx * (1.0 + corner * corner);
-    let across = density * 2.0 * (1.0 / size as f64).atan();
-    across >= 2.0 * f64::from(shaders::config::CAPTURE_LEVEL_PIXELS)
+    /// How many of the frame's reductions the projection may sample (the decode writes them).
+    levels: u32,
 }
 
 /// The capture stage's GPU state: the accumulation cube (mean radiance and weight per texel), the
@@ -216,7 +198,7 @@ struct ProjectPush {
     x1: u32,
     y1: u32,
     size: u32,
-    /// The coarsest level of the decoded frame written this frame (0, or 2 with the reductions).
+    /// The coarsest level of the decoded frame written this frame (`reduction_levels`).
     max_level: u32,
 }
 
@@ -654,7 +636,7 @@ impl Capture {
             rects: rects.clone(),
             width: desc.width,
             height: desc.height,
-            reduce: needs_reductions(camera, self.size),
+            levels: camera::reduction_levels(camera, self.size),
         });
         Ok(FrameReport {
             rects,
@@ -741,16 +723,13 @@ pub fn record_capture(
         // The last frame's projection read the reductions, its forward pass sampled the frame.
         gpu::image_barrier(ctx, cmd, image.handle, range, state::REWRITE, GENERAL_RW);
     }
-    // One invocation per pixel, or per 4x4 block with the reductions (capture_decode.comp).
-    let block = if pending.reduce { 4 } else { 1 };
-    let frame_size = [
-        pending.width.div_ceil(block),
-        pending.height.div_ceil(block),
-        1,
-    ];
+    // One invocation per 4x4 block; the reductions only when a texel can use them
+    // (capture_decode.comp).
+    let levels = pending.levels;
+    let frame_size = [pending.width.div_ceil(4), pending.height.div_ceil(4), 1];
     capture
         .decode
-        .dispatch(ctx, cmd, decode_set, &block, frame_size);
+        .dispatch(ctx, cmd, decode_set, &levels, frame_size);
     // The decoded frame, and the previous frame's accumulation writes, before the projection.
     gpu::compute_barrier(ctx, cmd);
     // The projection also writes the coverage cube's and the environment's level 0 where it
@@ -767,7 +746,7 @@ pub fn record_capture(
             x1: r.x1,
             y1: r.y1,
             size: capture.size,
-            max_level: if pending.reduce { 2 } else { 0 },
+            max_level: pending.levels,
         };
         let set = project_sets[r.face as usize];
         capture.project.dispatch(ctx, cmd, set, &push, r.threads());

@@ -97,8 +97,9 @@ fn projection_matches_float64() {
 }
 
 /// Submits one frame and runs the capture into a fresh `size`² cube; returns the decoded frame and
-/// its 2x and 4x reductions (written when the cube's texels span enough of the frame's pixels: at
-/// 8² for the test frames, not at 64²).
+/// its 2x and 4x reductions (written as far as the cube's texels span enough of the frame's
+/// pixels: for the test frames, at 8² faces both through a 30° lens, the 2x alone through 68°;
+/// neither at 64²).
 fn decode_on_gpu(
     ctx: &Context,
     desc: &FrameDesc,
@@ -106,24 +107,20 @@ fn decode_on_gpu(
     cam: &FrameCamera,
     size: u32,
 ) -> anyhow::Result<[Vec<[f32; 4]>; 3]> {
-    let env = Environment::new(ctx, size)?;
-    let mut cap = Capture::new(ctx, &env, CaptureSettings::default())?;
-    let result = (|| {
-        cap.submit_frame(ctx, "test frame", desc, planes, cam)?;
-        ctx.run_commands(|cmd| {
-            let changed = capture::record_capture(ctx, cmd, &mut cap, &env);
-            environment::record_mip_update(ctx, cmd, &env, changed);
-            Ok(())
-        })?;
-        Ok([
-            cap.read_decoded(ctx)?,
-            cap.read_reduced(ctx, 1)?,
-            cap.read_reduced(ctx, 2)?,
-        ])
-    })();
-    renderer::gpu::destroy(ctx, cap);
-    renderer::gpu::destroy(ctx, env);
-    result
+    let env = renderer::gpu::guard(ctx, Environment::new(ctx, size)?);
+    let cap = Capture::new(ctx, &env, CaptureSettings::default())?;
+    let mut cap = renderer::gpu::guard(ctx, cap);
+    cap.submit_frame(ctx, "test frame", desc, planes, cam)?;
+    ctx.run_commands(|cmd| {
+        let changed = capture::record_capture(ctx, cmd, &mut cap, &env);
+        environment::record_mip_update(ctx, cmd, &env, changed);
+        Ok(())
+    })?;
+    Ok([
+        cap.read_decoded(ctx)?,
+        cap.read_reduced(ctx, 1)?,
+        cap.read_reduced(ctx, 2)?,
+    ])
 }
 
 #[test]
@@ -148,6 +145,9 @@ fn yuv_layouts_decode_like_the_cpu() {
         f_number: 3.3,
     };
     cam.white_balance = [1.1, 1.0, 0.9];
+    // The same camera through a longer lens: more pixels across a texel, both reductions.
+    let mut narrow = cam;
+    narrow.intrinsics = Intrinsics::from_hfov(w, h, 30.0, DVec2::new(7.5, -3.25));
     // An RGBA32F frame too, with non-finite pixels (unusable) among finite ones.
     let float_bytes: Vec<u8> = rgb
         .iter()
@@ -180,12 +180,13 @@ fn yuv_layouts_decode_like_the_cpu() {
     ));
     for (format, desc, bytes, ranges) in &frames {
         let planes: Vec<&[u8]> = ranges.iter().map(|r| &bytes[r.clone()]).collect();
-        let [gpu, half, quarter] = with_gpu(|ctx| decode_on_gpu(ctx, desc, &planes, &cam, 8));
-        // Without the reductions the decode runs one invocation per pixel: the same frame.
+        let [gpu, half, quarter] = with_gpu(|ctx| decode_on_gpu(ctx, desc, &planes, &narrow, 8));
+        // With fewer reductions the decode skips their writes: the same frame, the same 2x.
+        let [with_half, half_alone, _] = with_gpu(|ctx| decode_on_gpu(ctx, desc, &planes, &cam, 8));
         let [alone, _, _] = with_gpu(|ctx| decode_on_gpu(ctx, desc, &planes, &cam, 64));
         assert!(
-            alone == gpu,
-            "{format}: the decode differs without the reductions"
+            alone == gpu && with_half == gpu && half_alone == half,
+            "{format}: the decode differs with fewer reductions"
         );
         let mut worst = 0.0f64;
         let mut cpu_pixels = Vec::new();

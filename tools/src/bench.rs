@@ -123,6 +123,30 @@ fn measure(
     let kernel = gpu::Kernel::<CopyPush>::new(ctx, &renderer::shaders::BENCH_COPY_COMP)?;
     let kernel = gpu::guard(ctx, kernel);
     let mut ts = gpu::guard(ctx, Timestamps::new(ctx, 3)?);
+    // The copy's buffers live as long as the capture's images, so both write warm memory: with
+    // buffers made per frame the copy wrote fresh pages each frame (1920×1080 into 128² faces on
+    // lavapipe: 41–43 ms against 33 ms). Sized for the frame and every texel of the cube; each
+    // frame copies its own share.
+    let Some(first) = frames.first() else {
+        anyhow::bail!("no frame to time");
+    };
+    let usage = vk::BufferUsageFlags::STORAGE_BUFFER;
+    let src = gpu::create_buffer_with_data(ctx, &first.bytes, usage, "copy src")?;
+    let mut src = gpu::guard(ctx, src);
+    let pixels = u64::from(first.desc.width * first.desc.height);
+    let dst_capacity = (pixels + 6 * u64::from(size) * u64::from(size)) * 16;
+    let dst = gpu::guard(
+        ctx,
+        gpu::create_storage_buffer(ctx, dst_capacity, "copy dst")?,
+    );
+    let set = kernel.set(
+        ctx,
+        &[
+            Bind::StorageBuffer(src.handle),
+            Bind::StorageBuffer(dst.handle),
+        ],
+    )?;
+    let set = gpu::guard(ctx, set);
     {
         let (mut cap_ms, mut copy_ms, mut texels) = (Vec::new(), Vec::new(), Vec::new());
         let mut ratios = Vec::new();
@@ -130,27 +154,10 @@ fn measure(
             let planes = f.planes();
             let report =
                 cap.submit_frame(ctx, &format!("frame {i}"), &f.desc, &planes, &f.camera)?;
+            gpu::write_buffer(&mut src, &f.bytes)?;
             let dst_bytes = (f.desc.width * f.desc.height) as u64 * 16 + report.texels * 16;
-            // This frame's, freed at the end of the iteration (or of the error path).
-            let src = gpu::create_buffer_with_data(
-                ctx,
-                &f.bytes,
-                vk::BufferUsageFlags::STORAGE_BUFFER,
-                "copy src",
-            )?;
-            let src = gpu::guard(ctx, src);
-            let dst = gpu::create_storage_buffer(ctx, dst_bytes, "copy dst")?;
-            let dst = gpu::guard(ctx, dst);
-            let set = kernel.set(
-                ctx,
-                &[
-                    Bind::StorageBuffer(src.handle),
-                    Bind::StorageBuffer(dst.handle),
-                ],
-            )?;
-            let set = gpu::guard(ctx, set);
             let push = CopyPush {
-                src_words: (src.size / 4) as u32,
+                src_words: (f.bytes.len() / 4) as u32,
                 dst_words: (dst_bytes / 4) as u32,
             };
             ctx.run_commands(|cmd| {

@@ -356,8 +356,9 @@ fn profile_ops_counts_every_pass_and_estimates_a_phone_frame() {
             .unwrap_or_else(|| panic!("no {name} in {passes:?}"))
     };
     // The phone's frame is 64 × 48: the capture decodes every pixel of it (a thread per 4 × 4
-    // block) into the full, half and quarter sizes, one store per texel of each; and the forward
-    // pass's background shades every pixel the object leaves.
+    // block) into the full and the half size, one store per texel of each (its largest texels span
+    // 8 to 16 of the frame's pixels: the quarter size is not written); and the forward pass's
+    // background shades every pixel the object leaves.
     let capture = pass("capture");
     assert_eq!(capture["stage"], "capture");
     let decode = capture["shaders"]
@@ -367,7 +368,7 @@ fn profile_ops_counts_every_pass_and_estimates_a_phone_frame() {
         .find(|s| s["name"] == "capture_decode.comp")
         .unwrap();
     let of = |key: &str| decode["mean"][key].as_f64().unwrap();
-    assert_eq!(of("image_writes"), f64::from(64 * 48 + 32 * 24 + 16 * 12));
+    assert_eq!(of("image_writes"), f64::from(64 * 48 + 32 * 24));
     assert_eq!(of("invocations"), 256.0, "16 × 12 blocks in 8 × 8 groups");
     let forward = pass("forward");
     assert_eq!(forward["stage"], "forward");

@@ -371,3 +371,30 @@ pub fn face_rects(camera: &FrameCamera, size: u32) -> Vec<FaceRect> {
     }
     rects
 }
+
+/// How many reductions of the frame (0, 1: 2x, 2: 2x and 4x) a texel of `size`² faces can use:
+/// capture_project.comp samples the 2x one from `2 × CAPTURE_LEVEL_PIXELS` of the frame's pixels
+/// across a texel and the 4x one from twice that. Counted at the largest texel (at a face's
+/// centre: 2·atan(1/size), 4/π of the mean 90° / size) where the frame's pixels are densest (its
+/// corners: along the radius a pinhole puts f / cos²θ pixels per radian there). The lens's
+/// distortion is not counted: the projection caps its level at what the decode wrote
+/// (`ProjectPush::max_level`), so an underestimate only keeps some texels on a finer level.
+/// Fewer levels, fewer writes for the decode (without any, the reductions were a quarter more of
+/// its writes for no texel at 640×480 into 256² faces) and fewer images for the projection to
+/// choose from (lavapipe runs every side of a divergent branch).
+pub(crate) fn reduction_levels(camera: &FrameCamera, size: u32) -> u32 {
+    let i = &camera.intrinsics;
+    let corner = ((0.5 * camera.width as f64 / i.fx).powi(2)
+        + (0.5 * camera.height as f64 / i.fy).powi(2))
+    .sqrt();
+    let density = i.fx * (1.0 + corner * corner);
+    let across = density * 2.0 * (1.0 / size as f64).atan();
+    let pixels = f64::from(crate::shaders::config::CAPTURE_LEVEL_PIXELS);
+    if across >= 4.0 * pixels {
+        2
+    } else if across >= 2.0 * pixels {
+        1
+    } else {
+        0
+    }
+}
