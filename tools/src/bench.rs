@@ -41,7 +41,7 @@ pub fn run(args: BenchCaptureArgs) -> Result<()> {
     let mut csv = String::from("width,height,face,capture_ms,copy_ms,ratio,texels_per_frame\n");
     println!("frame      faces  capture ms  copy ms  ratio  texels/frame");
     let mut records = Vec::new();
-    for (w, h) in [(640u32, 480u32), (1920, 1080)] {
+    for (w, h) in [(640u32, 480u32), (1280, 720), (1920, 1080)] {
         let phone = PhoneSettings {
             width: w,
             height: h,
