@@ -31,7 +31,7 @@ layout(std430, set = 0, binding = 3) buffer Counters { uint newly_seen[6]; uint 
 layout(std430, set = 0, binding = 4) readonly buffer SolidAngles { float solid_angle[]; } table;
 layout(set = 0, binding = 5, rgba16f) uniform writeonly image2DArray coverage; // this face only
 layout(set = 0, binding = 6, rgba16f) uniform writeonly image2DArray env; // this face only
-// The decoded frame reduced 2x and 4x (capture_decode.comp).
+// The decoded frame reduced 2x and 4x (capture_decode.comp), written up to pc.max_level.
 layout(set = 0, binding = 7, rgba32f) uniform readonly image2D half_size;
 layout(set = 0, binding = 8, rgba32f) uniform readonly image2D quarter_size;
 
@@ -103,7 +103,8 @@ void main() {
     if (!camera_project(cube_dir(pc.face, st0 + vec2(0.0, 0.5 * step)), below)) return;
     if (!camera_project(cube_dir(pc.face, st0 - vec2(0.5 * step, 0.0)), left)) return;
     if (!camera_project(cube_dir(pc.face, st0 - vec2(0.0, 0.5 * step)), above)) return;
-    // The level: the coarsest with at least CAPTURE_LEVEL_PIXELS of its pixels across the texel;
+    // The level: the coarsest with at least CAPTURE_LEVEL_PIXELS of its pixels across the texel
+    // (at most pc.max_level, the reductions the decode wrote);
     // n: about half that level's pixels across it (1..8). Each sub-sample is bilinear, two pixels
     // wide, so sub-samples two pixels apart leave no pixel of the footprint out. Measured on the
     // 39-frame virtual-phone sweep (tests/tests/capture.rs, 160x120 into 32²: up to 6.9 pixels

@@ -480,7 +480,8 @@ impl Capture {
     }
 
     /// Reads the decoded frame's 2x (`level` 1) or 4x (2) reduction back, as `read_decoded`
-    /// (sizes rounded up; alpha as there).
+    /// (sizes rounded up; alpha as there). Undefined unless the last frame's `reduction_levels`
+    /// reached `level`.
     pub fn read_reduced(&self, ctx: &Context, level: usize) -> Result<Vec<[f32; 4]>> {
         let image = &self.images.reduced[level - 1];
         gpu::read_image_level(ctx, image, 0, 1, GENERAL_RW)

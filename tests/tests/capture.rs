@@ -148,6 +148,12 @@ fn yuv_layouts_decode_like_the_cpu() {
     // The same camera through a longer lens: more pixels across a texel, both reductions.
     let mut narrow = cam;
     narrow.intrinsics = Intrinsics::from_hfov(w, h, 30.0, DVec2::new(7.5, -3.25));
+    let modes = [(&narrow, 8), (&cam, 8), (&cam, 64)].map(|(c, s)| capture::reduction_levels(c, s));
+    assert_eq!(
+        modes,
+        [2, 1, 0],
+        "the reductions the three decodes below write"
+    );
     // An RGBA32F frame too, with non-finite pixels (unusable) among finite ones.
     let float_bytes: Vec<u8> = rgb
         .iter()
@@ -233,18 +239,29 @@ fn yuv_layouts_decode_like_the_cpu() {
 
 #[test]
 fn virtual_phone_sweep_reconstructs_a_real_map() {
-    // Up to 6.9 frame pixels across a texel: the projection samples the frame itself.
-    sweep_reconstructs(160, 120);
+    // Up to 6.9 frame pixels across a texel: the projection samples the frame itself (the decode
+    // writes the 2x reduction too: reduction_levels bounds a texel at 12.8 pixels).
+    sweep_reconstructs(160, 120, 1);
+}
+
+#[test]
+fn virtual_phone_sweep_through_the_2x_reduction() {
+    // Up to 8.3 pixels across a texel (reduction_levels bounds it at 15.4): the decode writes the
+    // 2x reduction alone, and the texels 8 pixels across or more sample it, as at 640×480 into 128²
+    // faces.
+    sweep_reconstructs(192, 144, 1);
 }
 
 #[test]
 fn virtual_phone_sweep_through_the_reductions() {
     // 27.7 pixels across a texel at a face's centre, 9 at its corners: the projection samples the
     // frame reduced 4x and 2x (capture_decode.comp), as at 1920x1080 into 128² faces.
-    sweep_reconstructs(640, 480);
+    sweep_reconstructs(640, 480, 2);
 }
 
-fn sweep_reconstructs(width: u32, height: u32) {
+/// The 39-frame virtual-phone sweep of the courtyard into 32² faces, with frames of `width` ×
+/// `height` that give the decode `levels` reductions (`capture::reduction_levels`).
+fn sweep_reconstructs(width: u32, height: u32, levels: u32) {
     let courtyard = load_equirect(&shared_data().join("env/courtyard.hdr")).unwrap();
     let map = downsample_equirect(&courtyard, 2);
     let size = 32u32;
@@ -256,7 +273,7 @@ fn sweep_reconstructs(width: u32, height: u32) {
         ..Default::default()
     };
     let path = virtual_phone::scan_path(40);
-    let (levels, coverage, worked, per_frame_faces, cameras) = with_gpu(|ctx| {
+    let (cube, coverage, worked, per_frame_faces, cameras) = with_gpu(|ctx| {
         let env = Environment::new(ctx, size)?;
         let mut cap = Capture::new(ctx, &env, CaptureSettings::default())?;
         let result = (|| {
@@ -289,6 +306,13 @@ fn sweep_reconstructs(width: u32, height: u32) {
         renderer::gpu::destroy(ctx, env);
         result
     });
+    for c in &cameras {
+        assert_eq!(
+            capture::reduction_levels(c, size),
+            levels,
+            "{width}x{height}"
+        );
+    }
     let n = size as usize;
     let lum = |c: DVec3| 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z;
     // A texel is within the sensor's range when some frame that sees it could record its brightest
@@ -299,7 +323,7 @@ fn sweep_reconstructs(width: u32, height: u32) {
         for j in 0..n {
             for i in 0..n {
                 let truth = reference::cube_texel_from_equirect(&map, face, n, i, j, 8);
-                let g = levels[(face * n + j) * n + i];
+                let g = cube[(face * n + j) * n + i];
                 let got = DVec3::new(g[0] as f64, g[1] as f64, g[2] as f64);
                 let dir = reference::cube_texel_dir(face, n, i, j);
                 let headroom = cameras

@@ -116,7 +116,7 @@ fn a_kernel_counts_every_invocation_and_the_accesses_of_the_threads_past_its_bou
         let dst = gpu::guard(ctx, dst);
         let kernel = gpu::guard(
             ctx,
-            Kernel::<[u32; 2]>::new(ctx, &shaders::BENCH_COPY_COMP)?,
+            Kernel::<[u32; 3]>::new(ctx, &shaders::BENCH_COPY_COMP)?,
         );
         let set = gpu::guard(
             ctx,
@@ -133,7 +133,13 @@ fn a_kernel_counts_every_invocation_and_the_accesses_of_the_threads_past_its_bou
         c.reset();
         ctx.run_commands(|cmd| {
             let outer = c.enter("copy");
-            kernel.dispatch(ctx, cmd, *set, &[src_words, dst_words], [dst_words, 1, 1]);
+            kernel.dispatch(
+                ctx,
+                cmd,
+                *set,
+                &[src_words, dst_words, dst_words],
+                [dst_words, 1, 1],
+            );
             c.enter(outer);
             gpu::compute_to_host_barrier(ctx, cmd);
             Ok(())
@@ -161,7 +167,13 @@ fn a_kernel_counts_every_invocation_and_the_accesses_of_the_threads_past_its_bou
         // A second run adds to the same counters.
         ctx.run_commands(|cmd| {
             let outer = c.enter("copy");
-            kernel.dispatch(ctx, cmd, *set, &[src_words, dst_words], [dst_words, 1, 1]);
+            kernel.dispatch(
+                ctx,
+                cmd,
+                *set,
+                &[src_words, dst_words, dst_words],
+                [dst_words, 1, 1],
+            );
             c.enter(outer);
             Ok(())
         })?;

@@ -98,6 +98,8 @@ pub fn run(args: BenchCaptureArgs) -> Result<()> {
 struct CopyPush {
     src_words: u32,
     dst_words: u32,
+    /// Invocations per row of the grid.
+    row: u32,
 }
 
 /// Medians over the frames after two warm-ups.
@@ -156,9 +158,18 @@ fn measure(
                 cap.submit_frame(ctx, &format!("frame {i}"), &f.desc, &planes, &f.camera)?;
             gpu::write_buffer(&mut src, &f.bytes)?;
             let dst_bytes = (f.desc.width * f.desc.height) as u64 * 16 + report.texels * 16;
+            // Rows of at most 65535 workgroups (the smallest maxComputeWorkGroupCount), as even
+            // as they divide: full rows of 65535 launched up to half of the groups past the end
+            // (at 1920×1080 into 256² faces, which made that copy 1.5x slower).
+            let dst_words = (dst_bytes / 4) as u32;
+            let group = kernel.shader.local_size[0];
+            let groups = dst_words.div_ceil(group);
+            let rows = groups.div_ceil(65535);
+            let threads = [groups.div_ceil(rows) * group, rows, 1];
             let push = CopyPush {
                 src_words: (f.bytes.len() / 4) as u32,
-                dst_words: (dst_bytes / 4) as u32,
+                dst_words,
+                row: threads[0],
             };
             ctx.run_commands(|cmd| {
                 ts.reset(ctx, cmd);
@@ -167,10 +178,6 @@ fn measure(
                     changed = capture::record_capture(ctx, cmd, &mut cap, &env)
                 });
                 environment::record_mip_update(ctx, cmd, &env, changed);
-                // Rows of at most 65535 workgroups (the smallest maxComputeWorkGroupCount).
-                let group = kernel.shader.local_size[0];
-                let groups = push.dst_words.div_ceil(group);
-                let threads = [groups.min(65535) * group, groups.div_ceil(65535), 1];
                 ts.pass(ctx, cmd, "copy", || {
                     kernel.dispatch(ctx, cmd, *set, &push, threads)
                 });

@@ -356,9 +356,9 @@ fn profile_ops_counts_every_pass_and_estimates_a_phone_frame() {
             .unwrap_or_else(|| panic!("no {name} in {passes:?}"))
     };
     // The phone's frame is 64 × 48: the capture decodes every pixel of it (a thread per 4 × 4
-    // block) into the full and the half size, one store per texel of each (its largest texels span
-    // 8 to 16 of the frame's pixels: the quarter size is not written); and the forward pass's
-    // background shades every pixel the object leaves.
+    // block) into the full and the half size, one store per texel of each (`reduction_levels`
+    // bounds its texels at 8 to 16 of the frame's pixels: the quarter size is not written); and
+    // the forward pass's background shades every pixel the object leaves.
     let capture = pass("capture");
     assert_eq!(capture["stage"], "capture");
     let decode = capture["shaders"]

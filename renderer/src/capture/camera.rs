@@ -377,12 +377,12 @@ pub fn face_rects(camera: &FrameCamera, size: u32) -> Vec<FaceRect> {
 /// across a texel and the 4x one from twice that. Counted at the largest texel (at a face's
 /// centre: 2·atan(1/size), 4/π of the mean 90° / size) where the frame's pixels are densest (its
 /// corners: along the radius a pinhole puts f / cos²θ pixels per radian there). The lens's
-/// distortion is not counted: the projection caps its level at what the decode wrote
-/// (`ProjectPush::max_level`), so an underestimate only keeps some texels on a finer level.
-/// Fewer levels, fewer writes for the decode (without any, the reductions were a quarter more of
-/// its writes for no texel at 640×480 into 256² faces) and fewer images for the projection to
-/// choose from (lavapipe runs every side of a divergent branch).
-pub(crate) fn reduction_levels(camera: &FrameCamera, size: u32) -> u32 {
+/// distortion, the principal point's offset and fy beyond fx are not counted: the projection caps
+/// its level at what the decode wrote (`ProjectPush::max_level`), so an underestimate only keeps
+/// some texels on a finer level. Fewer levels, fewer writes for the decode (without any, the
+/// reductions were 5/16 more of its writes for no texel at 640×480 into 256² faces) and fewer
+/// images for the projection to choose from (lavapipe runs every side of a divergent branch).
+pub fn reduction_levels(camera: &FrameCamera, size: u32) -> u32 {
     let i = &camera.intrinsics;
     let corner = ((0.5 * camera.width as f64 / i.fx).powi(2)
         + (0.5 * camera.height as f64 / i.fy).powi(2))
@@ -390,6 +390,7 @@ pub(crate) fn reduction_levels(camera: &FrameCamera, size: u32) -> u32 {
     let density = i.fx * (1.0 + corner * corner);
     let across = density * 2.0 * (1.0 / size as f64).atan();
     let pixels = f64::from(crate::shaders::config::CAPTURE_LEVEL_PIXELS);
+    // Two at most: the decode writes the 2x and 4x reductions, no more.
     if across >= 4.0 * pixels {
         2
     } else if across >= 2.0 * pixels {
