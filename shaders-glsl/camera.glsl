@@ -8,6 +8,7 @@
 // smaller side), and the pixel is that plus (cx, cy) (pixel centres at +0.5).
 #ifndef CAMERA_GLSL
 #define CAMERA_GLSL
+#include "config.glsl"
 
 // std140 twin: capture.rs `CaptureParams`.
 layout(std140, set = 0, binding = CAPTURE_PARAMS_BINDING) uniform CaptureParams {
@@ -16,11 +17,15 @@ layout(std140, set = 0, binding = CAPTURE_PARAMS_BINDING) uniform CaptureParams 
     vec4 dist;          // a, b, c, unit
     vec4 gain;          // rgb: white balance x exposure normalisation; w: saturation threshold (0..1)
     vec4 blend;         // x: border width (fraction of the smaller side), y: max weight,
-                        // z: response (0 sRGB, 1 linear, 2 power law), w: its exponent
+                        // z: response (0 sRGB, 1 linear, 2 power law, 3 table), w: its exponent
     uvec4 size;         // width, height, layout (0 RGBA8, 1 YUV 4:2:0, 2 RGBA32F), range (0 full, 1 limited)
     uvec4 plane_offset; // byte offsets of planes 0..2 in the frame buffer
     uvec4 row_stride;
     uvec4 pixel_stride;
+    vec4 vignette;          // Va..Vd: V = Va + Vb r^2 + Vc r^4 + Vd r^6
+    vec4 vignette_centre;   // centre (pixels), r^2 per squared pixel, 1 if V is not 1
+    // The inverse response f^-1(u^2) at u = j / (CAPTURE_RESPONSE_TABLE - 1), four to a vec4.
+    vec4 response_table[CAPTURE_RESPONSE_TABLE / 4u];
 } capture;
 
 // World direction -> pixel position; false behind the camera or where the distortion polynomial

@@ -9,6 +9,7 @@
 #define BRIGHT_CUT 8.0 // capture fill: a seen texel brighter than this x its hemisphere's geometric mean is a light, not spread (4/8/16 measured, docs/CAPTURE_FILL.md)
 #define GROUND_ALBEDO 0.3 // capture fill: the ground of a hemisphere not yet seen (0.2/0.3/0.4 measured: 0.3 best on 6 maps)
 #define CAPTURE_LEVEL_PIXELS 4.0 // capture: a texel samples the frame reduced 2x / 4x from 8 / 16 pixels across it (capture_project.comp)
+#define CAPTURE_RESPONSE_TABLE 1024u // capture: entries of an EMoR response's inverse table, in sqrt of the encoded value (capture/response.rs)
 #define GLOSSY_TAPS 32u // taps per texel of the fitted glossy filter (glossy_taps.comp)
 #define GLOSSY_STEPS 10u // fitted glossy levels after the first, up to roughness 1 (glossy.glsl)
 #define GLOSSY_FIRST_ROUGHNESS 0.2 // roughness of the first fitted glossy level after the mirror

@@ -38,6 +38,18 @@ vec3 rgba_encoded(uint x, uint y) {
                 uintBitsToFloat(frame_bytes.words[o + 2u]));
 }
 
+// CAPTURE_PHOTOMETRIC (capture_decode_photometric.comp) adds the table's response (mode 3) and
+// the vignetting: a decode of their own, as lavapipe runs every side of a branch.
+// The inverse of a tabulated (EMoR) response at encoded v: the table is uniform in sqrt(v), where
+// the curve's steep start at black is sampled densely (capture/response.rs `inverse_table`).
+float inverse_response(float v) {
+    float u = sqrt(clamp(v, 0.0, 1.0)) * float(CAPTURE_RESPONSE_TABLE - 1u);
+    uint j = min(uint(u), CAPTURE_RESPONSE_TABLE - 2u);
+    float a = capture.response_table[j >> 2][j & 3u];
+    float b = capture.response_table[(j + 1u) >> 2][(j + 1u) & 3u];
+    return mix(a, b, u - float(j));
+}
+
 // Encoded `e` as radiance (rgb) and a state (w): 1 valid, 2 saturated (a lower bound of the
 // truth), 0 unusable (non-finite).
 vec4 to_radiance(vec3 e, bool is_float) {
@@ -50,6 +62,10 @@ vec4 to_radiance(vec3 e, bool is_float) {
         lin = vec3(srgb_to_linear(e.r), srgb_to_linear(e.g), srgb_to_linear(e.b));
     } else if (capture.blend.z == 1.0) {
         lin = e;
+#ifdef CAPTURE_PHOTOMETRIC
+    } else if (capture.blend.z == 3.0) {
+        lin = vec3(inverse_response(e.r), inverse_response(e.g), inverse_response(e.b));
+#endif
     } else {
         lin = pow(e, vec3(capture.blend.w));
     }
@@ -68,13 +84,31 @@ vec2 quad_chroma(uvec2 q) {
     return vec2(frame_byte(at.x), frame_byte(at.y));
 }
 
-// Pixel p as radiance and state (to_radiance), with its quad's chroma (quad_chroma(p / 2)).
+// The light pixel p received for each unit at the vignetting centre: Va + Vb r^2 + Vc r^4 + Vd r^6
+// (capture/response.rs `Vignetting`; validated positive over the frame).
+float vignetting(uvec2 p) {
+    vec2 d = vec2(p) + 0.5 - capture.vignette_centre.xy;
+    float s = dot(d, d) * capture.vignette_centre.z;
+    vec4 v = capture.vignette;
+    return ((v.w * s + v.z) * s + v.y) * s + v.x;
+}
+
+// Pixel p as radiance and state (to_radiance; with CAPTURE_PHOTOMETRIC the vignetting divided
+// out), with its quad's chroma (quad_chroma(p / 2)).
 vec4 decode_pixel(uvec2 p, vec2 chroma) {
     uint layout_kind = capture.size.z;
-    if (layout_kind != 1u) return to_radiance(rgba_encoded(p.x, p.y), layout_kind == 2u);
-    uint at = capture.plane_offset.x + p.y * capture.row_stride.x + p.x * capture.pixel_stride.x;
-    vec3 rgb = yuv_to_rgb(float(frame_byte(at)), chroma.x, chroma.y, capture.size.w == 1u);
-    return to_radiance(clamp(rgb, 0.0, 1.0), false);
+    vec4 value;
+    if (layout_kind != 1u) {
+        value = to_radiance(rgba_encoded(p.x, p.y), layout_kind == 2u);
+    } else {
+        uint at = capture.plane_offset.x + p.y * capture.row_stride.x + p.x * capture.pixel_stride.x;
+        vec3 rgb = yuv_to_rgb(float(frame_byte(at)), chroma.x, chroma.y, capture.size.w == 1u);
+        value = to_radiance(clamp(rgb, 0.0, 1.0), false);
+    }
+#ifdef CAPTURE_PHOTOMETRIC
+    value.rgb /= vignetting(p);
+#endif
+    return value;
 }
 
 #endif

@@ -136,6 +136,7 @@ mod tests {
             exposure: e,
             response: renderer::capture::Response::Srgb,
             white_balance: [1.0; 3],
+            vignetting: renderer::capture::Vignetting::NONE,
         };
         assert!(near(camera.gain()[0] * display_exposure(&e), 1.0));
     }

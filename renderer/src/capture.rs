@@ -3,7 +3,7 @@
 //!
 //! This part describes a frame as the camera delivers it — its pixel layout with every plane's
 //! strides, and the camera model (intrinsics, PanoTools radial distortion, orientation, exposure,
-//! inverse response) — and checks a frame against its description before anything is uploaded.
+//! response, white balance, vignetting) — and checks a frame against its description before anything is uploaded.
 //!
 //! Camera space is the computer-vision one: x right, y down, z forward along the optical axis, so a
 //! direction (x, y, z) with z > 0 lands on pixel (fx x/z + cx, fy y/z + cy). World space is the
@@ -15,7 +15,6 @@ use crate::gpu::{self, state, Bind, Buffer, Destroy, Image, ImageDesc, Kernel, P
 use crate::shaders;
 use anyhow::{bail, Result};
 use ash::vk;
-use glam::DMat3;
 use gpu_allocator::MemoryLocation;
 
 mod camera;
@@ -24,12 +23,14 @@ pub use fill::{unseen_estimate, UnseenEstimate};
 mod frame;
 #[cfg(feature = "lab")]
 mod probe;
+mod response;
 
 pub use camera::*;
 pub use fill::record_full_fill;
 pub use frame::*;
 #[cfg(feature = "lab")]
 pub use probe::probe_projection;
+pub use response::{Response, Vignetting};
 
 // ---------------------------------------------------------------------------------------------
 // On the GPU
@@ -52,78 +53,6 @@ impl Default for CaptureSettings {
             border: 0.1,
             max_weight: 8.0,
             saturation: 250.0 / 255.0,
-        }
-    }
-}
-
-/// std140 twin of `CaptureParams` in shaders-glsl/camera.glsl.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct CaptureParams {
-    rot: [[f32; 4]; 3],
-    intr: [f32; 4],
-    dist: [f32; 4],
-    gain: [f32; 4],
-    blend: [f32; 4],
-    size: [u32; 4],
-    plane_offset: [u32; 4],
-    row_stride: [u32; 4],
-    pixel_stride: [u32; 4],
-}
-
-impl CaptureParams {
-    /// The parameters of one frame; `offsets` are where its planes start in the frame buffer.
-    pub fn new(
-        desc: &FrameDesc,
-        camera: &FrameCamera,
-        settings: &CaptureSettings,
-        offsets: [u32; 3],
-    ) -> CaptureParams {
-        let m = DMat3::from_quat(camera.world_from_camera.inverse());
-        let row = |r: usize| {
-            let v = m.row(r);
-            [v.x as f32, v.y as f32, v.z as f32, 0.0]
-        };
-        let i = &camera.intrinsics;
-        let d = &camera.distortion;
-        let g = camera.gain();
-        let (response, exponent) = match camera.response {
-            Response::Srgb => (0.0, 1.0),
-            Response::Linear => (1.0, 1.0),
-            Response::Gamma(e) => (2.0, e as f32),
-        };
-        let (layout, range) = match desc.layout {
-            PixelLayout::Rgba8 { .. } => (0, 0),
-            PixelLayout::Yuv420 { range, .. } => (1, (range == YuvRange::Limited) as u32),
-            PixelLayout::RgbaF32 { .. } => (2, 0),
-        };
-        let planes = desc.planes();
-        let stride = |k: usize, f: fn(&PlaneLayout) -> u32| planes.get(k).map_or(0, |p| f(&p.1));
-        CaptureParams {
-            rot: [row(0), row(1), row(2)],
-            intr: [i.fx as f32, i.fy as f32, i.cx as f32, i.cy as f32],
-            dist: [
-                d.a as f32,
-                d.b as f32,
-                d.c as f32,
-                camera.distortion_unit() as f32,
-            ],
-            gain: [g[0] as f32, g[1] as f32, g[2] as f32, settings.saturation],
-            blend: [settings.border, settings.max_weight, response, exponent],
-            size: [desc.width, desc.height, layout, range],
-            plane_offset: [offsets[0], offsets[1], offsets[2], 0],
-            row_stride: [
-                stride(0, |p| p.row_stride),
-                stride(1, |p| p.row_stride),
-                stride(2, |p| p.row_stride),
-                0,
-            ],
-            pixel_stride: [
-                stride(0, |p| p.pixel_stride),
-                stride(1, |p| p.pixel_stride),
-                stride(2, |p| p.pixel_stride),
-                0,
-            ],
         }
     }
 }
@@ -152,6 +81,8 @@ struct Pending {
     height: u32,
     /// How many of the frame's reductions the projection may sample (the decode writes them).
     levels: u32,
+    /// Whether the camera needs `decode_photometric`.
+    photometric: bool,
 }
 
 /// The capture stage's GPU state: the accumulation cube (mean radiance and weight per texel), the
@@ -169,6 +100,8 @@ pub struct Capture {
     env_face_views: Vec<vk::ImageView>,
     counters: Buffer,
     decode: Kernel<u32>,
+    /// The decode for a camera with a tabulated response or vignetting (the same bindings).
+    decode_photometric: Kernel<u32>,
     project: Kernel<ProjectPush>,
     /// One set per face.
     fill: Pass<RectPush>,
@@ -177,9 +110,9 @@ pub struct Capture {
     estimate: Buffer,
     /// The band of the unfinished faces whose fill is next (`fill.rs`).
     fill_turn: u32,
-    /// The decode's set, then the projection's per face (each writes that face of the coverage
-    /// and of the environment).
-    frame_sets: Option<[vk::DescriptorSet; 7]>,
+    /// The two decodes' sets, then the projection's per face (each writes that face of the
+    /// coverage and of the environment).
+    frame_sets: Option<[vk::DescriptorSet; 8]>,
     pending: Option<Pending>,
     /// Texels seen so far per face, and their solid angle (sr).
     seen: [u64; 6],
@@ -325,6 +258,7 @@ impl Destroy for Capture {
         self.estimate.destroy(ctx);
         self.project.destroy(ctx);
         self.decode.destroy(ctx);
+        self.decode_photometric.destroy(ctx);
     }
 }
 
@@ -345,6 +279,10 @@ impl Capture {
             bail!("capture into {size}² faces: the fill's estimate reads the coverage cube's 8² level, so faces of 8² or more");
         }
         let decode = gpu::guard(ctx, Kernel::new(ctx, &shaders::CAPTURE_DECODE_COMP)?);
+        let decode_photometric = gpu::guard(
+            ctx,
+            Kernel::new(ctx, &shaders::CAPTURE_DECODE_PHOTOMETRIC_COMP)?,
+        );
         let project = gpu::guard(ctx, Kernel::new(ctx, &shaders::CAPTURE_PROJECT_COMP)?);
         let params = gpu::create_buffer(
             ctx,
@@ -430,6 +368,7 @@ impl Capture {
             fill_turn: 0,
             project: project.keep(),
             decode: decode.keep(),
+            decode_photometric: decode_photometric.keep(),
             frame_sets: None,
             pending: None,
             seen: [0; 6],
@@ -598,20 +537,16 @@ impl Capture {
         let params = CaptureParams::new(desc, camera, &self.settings, offsets);
         gpu::write_buffer(&mut self.params, std::slice::from_ref(&params))?;
         if self.frame_sets.is_none() {
-            let decode_set = gpu::guard(
-                ctx,
-                self.decode.set(
-                    ctx,
-                    &[
-                        Bind::UniformBuffer(self.params.handle),
-                        Bind::StorageBuffer(self.frame.handle),
-                        Bind::StorageImage(self.images.decoded.view),
-                        Bind::StorageImage(self.images.reduced[0].view),
-                        Bind::StorageImage(self.images.reduced[1].view),
-                    ],
-                )?,
-            );
+            let decode_binds = [
+                Bind::UniformBuffer(self.params.handle),
+                Bind::StorageBuffer(self.frame.handle),
+                Bind::StorageImage(self.images.decoded.view),
+                Bind::StorageImage(self.images.reduced[0].view),
+                Bind::StorageImage(self.images.reduced[1].view),
+            ];
+            let decode_set = gpu::guard(ctx, self.decode.set(ctx, &decode_binds)?);
             let mut sets = gpu::guard(ctx, vec![decode_set.keep()]);
+            sets.push(self.decode_photometric.set(ctx, &decode_binds)?);
             for f in 0..6 {
                 sets.push(self.project.set(
                     ctx,
@@ -628,7 +563,7 @@ impl Capture {
                     ],
                 )?);
             }
-            let sets: [vk::DescriptorSet; 7] = sets.keep().try_into().expect("seven sets");
+            let sets: [vk::DescriptorSet; 8] = sets.keep().try_into().expect("eight sets");
             self.frame_sets = Some(sets);
         }
         let rects = face_rects(camera, self.size);
@@ -638,6 +573,7 @@ impl Capture {
             width: desc.width,
             height: desc.height,
             levels: camera::reduction_levels(camera, self.size),
+            photometric: camera.response.gpu_mode().0 == 3.0 || !camera.vignetting.is_none(),
         });
         Ok(FrameReport {
             rects,
@@ -718,7 +654,7 @@ pub fn record_capture(
     let Some(sets) = capture.frame_sets else {
         return Faces::NONE;
     };
-    let (decode_set, project_sets) = (sets[0], &sets[1..]);
+    let project_sets = &sets[2..];
     for image in capture.images.all() {
         let range = gpu::full_range(image);
         // The last frame's projection read the reductions, its forward pass sampled the frame.
@@ -728,9 +664,15 @@ pub fn record_capture(
     // (capture_decode.comp).
     let levels = pending.levels;
     let frame_size = [pending.width.div_ceil(4), pending.height.div_ceil(4), 1];
-    capture
-        .decode
-        .dispatch(ctx, cmd, decode_set, &levels, frame_size);
+    // The photometric model's decode only where the camera has one: lavapipe runs every side of a
+    // branch, and the table and vignetting put 640x480 into 256² faces at 1.33-1.49x the copy
+    // kernel against 1.14-1.30x without them (`arlight bench capture`, four runs each).
+    let (decode, set) = if pending.photometric {
+        (&capture.decode_photometric, sets[1])
+    } else {
+        (&capture.decode, sets[0])
+    };
+    decode.dispatch(ctx, cmd, set, &levels, frame_size);
     // The decoded frame, and the previous frame's accumulation writes, before the projection.
     gpu::compute_barrier(ctx, cmd);
     // The projection also writes the coverage cube's and the environment's level 0 where it

@@ -4,13 +4,15 @@
 //! PanoTools conventions used: `v` is the horizontal field of view (degrees) of a rectilinear lens
 //! (`f0`); `y`, `p`, `r` are yaw, pitch and roll in degrees (`capture::world_from_panotools`);
 //! `a`, `b`, `c` the radial polynomial; `d`, `e` the principal point's shift in pixels; `Eev` the
-//! exposure value; `Er`, `Eb` the red and blue white-balance multipliers. `v=0` style values link
-//! to image 0's. Photometric terms Hugin also solves — the EMoR response (`Ra`..`Re`) and
-//! vignetting (`Va`..`Vd`) — are not modelled: the sRGB response stands in, and vignetting stays
-//! in the frames.
+//! exposure value; `Er`, `Eb` the red and blue white-balance multipliers; `Ra`..`Re` the EMoR
+//! response's coefficients; `Va`..`Vd` the radial vignetting polynomial and `Vx`, `Vy` its
+//! centre's shift (`Vm` its mode: radial, bit 1, is the one modelled). `v=0` style values link
+//! to image 0's. A project without `Ra`..`Re` gets the sRGB response (Hugin would take the EMoR
+//! mean curve); the CSV carries no photometric columns, so its cameras get sRGB and no
+//! vignetting.
 
 use crate::capture::{
-    world_from_panotools, Exposure, FrameCamera, Intrinsics, PanoToolsRadial, Response,
+    world_from_panotools, Exposure, FrameCamera, Intrinsics, PanoToolsRadial, Response, Vignetting,
 };
 use anyhow::{anyhow, bail, Context as _, Result};
 use glam::DVec2;
@@ -72,6 +74,13 @@ fn camera_from(values: &HashMap<String, f64>, name: &str) -> Result<FrameCamera>
     let (w, h) = (w as u32, h as u32);
     let er = values.get("Er").copied().unwrap_or(1.0);
     let eb = values.get("Eb").copied().unwrap_or(1.0);
+    let emor = ["Ra", "Rb", "Rc", "Rd", "Re"];
+    let response = if emor.iter().any(|k| values.contains_key(*k)) {
+        Response::Emor(emor.map(|k| values.get(k).copied().unwrap_or(0.0)))
+    } else {
+        Response::Srgb
+    };
+    let vignetting = photometric_vignetting(values, name)?;
     let camera = FrameCamera {
         width: w,
         height: h,
@@ -83,12 +92,38 @@ fn camera_from(values: &HashMap<String, f64>, name: &str) -> Result<FrameCamera>
         },
         world_from_camera: world_from_panotools(get("y")?, get("p")?, get("r")?),
         exposure: exposure_from_ev(values.get("Eev").copied().unwrap_or(0.0)),
-        response: Response::Srgb,
+        response,
         // Hugin multiplies the scene by (Er, 1, Eb) before the response: undo it.
         white_balance: [1.0 / er, 1.0, 1.0 / eb],
+        vignetting,
     };
     camera.validate(name)?;
     Ok(camera)
+}
+
+/// The vignetting of `Vm` (mode bits: 1 radial, 2 flat-field image, 4 divide; Hugin writes 5) and
+/// `Va`..`Vd`, `Vx`, `Vy`. Without `Vm`, radial where any coefficient is given.
+fn photometric_vignetting(values: &HashMap<String, f64>, name: &str) -> Result<Vignetting> {
+    let keys = ["Va", "Vb", "Vc", "Vd"];
+    let mode = values.get("Vm").copied().map(|m| m as i64);
+    let radial = match mode {
+        Some(m) if m & 2 != 0 => {
+            bail!("{name}: flat-field vignetting (Vm{m}) is not supported, only radial (Vm5)")
+        }
+        Some(m) => m & 1 != 0,
+        None => keys.iter().any(|k| values.contains_key(*k)),
+    };
+    if !radial {
+        return Ok(Vignetting::NONE);
+    }
+    let none = Vignetting::NONE.coefficients;
+    Ok(Vignetting {
+        coefficients: std::array::from_fn(|i| values.get(keys[i]).copied().unwrap_or(none[i])),
+        centre_shift: DVec2::new(
+            values.get("Vx").copied().unwrap_or(0.0),
+            values.get("Vy").copied().unwrap_or(0.0),
+        ),
+    })
 }
 
 /// The whitespace-separated tokens of a `.pto` line; a double-quoted part keeps its spaces
@@ -291,7 +326,8 @@ pub fn load_poses(path: &Path, solution: &str) -> Result<Vec<PoseEntry>> {
 
 /// The camera of `entry` for a frame of `width`×`height` (the photo scaled uniformly, as the
 /// durlach frames are 1/4 of the originals): intrinsics and shifts scale, angles and the
-/// distortion polynomial (in units of the smaller half-side) do not.
+/// distortion and vignetting polynomials (in units of the smaller half-side and the half-diagonal)
+/// do not.
 pub fn scaled_camera(entry: &PoseEntry, width: u32, height: u32) -> Result<FrameCamera> {
     let c = &entry.camera;
     let sx = width as f64 / c.width as f64;
@@ -313,6 +349,10 @@ pub fn scaled_camera(entry: &PoseEntry, width: u32, height: u32) -> Result<Frame
             fy: i.fy * sx,
             cx: i.cx * sx,
             cy: i.cy * sx,
+        },
+        vignetting: Vignetting {
+            centre_shift: c.vignetting.centre_shift * sx,
+            ..c.vignetting
         },
         ..*c
     })
@@ -369,6 +409,48 @@ mod tests {
             e.to_string().contains("p.csv line 3: `x` is not a number"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn photometric_terms_with_links() {
+        // The durlach B project's first two lines, shortened: image 1 links its response and
+        // vignetting to image 0's.
+        let text =
+            "i w2560 h1920 f0 v69.4 Ra-1.1988 Rb0.7733 Rc0.6586 Rd0.1247 Re-0.3410 Eev10.09 \
+            Er1 Eb1 r0.3 p5.4 y-22 Va1 Vb-0.214 Vc0.487 Vd-0.455 Vx8 Vy-4 Vm5 n\"P1060369.JPG\"\n\
+            i w2560 h1920 f0 v=0 Ra=0 Rb=0 Rc=0 Rd=0 Re=0 Eev10.45 Er0.97 Eb0.99 r1.8 p5.2 y19.9 \
+            Va=0 Vb=0 Vc=0 Vd=0 Vx=0 Vy=0 Vm5 n\"P1060370.JPG\"\n";
+        let poses = parse_pto(text, "b.pto").unwrap();
+        let b = &poses[1].camera;
+        assert_eq!(
+            b.response,
+            Response::Emor([-1.1988, 0.7733, 0.6586, 0.1247, -0.3410])
+        );
+        assert_eq!(b.vignetting.coefficients, [1.0, -0.214, 0.487, -0.455]);
+        assert_eq!(b.vignetting.centre_shift, DVec2::new(8.0, -4.0));
+        // At a quarter of the size the centre's shift scales, the polynomials do not.
+        let s = scaled_camera(&poses[1], 640, 480).unwrap();
+        assert_eq!(s.vignetting.centre_shift, DVec2::new(2.0, -1.0));
+        assert_eq!(s.vignetting.coefficients, b.vignetting.coefficients);
+        // No response terms: sRGB; Vm0: no vignetting.
+        let plain = parse_pto("i w64 h48 f0 v50 y0 p0 r0 Vb-0.3 Vm0 n\"a\"\n", "p.pto").unwrap();
+        assert_eq!(plain[0].camera.response, Response::Srgb);
+        assert!(plain[0].camera.vignetting.is_none());
+    }
+
+    #[test]
+    fn a_falling_response_or_flat_field_is_refused_by_name() {
+        let line = |extra: &str| format!("i w64 h48 f0 v50 y0 p0 r0 {extra} n\"IMG 7.JPG\"\n");
+        let e = parse_pto(&line("Ra0 Rb3"), "x.pto").unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("x.pto: IMG 7.JPG: the EMoR response"),
+            "{e}"
+        );
+        let e = parse_pto(&line("Vm6"), "x.pto").unwrap_err();
+        assert!(e.to_string().contains("IMG 7.JPG: flat-field"), "{e}");
+        let e = parse_pto(&line("Va1 Vb-2 Vm5"), "x.pto").unwrap_err();
+        assert!(e.to_string().contains("IMG 7.JPG: vignetting"), "{e}");
     }
 
     #[test]

@@ -1,14 +1,14 @@
 //! A virtual phone for desktop runs and tests: camera frames synthesised from an equirect HDR map
-//! along a scanning path, through a plausible sensor — auto-exposure, highlight clipping, the sRGB
-//! response, optional noise, 8-bit quantisation and YUV 4:2:0 subsampling with padded rows — and
+//! along a scanning path, through a plausible sensor — auto-exposure, optional vignetting,
+//! highlight clipping, the sRGB (or any) response, optional noise, 8-bit quantisation and YUV 4:2:0 subsampling with padded rows — and
 //! with the exact camera (intrinsics, orientation, exposure) each frame was taken with. What the
 //! capture stage gets from it is what it would get from Android's camera.
 
 use crate::capture::{
     Exposure, FrameCamera, FrameDesc, Intrinsics, PanoToolsRadial, PixelLayout, PlaneLayout,
-    Response, YuvRange,
+    Response, Vignetting, YuvRange,
 };
-use crate::convolve::reference::{sample_equirect_bilinear, srgb_encode};
+use crate::convolve::reference::sample_equirect_bilinear;
 use crate::envmap::Equirect;
 use crate::spheres::Rng;
 use glam::{DQuat, DVec2, DVec3};
@@ -42,6 +42,10 @@ pub struct PhoneSettings {
     /// Auto-exposure maps the frame's log-average luminance to this linear value.
     pub key: f64,
     pub seed: u64,
+    /// The sensor's response (sRGB, as phones deliver) and its lens's vignetting (none): the
+    /// frames are written through them and their cameras carry them.
+    pub response: Response,
+    pub vignetting: Vignetting,
 }
 
 impl Default for PhoneSettings {
@@ -54,6 +58,8 @@ impl Default for PhoneSettings {
             noise: 0.0,
             key: 0.18,
             seed: 1,
+            response: Response::Srgb,
+            vignetting: Vignetting::NONE,
         }
     }
 }
@@ -147,7 +153,8 @@ pub fn radiance_image(eq: &Equirect, camera: &FrameCamera) -> Vec<DVec3> {
     out
 }
 
-/// The pinhole camera of the virtual phone at `pose`, with a placeholder exposure.
+/// The pinhole camera of the virtual phone at `pose`, with a placeholder exposure and the
+/// settings' response and vignetting.
 pub fn phone_camera(settings: &PhoneSettings, pose: DQuat) -> FrameCamera {
     FrameCamera {
         width: settings.width,
@@ -161,8 +168,9 @@ pub fn phone_camera(settings: &PhoneSettings, pose: DQuat) -> FrameCamera {
         distortion: PanoToolsRadial::default(),
         world_from_camera: pose,
         exposure: Exposure::REFERENCE,
-        response: Response::Srgb,
+        response: settings.response,
         white_balance: [1.0; 3],
+        vignetting: settings.vignetting,
     }
 }
 
@@ -189,8 +197,8 @@ pub fn auto_exposure(radiance: &[DVec3], key: f64) -> Exposure {
     }
 }
 
-/// One frame of `eq` seen from `pose`: radiance → exposure → clip → sRGB → noise → 8 bits → the
-/// chosen layout.
+/// One frame of `eq` seen from `pose`: radiance → exposure and vignetting → clip → the response →
+/// noise → 8 bits → the chosen layout.
 pub fn capture_frame(
     eq: &Equirect,
     pose: DQuat,
@@ -209,17 +217,20 @@ pub fn capture_frame(
         (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
     };
     let noise = settings.noise;
+    let (w, h) = (settings.width, settings.height);
     let rgb8: Vec<[u8; 3]> = radiance
         .iter()
-        .map(|c| {
+        .enumerate()
+        .map(|(i, c)| {
+            let pixel = DVec2::new((i as u32 % w) as f64 + 0.5, (i as u32 / w) as f64 + 0.5);
+            let kv = k * settings.vignetting.factor(w, h, pixel);
             [c.x, c.y, c.z].map(|v| {
-                let e = srgb_encode((v * k).clamp(0.0, 1.0)) * 255.0;
+                let e = settings.response.encode((v * kv).clamp(0.0, 1.0)) * 255.0;
                 let e = if noise > 0.0 { e + noise * gauss() } else { e };
                 e.round().clamp(0.0, 255.0) as u8
             })
         })
         .collect();
-    let (w, h) = (settings.width, settings.height);
     let (desc, bytes, plane_ranges) = encode(&rgb8, w, h, settings.format);
     PhoneFrame {
         desc,

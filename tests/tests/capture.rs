@@ -6,7 +6,7 @@ use arlight_tests::{shared_data, with_gpu};
 use glam::{DQuat, DVec2, DVec3};
 use renderer::capture::{
     self, Capture, CaptureSettings, Exposure, FrameCamera, FrameDesc, Intrinsics, PanoToolsRadial,
-    Response,
+    Response, Vignetting,
 };
 use renderer::context::Context;
 use renderer::convolve::IblDesc;
@@ -26,6 +26,7 @@ fn camera(width: u32, height: u32, distortion: PanoToolsRadial, q: DQuat) -> Fra
         exposure: Exposure::REFERENCE,
         response: Response::Srgb,
         white_balance: [1.0; 3],
+        vignetting: Vignetting::NONE,
     }
 }
 
@@ -164,7 +165,6 @@ fn yuv_layouts_decode_like_the_cpu() {
             [r, v(1), v(2), 1.0].into_iter().flat_map(f32::to_le_bytes)
         })
         .collect();
-    type Frame = (String, FrameDesc, Vec<u8>, Vec<std::ops::Range<usize>>);
     let mut frames: Vec<Frame> = [
         PhoneFormat::I420 { padding: 13 },
         PhoneFormat::Nv12 { padding: 6 },
@@ -237,11 +237,115 @@ fn yuv_layouts_decode_like_the_cpu() {
     }
 }
 
+/// A test frame: its name, description, bytes and the ranges of its planes.
+type Frame = (String, FrameDesc, Vec<u8>, Vec<std::ops::Range<usize>>);
+
+/// The durlach B project's response (image 0 of `hugin_B_commitf1242cf_upright.pto`).
+const DURLACH_EMOR: [f64; 5] = [
+    -1.19880545139313,
+    0.773304641246796,
+    0.658584117889404,
+    0.124692909419537,
+    -0.341045618057251,
+];
+
+/// The durlach B project's vignetting (0.82 at the corners), its centre moved off the frame's.
+fn durlach_vignetting() -> Vignetting {
+    Vignetting {
+        coefficients: [1.0, -0.213967, 0.487284, -0.455218],
+        centre_shift: DVec2::new(3.5, -2.25),
+    }
+}
+
+#[test]
+fn photometric_model_decodes_like_float64() {
+    // Every code on a 37x23 frame: the darkest ones, where the EMoR curve is steepest, the
+    // saturated ones, and the corners, where the vignetting is strongest.
+    let (w, h) = (37u32, 23u32);
+    let rgb: Vec<[u8; 3]> = (0..w * h)
+        .map(|i| [(i % 256) as u8, (i * 7 % 256) as u8, (255 - i % 256) as u8])
+        .collect();
+    let settings = CaptureSettings::default();
+    let mut cam = camera(w, h, PanoToolsRadial::default(), DQuat::IDENTITY);
+    cam.response = Response::Emor(DURLACH_EMOR);
+    cam.vignetting = durlach_vignetting();
+    cam.white_balance = [1.0 / 0.97, 1.0, 1.0 / 0.99];
+    let float_bytes: Vec<u8> = rgb
+        .iter()
+        .flat_map(|c| {
+            let v = |k: usize| f32::from(c[k]) / 255.0;
+            [v(0), v(1), v(2), 1.0]
+                .into_iter()
+                .flat_map(f32::to_le_bytes)
+        })
+        .collect();
+    let mut frames: Vec<Frame> = [PhoneFormat::Nv21 { padding: 6 }, PhoneFormat::Rgba8]
+        .into_iter()
+        .map(|format| {
+            let (desc, bytes, ranges) = virtual_phone::encode(&rgb, w, h, format);
+            (format!("{format:?}"), desc, bytes, ranges)
+        })
+        .collect();
+    let n = float_bytes.len();
+    frames.push((
+        "RGBA32F (vignetting only)".into(),
+        FrameDesc::rgba_f32(w, h),
+        float_bytes,
+        std::iter::once(0..n).collect(),
+    ));
+    for (format, desc, bytes, ranges) in &frames {
+        let planes: Vec<&[u8]> = ranges.iter().map(|r| &bytes[r.clone()]).collect();
+        let [gpu, _, _] = with_gpu(|ctx| decode_on_gpu(ctx, desc, &planes, &cam, 64));
+        let (mut worst, mut worst_srgb) = (0.0f64, 0.0f64);
+        for y in 0..h {
+            for x in 0..w {
+                let (cpu, state) = capture::decode_pixel(desc, &planes, &cam, &settings, x, y);
+                let g = gpu[(y * w + x) as usize];
+                assert_eq!(g[3] as u32, state, "{format} pixel ({x}, {y}) state");
+                let srgb = FrameCamera {
+                    response: Response::Srgb,
+                    ..cam
+                };
+                let (other, _) = capture::decode_pixel(desc, &planes, &srgb, &settings, x, y);
+                for c in 0..3 {
+                    let floor = cpu[c].abs().max(1e-3);
+                    worst = worst.max((f64::from(g[c]) - cpu[c]).abs() / floor);
+                    worst_srgb = worst_srgb.max((other[c] - cpu[c]).abs() / floor);
+                }
+            }
+        }
+        println!(
+            "{format}: worst relative difference from float64 {worst:.2e} (the sRGB decode of \
+             the same frame: {worst_srgb:.2e})"
+        );
+        // The inverse table's interpolation (capture/response.rs bounds it at 1% over a fine
+        // grid of values; these frames' worst, 2.4e-4, is NV21's) and fp32; the float frame has
+        // no response: fp32 alone.
+        let float = format.starts_with("RGBA32F");
+        assert!(worst < if float { 3e-5 } else { 1e-3 }, "{format}: {worst}");
+        // The test tells the responses apart: the sRGB curve is far from this one.
+        assert!(float || worst_srgb > 0.1, "{format}: {worst_srgb}");
+    }
+}
+
 #[test]
 fn virtual_phone_sweep_reconstructs_a_real_map() {
     // Up to 6.9 frame pixels across a texel: the projection samples the frame itself (the decode
     // writes the 2x reduction too: reduction_levels bounds a texel at 12.8 pixels).
-    sweep_reconstructs(160, 120, 1);
+    sweep_reconstructs(160, 120, 1, Response::Srgb, Vignetting::NONE);
+}
+
+#[test]
+fn virtual_phone_sweep_through_an_emor_camera_with_vignetting() {
+    // The durlach camera's photometric model: its frames written through its EMoR response and
+    // vignetting, the capture inverting both.
+    sweep_reconstructs(
+        160,
+        120,
+        1,
+        Response::Emor(DURLACH_EMOR),
+        durlach_vignetting(),
+    );
 }
 
 #[test]
@@ -249,19 +353,26 @@ fn virtual_phone_sweep_through_the_2x_reduction() {
     // Up to 8.3 pixels across a texel (reduction_levels bounds it at 15.4): the decode writes the
     // 2x reduction alone, and the texels 8 pixels across or more sample it, as at 640×480 into 128²
     // faces.
-    sweep_reconstructs(192, 144, 1);
+    sweep_reconstructs(192, 144, 1, Response::Srgb, Vignetting::NONE);
 }
 
 #[test]
 fn virtual_phone_sweep_through_the_reductions() {
     // 27.7 pixels across a texel at a face's centre, 9 at its corners: the projection samples the
     // frame reduced 4x and 2x (capture_decode.comp), as at 1920x1080 into 128² faces.
-    sweep_reconstructs(640, 480, 2);
+    sweep_reconstructs(640, 480, 2, Response::Srgb, Vignetting::NONE);
 }
 
 /// The 39-frame virtual-phone sweep of the courtyard into 32² faces, with frames of `width` ×
-/// `height` that give the decode `levels` reductions (`capture::reduction_levels`).
-fn sweep_reconstructs(width: u32, height: u32, levels: u32) {
+/// `height` that give the decode `levels` reductions (`capture::reduction_levels`), through a
+/// camera with `response` and `vignetting`.
+fn sweep_reconstructs(
+    width: u32,
+    height: u32,
+    levels: u32,
+    response: Response,
+    vignetting: Vignetting,
+) {
     let courtyard = load_equirect(&shared_data().join("env/courtyard.hdr")).unwrap();
     let map = downsample_equirect(&courtyard, 2);
     let size = 32u32;
@@ -270,6 +381,8 @@ fn sweep_reconstructs(width: u32, height: u32, levels: u32) {
         height,
         format: PhoneFormat::Nv21 { padding: 32 },
         noise: 0.5,
+        response,
+        vignetting,
         ..Default::default()
     };
     let path = virtual_phone::scan_path(40);

@@ -5,7 +5,7 @@
 
 use anyhow::{bail, Context as _, Result};
 use glam::DVec3;
-use renderer::capture::{self, Capture, CaptureSettings, FrameDesc};
+use renderer::capture::{self, Capture, CaptureSettings, FrameDesc, Response};
 use renderer::context::Context;
 use renderer::environment::{self, Environment};
 use renderer::gpu::Timestamps;
@@ -29,9 +29,14 @@ pub struct CaptureArgs {
     /// Face size of the cube (a power of two).
     #[arg(long, default_value_t = 128)]
     size: u32,
-    /// A stitched equirect panorama (.hdr, .exr, or an 8-bit sRGB .jpg/.png) to compare with.
+    /// A stitched equirect panorama (.hdr, .exr, or an 8-bit .jpg/.png) to compare with.
     #[arg(long)]
     reference: Option<PathBuf>,
+    /// The PanoTools project the 8-bit reference was stitched from: it is decoded through the
+    /// response of the project's image 0, which is what nona encodes an LDR panorama with, instead
+    /// of sRGB.
+    #[arg(long)]
+    reference_pto: Option<PathBuf>,
     /// Also write the results as JSON here: {coverage, lum_rel_rms, mean_abs_srgb, yaw_deg,
     /// frames, faces} (coverage a fraction of the sphere; the last three fields null without
     /// --reference).
@@ -41,16 +46,57 @@ pub struct CaptureArgs {
 
 /// Result of a reconstruction compared with a reference panorama.
 pub struct Comparison {
-    /// The reference's yaw origin relative to the capture's (fitted), degrees.
-    pub yaw_deg: f64,
+    /// The reference's frame relative to the capture's (fitted).
+    pub orientation: Orientation,
     pub pixels: usize,
     pub scale: [f64; 3],
     pub luminance_rel_rms: f64,
     pub mean_code_error: f64,
 }
 
-/// Loads an equirect as linear RGB: HDR formats as they are, 8-bit images through the sRGB EOTF.
-pub fn load_linear_equirect(path: &Path) -> Result<renderer::envmap::Equirect> {
+/// A stitch's frame in the capture's: turned by `yaw_deg` about +Y after `pitch_deg` about +X
+/// after `roll_deg` about +Z (a stitch chooses its yaw origin and its horizon freely), its canvas
+/// `lon_scale` × 360° wide and `lat_scale` × 180° high about its centre (1, 1: an exact equirect;
+/// a stitch cropped or resized after it was rendered is not).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Orientation {
+    pub yaw_deg: f64,
+    pub pitch_deg: f64,
+    pub roll_deg: f64,
+    pub lon_scale: f64,
+    pub lat_scale: f64,
+}
+
+impl Default for Orientation {
+    fn default() -> Self {
+        Orientation {
+            yaw_deg: 0.0,
+            pitch_deg: 0.0,
+            roll_deg: 0.0,
+            lon_scale: 1.0,
+            lat_scale: 1.0,
+        }
+    }
+}
+
+impl Orientation {
+    fn rotation(&self) -> glam::DQuat {
+        glam::DQuat::from_rotation_y(self.yaw_deg.to_radians())
+            * glam::DQuat::from_rotation_x(self.pitch_deg.to_radians())
+            * glam::DQuat::from_rotation_z(self.roll_deg.to_radians())
+    }
+
+    /// The capture's direction of the reference's equirect position (u, v) (0..1 each).
+    fn direction(&self, q: glam::DQuat, u: f64, v: f64) -> DVec3 {
+        let u = 0.5 + (u - 0.5) * self.lon_scale;
+        let v = (0.5 + (v - 0.5) * self.lat_scale).clamp(0.0, 1.0);
+        q * reference::equirect_dir(u.rem_euclid(1.0), v)
+    }
+}
+
+/// Loads an equirect as linear RGB: HDR formats as they are, 8-bit images through the inverse of
+/// `response` (sRGB for an ordinary image).
+pub fn load_linear_equirect(path: &Path, response: Response) -> Result<renderer::envmap::Equirect> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -71,9 +117,7 @@ pub fn load_linear_equirect(path: &Path) -> Result<renderer::envmap::Equirect> {
         height: h as usize,
         texels: img
             .pixels()
-            .map(|p| {
-                p.0.map(|c| reference::srgb_decode(f64::from(c) / 255.0) as f32)
-            })
+            .map(|p| p.0.map(|c| response.to_linear(f64::from(c) / 255.0) as f32))
             .collect(),
         name: path.display().to_string(),
     })
@@ -87,17 +131,10 @@ fn cube_texel(n: usize, d: DVec3) -> usize {
     (face * n + j) * n + i
 }
 
-/// The reference direction of pixel (col, row) turned by `yaw_deg` about +Y into the capture.
-fn turned(reference: &renderer::envmap::Equirect, col: usize, row: usize, yaw_deg: f64) -> DVec3 {
-    let d = reference::equirect_dir(
-        (col as f64 + 0.5) / reference.width as f64,
-        (row as f64 + 0.5) / reference.height as f64,
-    );
-    glam::DQuat::from_rotation_y(yaw_deg.to_radians()) * d
-}
-
-/// Compares the cube with `reference` after fitting the two things a stitch chooses freely: its
-/// yaw origin (searched in 1° steps, then 0.1°) and one per-channel scale (exposure and white
+/// Compares the cube with `reference` after fitting what a stitch chooses freely: its frame
+/// (the yaw origin searched in 1° steps, then 0.1°; then its horizon's pitch and roll in 0.5°
+/// steps within ±3°, then 0.1°; then its canvas's extent in longitude and latitude within ±3% in
+/// steps of 0.5%, then 0.1%; and the yaw again) and one per-channel scale (exposure and white
 /// balance, least squares). See [`compare_at`].
 pub fn compare(
     texels: &[[f32; 4]],
@@ -116,36 +153,67 @@ pub fn compare(
         .unwrap_or(1);
     let small = renderer::shadow_reference::downsample_equirect(reference, factor);
     let reference = &small;
-    let coarse = |yaw: f64, width: usize| compare_at(texels, seen, n, reference, yaw, width);
-    let mut best = (0.0, f64::INFINITY);
-    for k in -180..180 {
-        let c = coarse(k as f64, 256);
-        if c.luminance_rel_rms < best.1 {
-            best = (k as f64, c.luminance_rel_rms);
+    let rms = |o: Orientation, width: usize| {
+        compare_at(texels, seen, n, reference, o, width).luminance_rel_rms
+    };
+    // The best of `candidates` (the first wins ties).
+    let best_of = |candidates: Vec<Orientation>, width: usize| {
+        candidates
+            .into_iter()
+            .map(|o| (o, rms(o, width)))
+            .fold((Orientation::default(), f64::INFINITY), |a, b| {
+                if b.1 < a.1 {
+                    b
+                } else {
+                    a
+                }
+            })
+            .0
+    };
+    // `o` with two of its parameters (`pick`) moved by up to `k` steps each.
+    let grid = |o: Orientation, step: f64, k: [i32; 2], pick: Pick| {
+        let mut out = Vec::new();
+        for i in -k[0]..=k[0] {
+            for j in -k[1]..=k[1] {
+                let mut c = o;
+                let [a, b] = pick(&mut c);
+                *a += step * i as f64;
+                *b += step * j as f64;
+                out.push(c);
+            }
         }
-    }
-    let centre = best.0;
-    for k in -10..=10 {
-        let yaw = centre + 0.1 * k as f64;
-        let c = coarse(yaw, 512);
-        if c.luminance_rel_rms < best.1 || k == -10 {
-            best = (yaw, c.luminance_rel_rms);
-        }
-    }
-    compare_at(texels, seen, n, reference, best.0, reference.width)
+        out
+    };
+    type Pick = fn(&mut Orientation) -> [&mut f64; 2];
+    let yaw: Pick = |o| [&mut o.yaw_deg, &mut o.pitch_deg];
+    let tilt: Pick = |o| [&mut o.pitch_deg, &mut o.roll_deg];
+    let extent: Pick = |o| [&mut o.lon_scale, &mut o.lat_scale];
+    let yaws = |o, step, k| grid(o, step, [k, 0], yaw);
+    let tilts = |o, step, k| grid(o, step, [k, k], tilt);
+    let extents = |o, step, k| grid(o, step, [k, k], extent);
+    let mut o = best_of(yaws(Orientation::default(), 1.0, 180), 256);
+    o = best_of(yaws(o, 0.1, 10), 512);
+    o = best_of(tilts(o, 0.5, 6), 256);
+    o = best_of(tilts(o, 0.1, 5), 512);
+    o = best_of(extents(o, 0.005, 6), 256);
+    o = best_of(extents(o, 0.001, 5), 512);
+    o = best_of(tilts(o, 0.1, 3), 512);
+    o = best_of(yaws(o, 0.1, 5), 512);
+    compare_at(texels, seen, n, reference, o, reference.width)
 }
 
-/// The comparison at one yaw, at the reference's pixels (at most `width` across) that the capture
-/// saw and the reference covers (not black), after the least-squares per-channel scale.
+/// The comparison at one orientation, at the reference's pixels (at most `width` across) that the
+/// capture saw and the reference covers (not black), after the least-squares per-channel scale.
 pub fn compare_at(
     texels: &[[f32; 4]],
     seen: &[bool],
     n: usize,
     reference: &renderer::envmap::Equirect,
-    yaw_deg: f64,
+    orientation: Orientation,
     width: usize,
 ) -> Comparison {
     let step = (reference.width / width).max(1);
+    let q = orientation.rotation();
     let mut pairs = Vec::new();
     for row in (0..reference.height).step_by(step) {
         for col in (0..reference.width).step_by(step) {
@@ -153,7 +221,11 @@ pub fn compare_at(
             if r.iter().all(|v| *v <= 0.0) {
                 continue;
             }
-            let k = cube_texel(n, turned(reference, col, row, yaw_deg));
+            let (u, v) = (
+                (col as f64 + 0.5) / reference.width as f64,
+                (row as f64 + 0.5) / reference.height as f64,
+            );
+            let k = cube_texel(n, orientation.direction(q, u, v));
             if !seen[k] {
                 continue;
             }
@@ -186,7 +258,7 @@ pub fn compare_at(
         }
     }
     Comparison {
-        yaw_deg,
+        orientation,
         pixels: pairs.len(),
         scale,
         luminance_rel_rms: (e2 / r2.max(1e-30)).sqrt(),
@@ -237,15 +309,110 @@ pub fn write_cross(path: &Path, texels: &[[f32; 4]], n: usize) -> Result<PathBuf
     Ok(png_path)
 }
 
+#[derive(clap::Args)]
+pub struct StitchCompareArgs {
+    /// A panorama in the capture's frame (an equirect .exr, .hdr, .jpg or .png; black where it
+    /// covers nothing), such as Hugin's `nona` rendering of the project the capture read: compared
+    /// with the reference exactly as `arlight capture` compares its cube.
+    #[arg(long)]
+    candidate: PathBuf,
+    /// The PanoTools project an 8-bit candidate was rendered from (decoded through its image 0's
+    /// response, as nona encodes LDR output); sRGB without.
+    #[arg(long)]
+    candidate_pto: Option<PathBuf>,
+    /// The stitched equirect panorama to compare with.
+    #[arg(long)]
+    reference: PathBuf,
+    /// The project the 8-bit reference was stitched from (see `arlight capture --reference-pto`).
+    #[arg(long)]
+    reference_pto: Option<PathBuf>,
+    /// Face size of the cube the candidate is resampled into (a power of two).
+    #[arg(long, default_value_t = 128)]
+    size: u32,
+}
+
+/// The LDR output response of a PanoTools project (its image 0's, what nona encodes with), or
+/// sRGB without one.
+fn output_response(pto: Option<&Path>, role: &str) -> Result<Response> {
+    let Some(pto) = pto else {
+        return Ok(Response::Srgb);
+    };
+    let project = renderer::hugin::load_poses(pto, "B")?;
+    println!(
+        "the {role} is decoded through {}'s output response ({}'s): {:?}",
+        pto.display(),
+        project[0].file,
+        project[0].camera.response
+    );
+    Ok(project[0].camera.response)
+}
+
+/// `arlight stitch-compare`: a panorama resampled into a cube (each texel the mean of 4×4
+/// bilinear samples, seen where none is black) and compared as a capture is.
+pub fn run_stitch_compare(args: StitchCompareArgs) -> Result<()> {
+    if !args.size.is_power_of_two() || !(16..=1024).contains(&args.size) {
+        bail!("--size {} must be a power of two in 16..=1024", args.size);
+    }
+    let candidate = load_linear_equirect(
+        &args.candidate,
+        output_response(args.candidate_pto.as_deref(), "candidate")?,
+    )?;
+    let reference = load_linear_equirect(
+        &args.reference,
+        output_response(args.reference_pto.as_deref(), "reference")?,
+    )?;
+    let n = args.size as usize;
+    let (mut texels, mut seen) = (Vec::new(), Vec::new());
+    for face in 0..6 {
+        for j in 0..n {
+            for i in 0..n {
+                let samples: Vec<DVec3> = (0..16)
+                    .map(|k| {
+                        let s = (i as f64 + ((k % 4) as f64 + 0.5) / 4.0) / n as f64;
+                        let t = (j as f64 + ((k / 4) as f64 + 0.5) / 4.0) / n as f64;
+                        reference::sample_equirect_bilinear(
+                            &candidate,
+                            reference::cube_dir(face, s, t),
+                        )
+                    })
+                    .collect();
+                let mean = samples.iter().sum::<DVec3>() / 16.0;
+                texels.push([mean.x as f32, mean.y as f32, mean.z as f32, 1.0]);
+                seen.push(samples.iter().all(|c| c.max_element() > 0.0));
+            }
+        }
+    }
+    let c = compare(&texels, &seen, n, &reference);
+    let o = c.orientation;
+    println!(
+        "{} against {}: frame fitted at yaw {:.1}°, pitch {:.1}°, roll {:.1}°, canvas {:.3} x 360° \
+         by {:.3} x 180°, {} pixels compared, per-channel fit {:.4?}, luminance relative RMS \
+         {:.3}, mean |Δ| {:.1} of 255 sRGB codes",
+        args.candidate.display(),
+        reference.name,
+        o.yaw_deg,
+        o.pitch_deg,
+        o.roll_deg,
+        o.lon_scale,
+        o.lat_scale,
+        c.pixels,
+        c.scale,
+        c.luminance_rel_rms,
+        c.mean_code_error
+    );
+    Ok(())
+}
+
 pub fn run(args: CaptureArgs) -> Result<()> {
     if !args.size.is_power_of_two() || !(16..=1024).contains(&args.size) {
         bail!("--size {} must be a power of two in 16..=1024", args.size);
     }
     let poses = renderer::hugin::load_poses(&args.poses, &args.solution)?;
+    let response = output_response(args.reference_pto.as_deref(), "reference")?;
     let reference = args
         .reference
         .as_deref()
-        .map(load_linear_equirect)
+        .map(|p| load_linear_equirect(p, response))
         .transpose()?;
     let ctx = Context::new(&crate::context_desc())?;
     println!("device: {}", ctx.device_description());
@@ -349,7 +516,11 @@ fn capture_all(
         let c = compare(&texels, &seen, args.size as usize, r);
         summary["lum_rel_rms"] = c.luminance_rel_rms.into();
         summary["mean_abs_srgb"] = c.mean_code_error.into();
-        summary["yaw_deg"] = c.yaw_deg.into();
+        summary["yaw_deg"] = c.orientation.yaw_deg.into();
+        summary["pitch_deg"] = c.orientation.pitch_deg.into();
+        summary["roll_deg"] = c.orientation.roll_deg.into();
+        summary["lon_scale"] = c.orientation.lon_scale.into();
+        summary["lat_scale"] = c.orientation.lat_scale.into();
         let side = args.out.with_extension("vs_reference.png");
         write_side_by_side(&side, &texels, &seen, args.size as usize, r, &c)?;
         println!(
@@ -357,9 +528,19 @@ fn capture_all(
             side.display()
         );
         println!(
-            "against {}: yaw origin fitted at {:.1}°, {} pixels compared (seen and covered), \
-             per-channel fit {:.4?}, luminance relative RMS {:.3}, mean |Δ| {:.1} of 255 sRGB codes",
-            r.name, c.yaw_deg, c.pixels, c.scale, c.luminance_rel_rms, c.mean_code_error
+            "against {}: frame fitted at yaw {:.1}°, pitch {:.1}°, roll {:.1}°, canvas {:.3} x \
+             360° by {:.3} x 180°, {} pixels compared (seen and covered), per-channel fit {:.4?}, luminance relative RMS {:.3}, mean |Δ| \
+             {:.1} of 255 sRGB codes",
+            r.name,
+            c.orientation.yaw_deg,
+            c.orientation.pitch_deg,
+            c.orientation.roll_deg,
+            c.orientation.lon_scale,
+            c.orientation.lat_scale,
+            c.pixels,
+            c.scale,
+            c.luminance_rel_rms,
+            c.mean_code_error
         );
     }
     if let Some(path) = &args.json {
@@ -385,13 +566,13 @@ fn write_side_by_side(
     let enc = |v: f64| (reference::srgb_encode(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
     for row in 0..h {
         for col in 0..w {
-            let d = reference::equirect_dir(
-                (col as f64 + 0.5) / w as f64,
-                (row as f64 + 0.5) / h as f64,
-            );
             let k = cube_texel(
                 n,
-                glam::DQuat::from_rotation_y(fit.yaw_deg.to_radians()) * d,
+                fit.orientation.direction(
+                    fit.orientation.rotation(),
+                    (col as f64 + 0.5) / w as f64,
+                    (row as f64 + 0.5) / h as f64,
+                ),
             );
             let top = if seen[k] {
                 [0, 1, 2].map(|c| enc(texels[k][c] as f64 * scale[c]))

@@ -87,6 +87,8 @@ enum Command {
     Spheres(spheres_cmd::SpheresArgs),
     /// Fill an HDR cube map from real camera frames and their poses (Hugin .pto or CSV).
     Capture(capture_cmd::CaptureArgs),
+    /// Compare a stitched panorama (e.g. Hugin's nona output) with a reference as `capture` does.
+    StitchCompare(capture_cmd::StitchCompareArgs),
     /// Measure speed against error.
     #[command(subcommand)]
     Eval(EvalCommand),
@@ -438,6 +440,7 @@ fn main() {
         Command::Eval(EvalCommand::Shadows(a)) => eval_shadows::run(a),
         Command::Spheres(a) => spheres_cmd::run(a),
         Command::Capture(a) => capture_cmd::run(a),
+        Command::StitchCompare(a) => capture_cmd::run_stitch_compare(a),
         Command::Bench(BenchCommand::Capture(a)) => bench::run(a),
         Command::Bench(BenchCommand::Forward(a)) => bench_forward::run(a),
         Command::Bench(BenchCommand::All(a)) => bench::run_all(a),

@@ -1,32 +1,9 @@
 //! The `arlight` command as a user runs it: the default render, and one clear line with exit
 //! code 1 for bad input.
 
+mod common;
+use common::*;
 use std::process::Command;
-
-fn arlight() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_arlight"));
-    c.env("ARLIGHT_VALIDATION", "1");
-    c
-}
-
-/// Runs `cmd`, asserts that it succeeded without a validation message, and returns its stdout.
-fn run_clean(cmd: &mut Command, what: &str) -> String {
-    let run = cmd.output().unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "{what}:\n{stdout}\n{stderr}");
-    assert!(
-        !stderr.contains("vulkan:"),
-        "validation messages:\n{stderr}"
-    );
-    stdout
-}
-
-fn shared(rel: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data")
-        .join(rel)
-}
 
 #[test]
 fn default_render_writes_a_png_and_prints_pass_times() {
@@ -79,26 +56,6 @@ fn default_render_writes_a_png_and_prints_pass_times() {
     let img = image::open(&out).unwrap().to_rgba8();
     assert_eq!(img.dimensions(), (160, 120));
     let _ = std::fs::remove_file(&out);
-}
-
-fn expect_user_error(args: &[&std::ffi::OsStr], needle: &str) {
-    let run = arlight().args(args).output().unwrap();
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(
-        run.status.code(),
-        Some(1),
-        "expected exit code 1, stderr:\n{stderr}"
-    );
-    assert!(
-        stderr.contains(needle),
-        "stderr should name {needle:?}:\n{stderr}"
-    );
-    assert!(!stderr.contains("panicked"), "panic:\n{stderr}");
-    assert_eq!(
-        stderr.trim().lines().count(),
-        1,
-        "one clear line expected:\n{stderr}"
-    );
 }
 
 #[test]
@@ -192,111 +149,6 @@ fn bench_forward_writes_its_records_as_json() {
 }
 
 /// The number printed after `label` in `text`.
-fn number_after(text: &str, label: &str) -> f64 {
-    let at = text
-        .find(label)
-        .unwrap_or_else(|| panic!("no {label:?} in:\n{text}"));
-    text[at + label.len()..]
-        .trim_start()
-        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
-        .next()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| panic!("no number after {label:?} in:\n{text}"))
-}
-
-#[test]
-fn durlach_photos_reconstruct_the_authors_stitch() {
-    let dir = shared("camera/durlach");
-    let out = std::env::temp_dir().join(format!("arlight-durlach-{}.exr", std::process::id()));
-    let stdout = run_clean(
-        arlight()
-            .args(["capture", "--size", "32", "--frames"])
-            .arg(&dir)
-            .arg("--poses")
-            .arg(dir.join("poses_from_hugin.csv"))
-            .arg("--reference")
-            .arg(dir.join("stitched_equirect_2048x1024.jpg"))
-            .arg("--out")
-            .arg(&out)
-            .arg("--json")
-            .arg(out.with_extension("json")),
-        "arlight capture failed",
-    );
-    let coverage = number_after(&stdout, "coverage");
-    let rms = number_after(&stdout, "luminance relative RMS");
-    let yaw = number_after(&stdout, "yaw origin fitted at");
-    println!("coverage {coverage}%, luminance rel RMS {rms}, yaw {yaw}");
-    // Measured at 32² faces: coverage 86%, RMS 0.13 (0.16 at 128²); the stitch's yaw origin is
-    // 28° from solution B's. Loose bounds: the frames are JPEGs, the response and vignetting
-    // Hugin solved are not modelled.
-    assert!(coverage > 80.0, "{coverage}");
-    assert!(rms < 0.25, "{rms}");
-    assert!((yaw + 28.0).abs() < 2.0, "{yaw}");
-    // Hugin's photometric optimiser moved 10 of the 25 exposures more than 1/3 EV from the EXIF
-    // (P1060380.JPG most: EXIF 13.41 EV, Eev 12.15): said once, the poses' exposure used.
-    assert_eq!(
-        stdout.matches("exposure: the EXIF of").count(),
-        1,
-        "{stdout}"
-    );
-    assert!(
-        stdout.contains("the EXIF of 10 of 25 frames differs by more than 1/3 EV from the Eev")
-            && stdout.contains("most P1060380.JPG: EXIF EV 13.41, Eev 12.15"),
-        "{stdout}"
-    );
-    // The JSON holds the printed numbers (printed rounded).
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.with_extension("json")).unwrap())
-            .unwrap();
-    assert!(
-        (json["coverage"].as_f64().unwrap() * 100.0 - coverage).abs() < 0.06,
-        "{json}"
-    );
-    assert!(
-        (json["lum_rel_rms"].as_f64().unwrap() - rms).abs() < 6e-4,
-        "{json}"
-    );
-    assert!(
-        (json["yaw_deg"].as_f64().unwrap() - yaw).abs() < 0.06,
-        "{json}"
-    );
-    assert!(
-        json["mean_abs_srgb"].as_f64().is_some_and(|v| v > 0.0),
-        "{json}"
-    );
-    assert_eq!(json["frames"], 25);
-    assert_eq!(json["faces"], 32);
-    let cross = image::open(out.with_extension("png")).unwrap();
-    assert_eq!((cross.width(), cross.height()), (128, 96));
-    for p in [
-        out.clone(),
-        out.with_extension("json"),
-        out.with_extension("png"),
-        out.with_extension("vs_reference.png"),
-    ] {
-        let _ = std::fs::remove_file(p);
-    }
-}
-
-#[test]
-fn capture_names_a_missing_frame() {
-    let dir = std::env::temp_dir().join(format!("arlight-empty-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let poses = shared("camera/durlach/poses_from_hugin.csv");
-    expect_user_error(
-        &[
-            "capture".as_ref(),
-            "--frames".as_ref(),
-            dir.as_os_str(),
-            "--poses".as_ref(),
-            poses.as_os_str(),
-            "--out".as_ref(),
-            dir.join("x.exr").as_os_str(),
-        ],
-        "P1060369.JPG",
-    );
-}
-
 #[test]
 fn a_virtual_phone_session_renders_the_ar_composite() {
     let out = std::env::temp_dir().join(format!("arlight-session-{}.png", std::process::id()));

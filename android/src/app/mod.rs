@@ -558,6 +558,7 @@ impl App {
             exposure,
             response: Response::Srgb,
             white_balance: [1.0; 3],
+            vignetting: renderer::capture::Vignetting::NONE,
         };
         let name = format!("camera frame {}", self.camera_frames);
         match gpu.submit_camera_frame(&name, &desc, &data, &camera) {

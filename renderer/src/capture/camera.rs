@@ -1,6 +1,7 @@
 //! The camera model of a frame (intrinsics, PanoTools radial distortion, orientation, exposure,
-//! inverse response) and which cube texels a frame can touch.
+//! and the photometric model of response.rs) and which cube texels a frame can touch.
 
+use super::{Response, Vignetting};
 use anyhow::{bail, Result};
 use glam::{DMat3, DQuat, DVec2, DVec3};
 
@@ -88,27 +89,6 @@ impl Exposure {
     }
 }
 
-/// The inverse camera response: encoded 8-bit value → linear sensor value.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Response {
-    /// The sRGB transfer function (IEC 61966-2-1), the default for phone JPEG/YUV output.
-    Srgb,
-    /// Already linear.
-    Linear,
-    /// A pure power law, value^gamma.
-    Gamma(f64),
-}
-
-impl Response {
-    pub fn to_linear(&self, v: f64) -> f64 {
-        match *self {
-            Response::Srgb => crate::color::srgb_decode(v),
-            Response::Linear => v,
-            Response::Gamma(g) => v.max(0.0).powf(g),
-        }
-    }
-}
-
 /// Everything about the camera for one frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FrameCamera {
@@ -122,11 +102,13 @@ pub struct FrameCamera {
     pub response: Response,
     /// Per-channel gains applied after linearisation (white balance; 1 = none).
     pub white_balance: [f64; 3],
+    /// The lens's radial fall-off, divided out after linearisation.
+    pub vignetting: Vignetting,
 }
 
 impl FrameCamera {
     /// An ideal camera: no distortion, the reference exposure, the sRGB response, no white
-    /// balance. Fields are public: set what differs.
+    /// balance, no vignetting. Fields are public: set what differs.
     pub fn ideal(
         width: u32,
         height: u32,
@@ -142,6 +124,7 @@ impl FrameCamera {
             exposure: Exposure::REFERENCE,
             response: Response::Srgb,
             white_balance: [1.0; 3],
+            vignetting: Vignetting::NONE,
         }
     }
 
@@ -175,7 +158,8 @@ impl FrameCamera {
                 self.white_balance
             );
         }
-        Ok(())
+        self.response.validate(name)?;
+        self.vignetting.validate(self.width, self.height, name)
     }
 
     /// Half the frame's smaller side: PanoTools' unit of distortion radius.

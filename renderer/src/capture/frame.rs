@@ -2,8 +2,10 @@
 //! its description before anything is uploaded, and the float64 decode (the twin of
 //! shaders-glsl/yuv.glsl).
 
-use super::{CaptureSettings, FrameCamera};
+use super::{CaptureSettings, FrameCamera, Vignetting};
+use crate::shaders;
 use anyhow::{bail, Result};
+use glam::DMat3;
 
 /// How 8-bit Y'CbCr codes map to R'G'B' (ITU-R BT.601 matrix, as Android's camera delivers).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -261,8 +263,9 @@ pub fn yuv_to_rgb(y: f64, u: f64, v: f64, range: YuvRange) -> [f64; 3] {
     .map(|c| c.clamp(0.0, 1.0))
 }
 
-/// Float64 radiance of pixel (x, y) of a validated frame, as capture_decode.comp computes it:
-/// (rgb, state) with state 1 valid, 2 saturated, 0 unusable.
+/// Float64 radiance of pixel (x, y) of a validated frame, as capture_decode.comp computes it —
+/// the inverse response, the exposure and white balance, the vignetting divided out: (rgb, state)
+/// with state 1 valid, 2 saturated, 0 unusable.
 pub fn decode_pixel(
     desc: &FrameDesc,
     planes: &[&[u8]],
@@ -312,8 +315,10 @@ pub fn decode_pixel(
     });
     let saturated = !is_float
         && encoded.iter().cloned().fold(0.0, f64::max) >= f64::from(settings.saturation) - 1e-6;
+    let pixel = glam::DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
+    let v = camera.vignetting.factor(camera.width, camera.height, pixel);
     (
-        [lin[0] * gain[0], lin[1] * gain[1], lin[2] * gain[2]],
+        [0, 1, 2].map(|c| lin[c] * gain[c] / v),
         if saturated { 2 } else { 1 },
     )
 }
@@ -349,4 +354,89 @@ pub fn reduce_decoded_2x(texels: &[[f64; 4]], w: u32, h: u32) -> (Vec<[f64; 4]>,
         }
     }
     (out, rw, rh)
+}
+
+// ---------------------------------------------------------------------------------------------
+// What the GPU reads of a frame
+
+/// std140 twin of `CaptureParams` in shaders-glsl/camera.glsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct CaptureParams {
+    rot: [[f32; 4]; 3],
+    intr: [f32; 4],
+    dist: [f32; 4],
+    gain: [f32; 4],
+    blend: [f32; 4],
+    size: [u32; 4],
+    plane_offset: [u32; 4],
+    row_stride: [u32; 4],
+    pixel_stride: [u32; 4],
+    vignette: [f32; 4],
+    vignette_centre: [f32; 4],
+    response_table: [[f32; 4]; shaders::config::CAPTURE_RESPONSE_TABLE as usize / 4],
+}
+
+impl CaptureParams {
+    /// The parameters of one frame; `offsets` are where its planes start in the frame buffer.
+    pub fn new(
+        desc: &FrameDesc,
+        camera: &FrameCamera,
+        settings: &CaptureSettings,
+        offsets: [u32; 3],
+    ) -> CaptureParams {
+        let m = DMat3::from_quat(camera.world_from_camera.inverse());
+        let row = |r: usize| {
+            let v = m.row(r);
+            [v.x as f32, v.y as f32, v.z as f32, 0.0]
+        };
+        let i = &camera.intrinsics;
+        let d = &camera.distortion;
+        let g = camera.gain();
+        let (response, exponent) = camera.response.gpu_mode();
+        let table = camera.response.inverse_table();
+        let v = &camera.vignetting;
+        let centre = v.centre(camera.width, camera.height);
+        let (layout, range) = match desc.layout {
+            PixelLayout::Rgba8 { .. } => (0, 0),
+            PixelLayout::Yuv420 { range, .. } => (1, (range == YuvRange::Limited) as u32),
+            PixelLayout::RgbaF32 { .. } => (2, 0),
+        };
+        let planes = desc.planes();
+        let stride = |k: usize, f: fn(&PlaneLayout) -> u32| planes.get(k).map_or(0, |p| f(&p.1));
+        CaptureParams {
+            rot: [row(0), row(1), row(2)],
+            intr: [i.fx as f32, i.fy as f32, i.cx as f32, i.cy as f32],
+            dist: [
+                d.a as f32,
+                d.b as f32,
+                d.c as f32,
+                camera.distortion_unit() as f32,
+            ],
+            gain: [g[0] as f32, g[1] as f32, g[2] as f32, settings.saturation],
+            blend: [settings.border, settings.max_weight, response, exponent],
+            size: [desc.width, desc.height, layout, range],
+            plane_offset: [offsets[0], offsets[1], offsets[2], 0],
+            row_stride: [
+                stride(0, |p| p.row_stride),
+                stride(1, |p| p.row_stride),
+                stride(2, |p| p.row_stride),
+                0,
+            ],
+            pixel_stride: [
+                stride(0, |p| p.pixel_stride),
+                stride(1, |p| p.pixel_stride),
+                stride(2, |p| p.pixel_stride),
+                0,
+            ],
+            vignette: v.coefficients.map(|c| c as f32),
+            vignette_centre: [
+                centre.x as f32,
+                centre.y as f32,
+                Vignetting::radius_scale(camera.width, camera.height) as f32,
+                f32::from(!v.is_none()),
+            ],
+            response_table: std::array::from_fn(|i| std::array::from_fn(|k| table[4 * i + k])),
+        }
+    }
 }

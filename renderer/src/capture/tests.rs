@@ -92,6 +92,7 @@ fn projection_centre_and_distortion() {
         exposure: Exposure::REFERENCE,
         response: Response::Srgb,
         white_balance: [1.0; 3],
+        vignetting: Vignetting::NONE,
     };
     let p = cam.project(DVec3::NEG_Z).unwrap();
     assert!((p - DVec2::new(320.0, 240.0)).length() < 1e-9);
@@ -115,6 +116,7 @@ fn a_frame_touches_only_the_faces_it_sees() {
         exposure: Exposure::REFERENCE,
         response: Response::Srgb,
         white_balance: [1.0; 3],
+        vignetting: Vignetting::NONE,
     };
     // Looking at the horizon towards -Z: +Z (behind) is never touched.
     let cam = camera_at(world_from_panotools(0.0, 0.0, 0.0));
