@@ -56,8 +56,9 @@ pub struct Comparison {
 
 /// A stitch's frame in the capture's: turned by `yaw_deg` about +Y after `pitch_deg` about +X
 /// after `roll_deg` about +Z (a stitch chooses its yaw origin and its horizon freely), its canvas
-/// `lon_scale` × 360° wide and `lat_scale` × 180° high about its centre (1, 1: an exact equirect;
-/// a stitch cropped or resized after it was rendered is not).
+/// `lon_scale` × 360° wide and `lat_scale` × 180° high about its centre, moved `lat_offset` of its
+/// height down and sheared by `shear` of its width per height (1, 1, 0, 0: an exact equirect; a
+/// stitch cropped, resized or straightened after it was rendered is not).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Orientation {
     pub yaw_deg: f64,
@@ -65,6 +66,8 @@ pub struct Orientation {
     pub roll_deg: f64,
     pub lon_scale: f64,
     pub lat_scale: f64,
+    pub lat_offset: f64,
+    pub shear: f64,
 }
 
 impl Default for Orientation {
@@ -75,7 +78,32 @@ impl Default for Orientation {
             roll_deg: 0.0,
             lon_scale: 1.0,
             lat_scale: 1.0,
+            lat_offset: 0.0,
+            shear: 0.0,
         }
+    }
+}
+
+impl std::fmt::Display for Comparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        let o = &self.orientation;
+        write!(
+            f,
+            "frame fitted at yaw {:.1}°, pitch {:.1}°, roll {:.1}°, canvas {:.3} x 360° by {:.3} x \
+             180° moved {:.4} down and sheared {:.4}, {} pixels compared (seen and covered), \
+             per-channel fit {:.4?}, luminance relative RMS {:.3}, mean |Δ| {:.1} of 255 sRGB codes",
+            o.yaw_deg,
+            o.pitch_deg,
+            o.roll_deg,
+            o.lon_scale,
+            o.lat_scale,
+            o.lat_offset,
+            o.shear,
+            self.pixels,
+            self.scale,
+            self.luminance_rel_rms,
+            self.mean_code_error
+        )
     }
 }
 
@@ -88,8 +116,8 @@ impl Orientation {
 
     /// The capture's direction of the reference's equirect position (u, v) (0..1 each).
     fn direction(&self, q: glam::DQuat, u: f64, v: f64) -> DVec3 {
-        let u = 0.5 + (u - 0.5) * self.lon_scale;
-        let v = (0.5 + (v - 0.5) * self.lat_scale).clamp(0.0, 1.0);
+        let u = 0.5 + (u - 0.5) * self.lon_scale + self.shear * (v - 0.5);
+        let v = (0.5 + (v - 0.5) * self.lat_scale + self.lat_offset).clamp(0.0, 1.0);
         q * reference::equirect_dir(u.rem_euclid(1.0), v)
     }
 }
@@ -132,10 +160,13 @@ fn cube_texel(n: usize, d: DVec3) -> usize {
 }
 
 /// Compares the cube with `reference` after fitting what a stitch chooses freely: its frame
-/// (the yaw origin searched in 1° steps, then 0.1°; then its horizon's pitch and roll in 0.5°
+/// (the yaw origin searched in 1° steps, upright and rolled 180°, then 0.1°; then its horizon's
+/// pitch and roll in 0.5°
 /// steps within ±3°, then 0.1°; then its canvas's extent in longitude and latitude within ±3% in
-/// steps of 0.5%, then 0.1%; and the yaw again) and one per-channel scale (exposure and white
-/// balance, least squares). See [`compare_at`].
+/// steps of 0.5%, then 0.1%; then its offset and shear within ±1.2%, then 0.05%, the extent and
+/// horizon refined after them, twice; and the yaw again) and one per-channel scale (exposure and
+/// white balance, least squares): a coordinate search, each step the best of its grid. See
+/// [`compare_at`].
 pub fn compare(
     texels: &[[f32; 4]],
     seen: &[bool],
@@ -188,16 +219,28 @@ pub fn compare(
     let yaw: Pick = |o| [&mut o.yaw_deg, &mut o.pitch_deg];
     let tilt: Pick = |o| [&mut o.pitch_deg, &mut o.roll_deg];
     let extent: Pick = |o| [&mut o.lon_scale, &mut o.lat_scale];
+    let offset: Pick = |o| [&mut o.lat_offset, &mut o.shear];
     let yaws = |o, step, k| grid(o, step, [k, 0], yaw);
     let tilts = |o, step, k| grid(o, step, [k, k], tilt);
     let extents = |o, step, k| grid(o, step, [k, k], extent);
-    let mut o = best_of(yaws(Orientation::default(), 1.0, 180), 256);
+    // Upright or upside down (a PanoTools project can be solved rolled 180°, as durlach's A is).
+    let rolls = [0.0, 180.0].map(|roll_deg| Orientation {
+        roll_deg,
+        ..Orientation::default()
+    });
+    let mut o = best_of(rolls.iter().flat_map(|&r| yaws(r, 1.0, 180)).collect(), 256);
     o = best_of(yaws(o, 0.1, 10), 512);
     o = best_of(tilts(o, 0.5, 6), 256);
     o = best_of(tilts(o, 0.1, 5), 512);
     o = best_of(extents(o, 0.005, 6), 256);
     o = best_of(extents(o, 0.001, 5), 512);
-    o = best_of(tilts(o, 0.1, 3), 512);
+    // The offset and shear, then the extent and horizon again: twice.
+    for _ in 0..2 {
+        o = best_of(grid(o, 0.002, [6, 6], offset), 256);
+        o = best_of(grid(o, 0.0005, [4, 4], offset), 512);
+        o = best_of(extents(o, 0.001, 4), 512);
+        o = best_of(tilts(o, 0.1, 3), 512);
+    }
     o = best_of(yaws(o, 0.1, 5), 512);
     compare_at(texels, seen, n, reference, o, reference.width)
 }
@@ -383,22 +426,10 @@ pub fn run_stitch_compare(args: StitchCompareArgs) -> Result<()> {
         }
     }
     let c = compare(&texels, &seen, n, &reference);
-    let o = c.orientation;
     println!(
-        "{} against {}: frame fitted at yaw {:.1}°, pitch {:.1}°, roll {:.1}°, canvas {:.3} x 360° \
-         by {:.3} x 180°, {} pixels compared, per-channel fit {:.4?}, luminance relative RMS \
-         {:.3}, mean |Δ| {:.1} of 255 sRGB codes",
+        "{} against {}: {c}",
         args.candidate.display(),
-        reference.name,
-        o.yaw_deg,
-        o.pitch_deg,
-        o.roll_deg,
-        o.lon_scale,
-        o.lat_scale,
-        c.pixels,
-        c.scale,
-        c.luminance_rel_rms,
-        c.mean_code_error
+        reference.name
     );
     Ok(())
 }
@@ -521,27 +552,15 @@ fn capture_all(
         summary["roll_deg"] = c.orientation.roll_deg.into();
         summary["lon_scale"] = c.orientation.lon_scale.into();
         summary["lat_scale"] = c.orientation.lat_scale.into();
+        summary["lat_offset"] = c.orientation.lat_offset.into();
+        summary["shear"] = c.orientation.shear.into();
         let side = args.out.with_extension("vs_reference.png");
         write_side_by_side(&side, &texels, &seen, args.size as usize, r, &c)?;
         println!(
             "wrote {} (top: the capture, fitted; bottom: the reference)",
             side.display()
         );
-        println!(
-            "against {}: frame fitted at yaw {:.1}°, pitch {:.1}°, roll {:.1}°, canvas {:.3} x \
-             360° by {:.3} x 180°, {} pixels compared (seen and covered), per-channel fit {:.4?}, luminance relative RMS {:.3}, mean |Δ| \
-             {:.1} of 255 sRGB codes",
-            r.name,
-            c.orientation.yaw_deg,
-            c.orientation.pitch_deg,
-            c.orientation.roll_deg,
-            c.orientation.lon_scale,
-            c.orientation.lat_scale,
-            c.pixels,
-            c.scale,
-            c.luminance_rel_rms,
-            c.mean_code_error
-        );
+        println!("against {}: {c}", r.name);
     }
     if let Some(path) = &args.json {
         crate::json::write(path, &summary)?;

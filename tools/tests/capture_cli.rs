@@ -52,9 +52,9 @@ fn durlach_photos_reconstruct_the_authors_stitch() {
         "coverage {coverage}%, luminance rel RMS {rms} (sRGB, no vignetting: {plain_rms}), mean \
          |Δ| {codes} codes ({plain_codes}), yaw {yaw}"
     );
-    // Measured at 32² faces: coverage 86%, RMS 0.085 and 5.8 codes against 0.113 and 12.1 with
-    // sRGB and no vignetting; the stitch's yaw origin is 28° from solution B's, its horizon 0.5°
-    // off, its canvas 1.012 x 360° by 1.008 x 180°.
+    // Measured at 32² faces: coverage 86%, RMS 0.085 and 5.9 codes against 0.113 and 12.1 with
+    // sRGB and no vignetting; the stitch's yaw origin is 28° from solution B's, its horizon about
+    // 0.5° off, its canvas about 1.012 x 360° by 1.008 x 180°.
     assert!(coverage > 80.0, "{coverage}");
     assert!(rms < 0.1 && codes < 7.5, "{rms} {codes}");
     assert!(
