@@ -10,7 +10,7 @@
 #define CAMERA_GLSL
 #include "config.glsl"
 
-// std140 twin: capture.rs `CaptureParams`.
+// std140 twin: capture/frame.rs `CaptureParams`.
 layout(std140, set = 0, binding = CAPTURE_PARAMS_BINDING) uniform CaptureParams {
     vec4 rot[3];        // rows of camera_from_world
     vec4 intr;          // fx, fy, cx, cy
@@ -23,7 +23,7 @@ layout(std140, set = 0, binding = CAPTURE_PARAMS_BINDING) uniform CaptureParams 
     uvec4 row_stride;
     uvec4 pixel_stride;
     vec4 vignette;          // Va..Vd: V = Va + Vb r^2 + Vc r^4 + Vd r^6
-    vec4 vignette_centre;   // centre (pixels), r^2 per squared pixel, 1 if V is not 1
+    vec4 vignette_centre;   // centre (pixels), r^2 per squared pixel, w unused
     // The inverse response f^-1(u^2) at u = j / (CAPTURE_RESPONSE_TABLE - 1), four to a vec4.
     vec4 response_table[CAPTURE_RESPONSE_TABLE / 4u];
 } capture;

@@ -1,5 +1,6 @@
 // The body of capture_decode.comp and capture_decode_photometric.comp (the same with the
-// CAPTURE_PHOTOMETRIC model of yuv.glsl). Capture stage, step 1: the camera frame's raw planes (uploaded as they came, no CPU conversion)
+// CAPTURE_PHOTOMETRIC model of yuv.glsl).
+// Capture stage, step 1: the camera frame's raw planes (uploaded as they came, no CPU conversion)
 // -> exposure-normalised linear radiance, one texel per pixel (yuv.glsl). The forward pass can
 // show it as the AR background. The same pass writes it reduced 2x (each texel the mean of the
 // pixels of its 2x2 inside the frame) and 4x (the mean of the 2x texels of its 2x2 inside the

@@ -1,6 +1,7 @@
 // Camera frame decoding: the bytes of a frame's planes (RGBA8, YUV 4:2:0 with any row and pixel
-// strides, or RGBA32F) -> exposure-normalised linear radiance. Shared by capture_decode.comp and
-// the capture tests; the CPU reference is renderer/src/capture/frame.rs `decode_pixel`.
+// strides, or RGBA32F) -> exposure-normalised linear radiance. Shared by capture_decode.glsl (both
+// decode kernels) and the capture tests; the CPU reference is renderer/src/capture/frame.rs
+// `decode_pixel`.
 #ifndef YUV_GLSL
 #define YUV_GLSL
 

@@ -16,6 +16,8 @@ trap 'rm -rf "$tmp"' EXIT
 a="$data/hugin_A_commit7cbe306_roll180.pto"
 stitch="$data/stitched_equirect_2048x1024.jpg"
 ln -s "$data"/*.JPG "$tmp/"
+echo "== the author's stitch against itself, resampled into ${size}² faces (the comparison's floor)"
+"$bin" stitch-compare --size "$size" --candidate "$stitch" --reference "$stitch" | tail -n 1
 for project in hugin_B_commitf1242cf_upright hugin_A_commit7cbe306_roll180; do
   # The photos are 640x480, the project describes the 2560x1920 originals: a quarter of every size
   # and shift in pixels (w, h, d, e, Vx, Vy; a `=N` link stays), the canvas 2048x1024 uncropped.

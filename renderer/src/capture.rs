@@ -3,7 +3,8 @@
 //!
 //! This part describes a frame as the camera delivers it — its pixel layout with every plane's
 //! strides, and the camera model (intrinsics, PanoTools radial distortion, orientation, exposure,
-//! response, white balance, vignetting) — and checks a frame against its description before anything is uploaded.
+//! response, white balance, vignetting) — and checks a frame against its description before
+//! anything is uploaded.
 //!
 //! Camera space is the computer-vision one: x right, y down, z forward along the optical axis, so a
 //! direction (x, y, z) with z > 0 lands on pixel (fx x/z + cx, fy y/z + cy). World space is the

@@ -101,13 +101,14 @@ fn camera_from(values: &HashMap<String, f64>, name: &str) -> Result<FrameCamera>
     Ok(camera)
 }
 
-/// The vignetting of `Vm` (mode bits: 1 radial, 2 flat-field image, 4 divide; Hugin writes 5) and
-/// `Va`..`Vd`, `Vx`, `Vy`. Without `Vm`, radial where any coefficient is given.
+/// The vignetting of `Vm` (mode bits: 1 radial, 2 flat-field image, 4 divide; Hugin writes 5; the
+/// radial bit wins, as in Hugin's `calcVigFactor`) and `Va`..`Vd`, `Vx`, `Vy`. Without `Vm`,
+/// radial where any coefficient is given.
 fn photometric_vignetting(values: &HashMap<String, f64>, name: &str) -> Result<Vignetting> {
     let keys = ["Va", "Vb", "Vc", "Vd"];
     let mode = values.get("Vm").copied().map(|m| m as i64);
     let radial = match mode {
-        Some(m) if m & 2 != 0 => {
+        Some(m) if m & 1 == 0 && m & 2 != 0 => {
             bail!("{name}: flat-field vignetting (Vm{m}) is not supported, only radial (Vm5)")
         }
         Some(m) => m & 1 != 0,
@@ -449,6 +450,9 @@ mod tests {
         );
         let e = parse_pto(&line("Vm6"), "x.pto").unwrap_err();
         assert!(e.to_string().contains("IMG 7.JPG: flat-field"), "{e}");
+        // Radial and flat-field bits both set: radial, as Hugin reads it.
+        let both = parse_pto(&line("Vb-0.2 Vm7"), "x.pto").unwrap();
+        assert_eq!(both[0].camera.vignetting.coefficients[1], -0.2);
         let e = parse_pto(&line("Va1 Vb-2 Vm5"), "x.pto").unwrap_err();
         assert!(e.to_string().contains("IMG 7.JPG: vignetting"), "{e}");
     }

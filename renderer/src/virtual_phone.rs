@@ -1,7 +1,8 @@
 //! A virtual phone for desktop runs and tests: camera frames synthesised from an equirect HDR map
 //! along a scanning path, through a plausible sensor — auto-exposure, optional vignetting,
-//! highlight clipping, the sRGB (or any) response, optional noise, 8-bit quantisation and YUV 4:2:0 subsampling with padded rows — and
-//! with the exact camera (intrinsics, orientation, exposure) each frame was taken with. What the
+//! highlight clipping, the sRGB (or any) response, optional noise, 8-bit quantisation and YUV
+//! 4:2:0 subsampling with padded rows — and with the exact camera (intrinsics, orientation,
+//! exposure, response, vignetting) each frame was taken with. What the
 //! capture stage gets from it is what it would get from Android's camera.
 
 use crate::capture::{

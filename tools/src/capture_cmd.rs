@@ -38,8 +38,9 @@ pub struct CaptureArgs {
     #[arg(long)]
     reference_pto: Option<PathBuf>,
     /// Also write the results as JSON here: {coverage, lum_rel_rms, mean_abs_srgb, yaw_deg,
-    /// frames, faces} (coverage a fraction of the sphere; the last three fields null without
-    /// --reference).
+    /// frames, faces} (coverage a fraction of the sphere; lum_rel_rms, mean_abs_srgb and yaw_deg
+    /// null without --reference), with --reference also the rest of the fitted frame: pitch_deg,
+    /// roll_deg, lon_scale, lat_scale, lat_offset, shear.
     #[arg(long)]
     json: Option<PathBuf>,
 }
@@ -159,14 +160,44 @@ fn cube_texel(n: usize, d: DVec3) -> usize {
     (face * n + j) * n + i
 }
 
+/// The cube's radiance in direction `d`, bilinear between the four nearest texels of its face
+/// (clamped at the face's edges), where all four were seen; else the nearest texel's, where seen.
+fn cube_bilinear(texels: &[[f32; 4]], seen: &[bool], n: usize, d: DVec3) -> Option<DVec3> {
+    let (face, s, t) = reference::dir_to_cube(d);
+    let (x, y) = (s * n as f64 - 0.5, t * n as f64 - 0.5);
+    let (x0, y0) = (x.floor().max(0.0), y.floor().max(0.0));
+    let (fx, fy) = ((x - x0).clamp(0.0, 1.0), (y - y0).clamp(0.0, 1.0));
+    let at = |i: f64, j: f64| {
+        let (i, j) = ((i as usize).min(n - 1), (j as usize).min(n - 1));
+        (face * n + j) * n + i
+    };
+    let corners = [
+        (at(x0, y0), (1.0 - fx) * (1.0 - fy)),
+        (at(x0 + 1.0, y0), fx * (1.0 - fy)),
+        (at(x0, y0 + 1.0), (1.0 - fx) * fy),
+        (at(x0 + 1.0, y0 + 1.0), fx * fy),
+    ];
+    let rgb = |k: usize| {
+        DVec3::new(
+            texels[k][0].into(),
+            texels[k][1].into(),
+            texels[k][2].into(),
+        )
+    };
+    if corners.iter().all(|(k, _)| seen[*k]) {
+        return Some(corners.iter().map(|(k, w)| rgb(*k) * *w).sum());
+    }
+    let k = cube_texel(n, d);
+    seen[k].then(|| rgb(k))
+}
+
 /// Compares the cube with `reference` after fitting what a stitch chooses freely: its frame
 /// (the yaw origin searched in 1° steps, upright and rolled 180°, then 0.1°; then its horizon's
-/// pitch and roll in 0.5°
-/// steps within ±3°, then 0.1°; then its canvas's extent in longitude and latitude within ±3% in
-/// steps of 0.5%, then 0.1%; then its offset and shear within ±1.2%, then 0.05%, the extent and
-/// horizon refined after them, twice; and the yaw again) and one per-channel scale (exposure and
-/// white balance, least squares): a coordinate search, each step the best of its grid. See
-/// [`compare_at`].
+/// pitch and roll in 0.5° steps within ±3°, then 0.1°; then its canvas's extent in longitude and
+/// latitude within ±3% in steps of 0.5%, then 0.1%; then its offset and shear within ±1.2%, then
+/// 0.05%, the extent and horizon refined after them, twice; and the yaw again) and one per-channel
+/// scale (exposure and white balance, least squares): a coordinate search, each step the best of
+/// its grid. See [`compare_at`].
 pub fn compare(
     texels: &[[f32; 4]],
     seen: &[bool],
@@ -185,7 +216,7 @@ pub fn compare(
     let small = renderer::shadow_reference::downsample_equirect(reference, factor);
     let reference = &small;
     let rms = |o: Orientation, width: usize| {
-        compare_at(texels, seen, n, reference, o, width).luminance_rel_rms
+        compare_at(texels, seen, n, reference, o, width, false).luminance_rel_rms
     };
     // The best of `candidates` (the first wins ties).
     let best_of = |candidates: Vec<Orientation>, width: usize| {
@@ -242,11 +273,14 @@ pub fn compare(
         o = best_of(tilts(o, 0.1, 3), 512);
     }
     o = best_of(yaws(o, 0.1, 5), 512);
-    compare_at(texels, seen, n, reference, o, reference.width)
+    compare_at(texels, seen, n, reference, o, reference.width, true)
 }
 
 /// The comparison at one orientation, at the reference's pixels (at most `width` across) that the
-/// capture saw and the reference covers (not black), after the least-squares per-channel scale.
+/// capture saw and the reference covers (not black), after the least-squares per-channel scale;
+/// the cube read at each pixel's direction from its nearest texel (the search) or `bilinear`
+/// (the result: the nearest texel alone put 0.047 of luminance RMS between the durlach stitch and
+/// itself resampled into 128² faces, bilinear 0.034).
 pub fn compare_at(
     texels: &[[f32; 4]],
     seen: &[bool],
@@ -254,6 +288,7 @@ pub fn compare_at(
     reference: &renderer::envmap::Equirect,
     orientation: Orientation,
     width: usize,
+    bilinear: bool,
 ) -> Comparison {
     let step = (reference.width / width).max(1);
     let q = orientation.rotation();
@@ -268,15 +303,23 @@ pub fn compare_at(
                 (col as f64 + 0.5) / reference.width as f64,
                 (row as f64 + 0.5) / reference.height as f64,
             );
-            let k = cube_texel(n, orientation.direction(q, u, v));
-            if !seen[k] {
+            let d = orientation.direction(q, u, v);
+            let o = if bilinear {
+                cube_bilinear(texels, seen, n, d)
+            } else {
+                let k = cube_texel(n, d);
+                seen[k].then(|| {
+                    DVec3::new(
+                        texels[k][0].into(),
+                        texels[k][1].into(),
+                        texels[k][2].into(),
+                    )
+                })
+            };
+            let Some(o) = o else {
                 continue;
-            }
-            let o = texels[k];
-            pairs.push((
-                DVec3::new(o[0] as f64, o[1] as f64, o[2] as f64),
-                DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64),
-            ));
+            };
+            pairs.push((o, DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64)));
         }
     }
     let mut scale = [1.0; 3];
@@ -304,7 +347,12 @@ pub fn compare_at(
         orientation,
         pixels: pairs.len(),
         scale,
-        luminance_rel_rms: (e2 / r2.max(1e-30)).sqrt(),
+        // Too few pixels in common is no match (else a frame that overlaps nothing would win).
+        luminance_rel_rms: if pairs.len() < 100 {
+            f64::INFINITY
+        } else {
+            (e2 / r2.max(1e-30)).sqrt()
+        },
         mean_code_error: codes / pairs.len().max(1) as f64,
     }
 }
@@ -380,14 +428,28 @@ fn output_response(pto: Option<&Path>, role: &str) -> Result<Response> {
     let Some(pto) = pto else {
         return Ok(Response::Srgb);
     };
-    let project = renderer::hugin::load_poses(pto, "B")?;
+    let is_pto = pto
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if is_pto.as_deref() != Some("pto") {
+        bail!(
+            "{}: the {role}'s project must be a PanoTools .pto (its response decodes the {role})",
+            pto.display()
+        );
+    }
+    let project = renderer::hugin::load_poses(pto, "")?;
+    // Without Ra..Re the camera model takes sRGB, but nona encodes with the EMoR mean curve.
+    let response = match project[0].camera.response {
+        Response::Srgb => Response::Emor([0.0; 5]),
+        r => r,
+    };
     println!(
-        "the {role} is decoded through {}'s output response ({}'s): {:?}",
+        "an 8-bit {role} is decoded through {}'s output response ({}'s): {response:?}",
         pto.display(),
         project[0].file,
-        project[0].camera.response
     );
-    Ok(project[0].camera.response)
+    Ok(response)
 }
 
 /// `arlight stitch-compare`: a panorama resampled into a cube (each texel the mean of 4×4

@@ -29,17 +29,16 @@ fn durlach_capture(out: &std::path::Path, poses: &str, extra: &[std::ffi::OsStri
 fn durlach_photos_reconstruct_the_authors_stitch() {
     let dir = shared("camera/durlach");
     let out = std::env::temp_dir().join(format!("arlight-durlach-{}.exr", std::process::id()));
+    // The stitch is decoded through the response nona encoded it with (its project's image 0).
+    let a: Vec<std::ffi::OsString> = vec![
+        "--reference-pto".into(),
+        dir.join("hugin_A_commit7cbe306_roll180.pto").into(),
+    ];
     // The CSV carries the poses and exposures alone: the sRGB response stands in and the
     // vignetting stays in the frames.
-    let plain = durlach_capture(&out, "poses_from_hugin.csv", &[]);
-    // The .pto the CSV came from adds the EMoR response and the vignetting Hugin solved; the
-    // stitch is decoded through the response nona encoded it with (its project's image 0).
-    let a = dir.join("hugin_A_commit7cbe306_roll180.pto");
-    let stdout = durlach_capture(
-        &out,
-        "hugin_B_commitf1242cf_upright.pto",
-        &["--reference-pto".into(), a.into()],
-    );
+    let plain = durlach_capture(&out, "poses_from_hugin.csv", &a);
+    // The .pto the CSV came from adds the EMoR response and the vignetting Hugin solved.
+    let stdout = durlach_capture(&out, "hugin_B_commitf1242cf_upright.pto", &a);
     let coverage = number_after(&stdout, "coverage");
     let rms = number_after(&stdout, "luminance relative RMS");
     let codes = number_after(&stdout, "mean |Δ|");
@@ -52,13 +51,14 @@ fn durlach_photos_reconstruct_the_authors_stitch() {
         "coverage {coverage}%, luminance rel RMS {rms} (sRGB, no vignetting: {plain_rms}), mean \
          |Δ| {codes} codes ({plain_codes}), yaw {yaw}"
     );
-    // Measured at 32² faces: coverage 86%, RMS 0.085 and 5.9 codes against 0.113 and 12.1 with
-    // sRGB and no vignetting; the stitch's yaw origin is 28° from solution B's, its horizon about
-    // 0.5° off, its canvas about 1.012 x 360° by 1.008 x 180°.
+    // Measured at 32² faces: coverage 86%, RMS 0.074 and 5.4 codes against 0.089 and 9.1 with
+    // sRGB and no vignetting (the stitch compared with itself at 32²: 0.045, the resampling); the
+    // stitch's yaw origin is 28° from solution B's, its horizon about 0.5° off, its canvas about
+    // 1.012 x 360° by 1.008 x 180°.
     assert!(coverage > 80.0, "{coverage}");
-    assert!(rms < 0.1 && codes < 7.5, "{rms} {codes}");
+    assert!(rms < 0.09 && codes < 7.0, "{rms} {codes}");
     assert!(
-        rms < plain_rms - 0.02 && codes < plain_codes - 4.0,
+        rms < plain_rms - 0.01 && codes < plain_codes - 3.0,
         "the photometric model: {rms} {codes}, without: {plain_rms} {plain_codes}"
     );
     assert!((yaw + 28.0).abs() < 2.0, "{yaw}");
@@ -152,4 +152,29 @@ fn capture_refuses_a_falling_response_by_image() {
         "P1060369.JPG: the EMoR response",
     );
     let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn a_stitch_compared_with_itself_fits_the_identity() {
+    // The author's stitch resampled into 32² faces against itself: the fitted frame the identity
+    // (within the search's steps), what is left the resampling (measured 0.045, 3.6 codes).
+    let stitch = shared("camera/durlach/stitched_equirect_2048x1024.jpg");
+    let stdout = run_clean(
+        arlight()
+            .args(["stitch-compare", "--size", "32", "--candidate"])
+            .arg(&stitch)
+            .arg("--reference")
+            .arg(&stitch),
+        "arlight stitch-compare failed",
+    );
+    let fit = |label: &str| number_after(&stdout, label);
+    println!("{stdout}");
+    assert!(fit("yaw").abs() < 0.15, "{stdout}");
+    assert!(
+        fit("pitch").abs() < 0.15 && fit("roll").abs() < 0.15,
+        "{stdout}"
+    );
+    assert!((fit("canvas") - 1.0).abs() < 0.004, "{stdout}");
+    assert!((fit("x 360° by") - 1.0).abs() < 0.004, "{stdout}");
+    assert!(fit("luminance relative RMS") < 0.06, "{stdout}");
 }

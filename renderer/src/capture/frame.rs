@@ -359,6 +359,9 @@ pub fn reduce_decoded_2x(texels: &[[f64; 4]], w: u32, h: u32) -> (Vec<[f64; 4]>,
 // ---------------------------------------------------------------------------------------------
 // What the GPU reads of a frame
 
+// The table is read four entries to a vec4.
+const _: () = assert!(shaders::config::CAPTURE_RESPONSE_TABLE.is_multiple_of(4));
+
 /// std140 twin of `CaptureParams` in shaders-glsl/camera.glsl.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
@@ -434,7 +437,7 @@ impl CaptureParams {
                 centre.x as f32,
                 centre.y as f32,
                 Vignetting::radius_scale(camera.width, camera.height) as f32,
-                f32::from(!v.is_none()),
+                0.0,
             ],
             response_table: std::array::from_fn(|i| std::array::from_fn(|k| table[4 * i + k])),
         }

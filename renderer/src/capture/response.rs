@@ -24,8 +24,11 @@ pub enum Response {
     /// Grossberg & Nayar's Empirical Model of Response (IEEE PAMI 26(10), 2004), as PanoTools and
     /// Hugin use it: f(x) = f0(x) + Σ c_k h_k(x) with the mean curve f0 and the first five
     /// principal components h_k of their database of measured responses (a `.pto`'s `Ra`..`Re`),
-    /// each sampled at x = i/1023 and linear between (Hugin's `createEMoRLUT`). The basis ships in
-    /// `renderer/assets/emor.json`. Must rise strictly ([`Response::validate`]).
+    /// each sampled at x = i/1023 and linear between (Hugin's `createEMoRLUT`, its float path: for
+    /// 8-bit images Hugin resamples the curve to 256 knots first, which on durlach's curve moves the
+    /// inverse of codes 1-5 by 12-149% and of codes 8 and up by under 0.2%). The basis ships in
+    /// `renderer/assets/emor.json`. Must rise strictly ([`Response::validate`]; nona instead
+    /// clamps a falling curve flat and renders it).
     Emor([f64; 5]),
 }
 
@@ -187,6 +190,10 @@ pub struct Vignetting {
     pub centre_shift: DVec2,
 }
 
+/// The least vignetting accepted anywhere on a frame: a lens passing under 5% of its centre's light
+/// there would multiply the pixel's noise and quantisation by more than 20.
+pub const MIN_VIGNETTING: f64 = 0.05;
+
 impl Vignetting {
     /// No vignetting: V = 1 everywhere.
     pub const NONE: Vignetting = Vignetting {
@@ -221,9 +228,9 @@ impl Vignetting {
         ((d * s + c) * s + b) * s + a
     }
 
-    /// Refuses vignetting that is not finite, or not positive somewhere on a `width` × `height`
-    /// frame (the capture divides by it): the cubic in r² is checked at r = 0, at the farthest
-    /// corner and where its derivative vanishes in between.
+    /// Refuses vignetting that is not finite, or under [`MIN_VIGNETTING`] somewhere on a `width` ×
+    /// `height` frame (the capture divides by it): the cubic in r² is checked at r = 0, at the
+    /// farthest corner and where its derivative vanishes in between.
     pub fn validate(&self, width: u32, height: u32, name: &str) -> Result<()> {
         let coefficients = self.coefficients;
         if coefficients.iter().any(|v| !v.is_finite()) || !self.centre_shift.is_finite() {
@@ -238,23 +245,21 @@ impl Vignetting {
             .fold(0.0, f64::max)
             * Self::radius_scale(width, height);
         let [_, b, c, d] = coefficients;
-        // V'(s) = b + 2c s + 3d s²: its real roots inside (0, far).
+        // V'(s) = 3d s² + 2c s + b: its real roots inside (0, far), by the form that does not
+        // cancel when 3d is tiny against 2c (q = -(B + sign(B) √disc) / 2, roots q/A and C/q).
         let mut candidates = vec![0.0, far];
-        if d.abs() > 1e-300 {
-            let disc = 4.0 * c * c - 12.0 * d * b;
-            if disc >= 0.0 {
-                let q = disc.sqrt();
-                candidates.extend([(-2.0 * c + q) / (6.0 * d), (-2.0 * c - q) / (6.0 * d)]);
-            }
-        } else if c.abs() > 1e-300 {
-            candidates.push(-b / (2.0 * c));
+        let (qa, qb, qc) = (3.0 * d, 2.0 * c, b);
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc >= 0.0 {
+            let q = -0.5 * (qb + qb.signum() * disc.sqrt());
+            candidates.extend([q / qa, qc / q].into_iter().filter(|s| s.is_finite()));
         }
         for s in candidates.into_iter().filter(|s| (0.0..=far).contains(s)) {
             let v = self.polynomial(s);
-            if v.is_nan() || v <= 0.0 {
+            if v.is_nan() || v < MIN_VIGNETTING {
                 bail!(
                     "{name}: vignetting Va..Vd {coefficients:?} is {v:.4} at {:.3} of the \
-                     half-diagonal from its centre: not positive inside the frame",
+                     half-diagonal from its centre: under {MIN_VIGNETTING} inside the frame",
                     s.sqrt()
                 );
             }
@@ -336,13 +341,22 @@ mod tests {
         let corner = durlach.factor(2560, 1920, DVec2::ZERO);
         assert!((corner - (1.0 - 0.213967 + 0.487284 - 0.455218)).abs() < 1e-12);
         assert_eq!(durlach.factor(2560, 1920, DVec2::new(1280.0, 960.0)), 1.0);
-        // Positive at both ends, negative in between (a dip at r² = 0.5).
-        let dip = Vignetting {
-            coefficients: [1.0, -4.0, 4.0, 0.0],
-            ..Vignetting::NONE
-        };
-        let e = dip.validate(64, 48, "dip.jpg").unwrap_err();
-        assert!(e.to_string().contains("dip.jpg: vignetting"), "{e}");
+        // Positive at both ends, zero in between (a dip to 0 at r² = 0.5); a cubic that dips to
+        // -0.29 at r² = 0.406 while 0.3 and 0.8 at the ends; the same with a tiny cubic term, where
+        // the textbook quadratic formula loses the root (it cancels to 0).
+        for (c, at) in [
+            ([1.0, -4.0, 4.0, 0.0], "0.707"),
+            ([0.3, -3.0, 4.0, -0.5], "0.637"),
+            ([0.2, -1.0, 1.0, 1e-17], "0.707"),
+        ] {
+            let dip = Vignetting {
+                coefficients: c,
+                ..Vignetting::NONE
+            };
+            let e = dip.validate(64, 48, "dip.jpg").unwrap_err();
+            assert!(e.to_string().contains("dip.jpg: vignetting"), "{e}");
+            assert!(e.to_string().contains(&format!("at {at} of")), "{c:?}: {e}");
+        }
         // A shifted centre puts a corner farther out.
         let shifted = Vignetting {
             coefficients: [1.0, -0.9, 0.0, 0.0],
