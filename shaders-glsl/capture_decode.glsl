@@ -14,8 +14,6 @@
 // capture went from 1.53 to 1.36 x the copy kernel (`arlight bench capture`, five alternating
 // runs, median), and the decode's census at 640x480 from 32.0 M to 23.2 M ALU operations and
 // from 3 to 1.5 plane reads a pixel.
-#ifndef CAPTURE_DECODE_GLSL
-#define CAPTURE_DECODE_GLSL
 #define CAPTURE_PARAMS_BINDING 0
 #define CAPTURE_FRAME_BINDING 1
 #include "camera.glsl"
@@ -69,5 +67,3 @@ void main() {
     }
     if (pc.levels == 2u) imageStore(quarter_size, ivec2(block), mean(quarter));
 }
-
-#endif

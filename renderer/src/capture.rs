@@ -574,7 +574,8 @@ impl Capture {
             width: desc.width,
             height: desc.height,
             levels: camera::reduction_levels(camera, self.size),
-            photometric: camera.response.gpu_mode().0 == 3.0 || !camera.vignetting.is_none(),
+            photometric: matches!(camera.response, Response::Emor(_))
+                || !camera.vignetting.is_none(),
         });
         Ok(FrameReport {
             rects,

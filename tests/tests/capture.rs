@@ -156,34 +156,13 @@ fn yuv_layouts_decode_like_the_cpu() {
         "the reductions the three decodes below write"
     );
     // An RGBA32F frame too, with non-finite pixels (unusable) among finite ones.
-    let float_bytes: Vec<u8> = rgb
-        .iter()
-        .enumerate()
-        .flat_map(|(i, c)| {
-            let v = |k: usize| f32::from(c[k]) / 255.0;
-            let r = if i % 53 == 7 { f32::NAN } else { v(0) };
-            [r, v(1), v(2), 1.0].into_iter().flat_map(f32::to_le_bytes)
-        })
-        .collect();
-    let mut frames: Vec<Frame> = [
+    let formats = [
         PhoneFormat::I420 { padding: 13 },
         PhoneFormat::Nv12 { padding: 6 },
         PhoneFormat::Nv21 { padding: 64 },
         PhoneFormat::Rgba8,
-    ]
-    .into_iter()
-    .map(|format| {
-        let (desc, bytes, ranges) = virtual_phone::encode(&rgb, w, h, format);
-        (format!("{format:?}"), desc, bytes, ranges)
-    })
-    .collect();
-    let float_len = float_bytes.len();
-    frames.push((
-        "RGBA32F".into(),
-        FrameDesc::rgba_f32(w, h),
-        float_bytes,
-        std::iter::once(0..float_len).collect(),
-    ));
+    ];
+    let frames = test_frames(&rgb, w, h, &formats, "RGBA32F", |i| i % 53 == 7);
     for (format, desc, bytes, ranges) in &frames {
         let planes: Vec<&[u8]> = ranges.iter().map(|r| &bytes[r.clone()]).collect();
         let [gpu, half, quarter] = with_gpu(|ctx| decode_on_gpu(ctx, desc, &planes, &narrow, 8));
@@ -240,6 +219,42 @@ fn yuv_layouts_decode_like_the_cpu() {
 /// A test frame: its name, description, bytes and the ranges of its planes.
 type Frame = (String, FrameDesc, Vec<u8>, Vec<std::ops::Range<usize>>);
 
+/// `rgb` (w × h codes) encoded in each of `formats` as the virtual phone does, then as the
+/// RGBA32F frame `float_name` of the codes / 255, the red of pixel i NaN where `nan(i)`.
+fn test_frames(
+    rgb: &[[u8; 3]],
+    w: u32,
+    h: u32,
+    formats: &[PhoneFormat],
+    float_name: &str,
+    nan: fn(usize) -> bool,
+) -> Vec<Frame> {
+    let mut frames: Vec<Frame> = formats
+        .iter()
+        .map(|&format| {
+            let (desc, bytes, ranges) = virtual_phone::encode(rgb, w, h, format);
+            (format!("{format:?}"), desc, bytes, ranges)
+        })
+        .collect();
+    let float_bytes: Vec<u8> = rgb
+        .iter()
+        .enumerate()
+        .flat_map(|(i, c)| {
+            let v = |k: usize| f32::from(c[k]) / 255.0;
+            let r = if nan(i) { f32::NAN } else { v(0) };
+            [r, v(1), v(2), 1.0].into_iter().flat_map(f32::to_le_bytes)
+        })
+        .collect();
+    let n = float_bytes.len();
+    frames.push((
+        float_name.into(),
+        FrameDesc::rgba_f32(w, h),
+        float_bytes,
+        std::iter::once(0..n).collect(),
+    ));
+    frames
+}
+
 /// The durlach B project's response (image 0 of `hugin_B_commitf1242cf_upright.pto`).
 const DURLACH_EMOR: [f64; 5] = [
     -1.19880545139313,
@@ -270,29 +285,8 @@ fn photometric_model_decodes_like_float64() {
     cam.response = Response::Emor(DURLACH_EMOR);
     cam.vignetting = durlach_vignetting();
     cam.white_balance = [1.0 / 0.97, 1.0, 1.0 / 0.99];
-    let float_bytes: Vec<u8> = rgb
-        .iter()
-        .flat_map(|c| {
-            let v = |k: usize| f32::from(c[k]) / 255.0;
-            [v(0), v(1), v(2), 1.0]
-                .into_iter()
-                .flat_map(f32::to_le_bytes)
-        })
-        .collect();
-    let mut frames: Vec<Frame> = [PhoneFormat::Nv21 { padding: 6 }, PhoneFormat::Rgba8]
-        .into_iter()
-        .map(|format| {
-            let (desc, bytes, ranges) = virtual_phone::encode(&rgb, w, h, format);
-            (format!("{format:?}"), desc, bytes, ranges)
-        })
-        .collect();
-    let n = float_bytes.len();
-    frames.push((
-        "RGBA32F (vignetting only)".into(),
-        FrameDesc::rgba_f32(w, h),
-        float_bytes,
-        std::iter::once(0..n).collect(),
-    ));
+    let formats = [PhoneFormat::Nv21 { padding: 6 }, PhoneFormat::Rgba8];
+    let frames = test_frames(&rgb, w, h, &formats, "RGBA32F (vignetting only)", |_| false);
     for (format, desc, bytes, ranges) in &frames {
         let planes: Vec<&[u8]> = ranges.iter().map(|r| &bytes[r.clone()]).collect();
         let [gpu, _, _] = with_gpu(|ctx| decode_on_gpu(ctx, desc, &planes, &cam, 64));

@@ -160,6 +160,21 @@ fn cube_texel(n: usize, d: DVec3) -> usize {
     (face * n + j) * n + i
 }
 
+/// The radiance of the cube's texel `k`.
+fn texel_rgb(texels: &[[f32; 4]], k: usize) -> DVec3 {
+    DVec3::new(
+        texels[k][0].into(),
+        texels[k][1].into(),
+        texels[k][2].into(),
+    )
+}
+
+/// The cube's radiance in direction `d` from its nearest texel, where seen.
+fn cube_nearest(texels: &[[f32; 4]], seen: &[bool], n: usize, d: DVec3) -> Option<DVec3> {
+    let k = cube_texel(n, d);
+    seen[k].then(|| texel_rgb(texels, k))
+}
+
 /// The cube's radiance in direction `d`, bilinear between the four nearest texels of its face
 /// (clamped at the face's edges), where all four were seen; else the nearest texel's, where seen.
 fn cube_bilinear(texels: &[[f32; 4]], seen: &[bool], n: usize, d: DVec3) -> Option<DVec3> {
@@ -177,18 +192,15 @@ fn cube_bilinear(texels: &[[f32; 4]], seen: &[bool], n: usize, d: DVec3) -> Opti
         (at(x0, y0 + 1.0), (1.0 - fx) * fy),
         (at(x0 + 1.0, y0 + 1.0), fx * fy),
     ];
-    let rgb = |k: usize| {
-        DVec3::new(
-            texels[k][0].into(),
-            texels[k][1].into(),
-            texels[k][2].into(),
-        )
-    };
     if corners.iter().all(|(k, _)| seen[*k]) {
-        return Some(corners.iter().map(|(k, w)| rgb(*k) * *w).sum());
+        return Some(
+            corners
+                .iter()
+                .map(|(k, w)| texel_rgb(texels, *k) * *w)
+                .sum(),
+        );
     }
-    let k = cube_texel(n, d);
-    seen[k].then(|| rgb(k))
+    cube_nearest(texels, seen, n, d)
 }
 
 /// Compares the cube with `reference` after fitting what a stitch chooses freely: its frame
@@ -307,14 +319,7 @@ pub fn compare_at(
             let o = if bilinear {
                 cube_bilinear(texels, seen, n, d)
             } else {
-                let k = cube_texel(n, d);
-                seen[k].then(|| {
-                    DVec3::new(
-                        texels[k][0].into(),
-                        texels[k][1].into(),
-                        texels[k][2].into(),
-                    )
-                })
+                cube_nearest(texels, seen, n, d)
             };
             let Some(o) = o else {
                 continue;
@@ -645,12 +650,13 @@ fn write_side_by_side(
     let (w, h) = (1024usize, 512usize);
     let mut out = vec![0u8; w * 2 * h * 3];
     let enc = |v: f64| (reference::srgb_encode(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
+    let q = fit.orientation.rotation();
     for row in 0..h {
         for col in 0..w {
             let k = cube_texel(
                 n,
                 fit.orientation.direction(
-                    fit.orientation.rotation(),
+                    q,
                     (col as f64 + 0.5) / w as f64,
                     (row as f64 + 0.5) / h as f64,
                 ),
