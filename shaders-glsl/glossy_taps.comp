@@ -32,17 +32,13 @@ layout(std430, set = 0, binding = 5) readonly buffer Taps { vec4 taps[]; };
 layout(std430, set = 0, binding = 6) readonly buffer Lights { LIGHTS_BLOCK } lights;
 // The environment itself, for the mirror (index 0); `env` is it less the lights.
 layout(set = 0, binding = 7) uniform samplerCube mirror_env;
-// Indices from GLOSSY_FIRST_SUM on (wide lobes): an exact sum over the residual at
-// LIGHT_RESIDUAL_SIZE² (texelFetch) with the texel table's directions and solid angles.
-layout(set = 0, binding = 8) uniform sampler2DArray coarse;
-layout(std430, set = 0, binding = 9) readonly buffer Table { vec4 texel[]; } table;
-// The narrow levels' tails (glossy_tails.comp), one GLOSSY_WIDE_SIZE² cube per level.
-layout(set = 0, binding = 10) uniform samplerCubeArray tails;
+// Cube i - 1 per index i >= 1 (glossy_sums.comp, GLOSSY_WIDE_SIZE²): a narrow index's tail,
+// and from GLOSSY_FIRST_SUM on (wide lobes, stored at that size) the exact sum over the residual.
+layout(set = 0, binding = 8) uniform samplerCubeArray sums;
 // Per index i >= 1, GLOSSY_CAP_RHO x GLOSSY_CAP_D shares of the lobe a cap holds (glossy_fit.rs).
-layout(std430, set = 0, binding = 11) readonly buffer Caps { float cap[]; } caps;
+layout(std430, set = 0, binding = 9) readonly buffer Caps { float cap[]; } caps;
 layout(push_constant) uniform Push {
     uint base_size; uint total; float env_size; float env_max_lod; float mirror_size;
-    uint coarse_size; uint table_offset;
     uint first; uint end; // this dispatch's slice of the flattened texels: ids first..end-1
 } pc;
 
@@ -142,31 +138,12 @@ void main() {
     float lod_size = log2(pc.env_size);
     uint base = (i - 1u) * (GLOSSY_TAPS + 2u) + 1u;
     vec4 header = taps[base - 1u];
-    vec3 sum = vec3(0.0);
-    vec3 dirs[GLOSSY_TAPS];
-    for (uint k = 0u; k < GLOSSY_TAPS; ++k) {
-        vec4 tap = taps[base + 1u + k];
-        dirs[k] = frame * vec3(tap.xy, sqrt(max(0.0, 1.0 - dot(tap.xy, tap.xy))));
-    }
-    if (i >= GLOSSY_FIRST_SUM) {
-        // The residual's lobe-weighted mean: exact for a constant, and no bright source left in
-        // it to need a finer level.
-        uint c = pc.coarse_size;
-        float wsum = 0.0;
-        for (uint t = 0u; t < 6u * c * c; ++t) {
-            vec4 d = table.texel[pc.table_offset + t];
-            float w = lobe(n, d.xyz, header.x) * d.w;
-            if (w > 0.0) {
-                sum += w * texelFetch(coarse, ivec3(t % c, (t / c) % c, t / (c * c)), 0).rgb;
-                wsum += w;
-            }
-        }
-        sum /= max(wsum, 1e-30);
-    } else {
-        sum = textureLod(tails, vec4(n, float(i - 1u)), 0.0).rgb;
+    // A wide index's texel is its sum's texel centre; a narrow one reads its tail bilinearly.
+    vec3 sum = textureLod(sums, vec4(n, float(i - 1u)), 0.0).rgb;
+    if (i < GLOSSY_FIRST_SUM) {
         for (uint k = 0u; k < GLOSSY_TAPS; ++k) {
             vec4 tap = taps[base + 1u + k];
-            vec3 l = dirs[k];
+            vec3 l = frame * vec3(tap.xy, sqrt(max(0.0, 1.0 - dot(tap.xy, tap.xy))));
             // A level-0 texel at l spans (2 / env_size)² m³ steradians, m = |l|'s largest
             // component (the face's Jacobian, 1 / (1 + u² + v²)^(3/2) = m³ for a unit l): the
             // level whose texel has the tap's solid angle is tap.z + log2(env_size) - 1.5 log2(m).

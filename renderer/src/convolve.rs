@@ -83,7 +83,8 @@ pub struct IblDesc {
     pub irradiance_source_size: u32,
     /// How the glossy levels are computed and laid out.
     pub glossy: Glossy,
-    /// Face size of the prefiltered specular cube's level 0.
+    /// `Glossy::Prefiltered`: face size of the chain's level 0 (`Glossy::Fitted` has its own,
+    /// `glossy::GLOSSY_BASE_SIZE`).
     pub specular_size: u32,
     /// `Glossy::Prefiltered`: levels of the chain (roughness 0 ... 1).
     pub specular_levels: u32,
@@ -293,7 +294,7 @@ impl Ibl {
         desc.specular_size = desc.specular_size.min(env.size);
         match desc.glossy {
             Glossy::Fitted => {
-                desc.specular_size = desc.specular_size.max(GLOSSY_MIN_SIZE);
+                desc.specular_size = GLOSSY_BASE_SIZE;
                 desc.specular_levels = shaders::config::GLOSSY_NARROW_LEVELS;
             }
             Glossy::Prefiltered => {
@@ -723,7 +724,7 @@ mod lights;
 pub mod schedule;
 mod specular;
 pub use glossy::SpecularLookup;
-use glossy::{FittedPath, GlossyTable, GLOSSY_MIN_SIZE};
+use glossy::{FittedPath, GlossyTable, GLOSSY_BASE_SIZE};
 pub use schedule::{record_lighting_update, LightingSchedule};
 use specular::{ggx_source_size, SpecularDispatch, SpecularLevel};
 pub use specular::{record_prefilter, BRUTE_FORCE_MIN_ROUGHNESS};

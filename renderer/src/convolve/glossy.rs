@@ -6,6 +6,8 @@
 //! `glossy_taps.comp` writes every index in one dispatch, each texel from GLOSSY_TAPS reads of the
 //! environment's MIP chain placed, sized and weighted by a table fitted offline against the float64
 //! lobe (`reference::glossy_fit`, `arlight fit glossy`; shipped as `assets/glossy_taps.json`).
+//! What the taps leave, the narrow indices' tails and the wide indices' whole lobes, is an exact
+//! sum over the 16² residual that `glossy_sums.comp` takes for every index in one loop before.
 
 use crate::context::Context;
 use crate::environment::Environment;
@@ -32,9 +34,13 @@ pub struct SpecularLookup {
 pub const GLOSSY_INDICES: u32 = config::GLOSSY_STEPS + 2;
 const _: () = assert!(config::GLOSSY_NARROW == 2 * config::GLOSSY_NARROW_LEVELS);
 
-/// The smallest base face size of the fitted layout: its narrow chain's last level is then at
-/// least the wide levels' size.
-pub const GLOSSY_MIN_SIZE: u32 = config::GLOSSY_WIDE_SIZE << (config::GLOSSY_NARROW_LEVELS - 1);
+/// The base face size of the fitted layout (the mirror, the environment at that size, and
+/// roughness 0.2; the narrow levels halve every two indices): the smallest whose narrow chain ends
+/// at the wide levels' size. Its sizes follow its error budget, not the map's: on the nine maps of
+/// docs/IBL_EVAL.md a 64² base (the table refitted there) is within -0.87..+0.30 points of a 128²
+/// base's rel RMS at every roughness, in 1/1.6-1/3.7 of the time on lavapipe (the worst single
+/// direction -7.4..+13.3 points).
+pub const GLOSSY_BASE_SIZE: u32 = config::GLOSSY_WIDE_SIZE << (config::GLOSSY_NARROW_LEVELS - 1);
 
 /// Perceptual roughness held by index `i` of the fitted layout (0: the mirror).
 pub fn index_roughness(i: u32) -> f64 {
@@ -100,7 +106,7 @@ pub struct FittedLevel {
     pub alpha: f64,
     pub inv_norm: f64,
     pub median: f64,
-    /// The taps' share of the lobe, and the tail they leave to glossy_tails.comp: beyond
+    /// The taps' share of the lobe, and the tail they leave to glossy_sums.comp: beyond
     /// `tail_radius` (radians), smooth over ±`tail_edge` (0: no tail, the taps hold it all).
     pub core_share: f64,
     pub tail_radius: f64,
@@ -206,8 +212,6 @@ struct GlossyPush {
     env_size: f32,
     env_max_lod: f32,
     mirror_size: f32,
-    coarse_size: u32,
-    table_offset: u32,
     /// The dispatch's slice of the flattened texels, first..end (0..total: all of them).
     first: u32,
     end: u32,
@@ -242,7 +246,7 @@ pub(super) struct CoarseTable<'a> {
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct TailsPush {
+struct SumsPush {
     coarse_size: u32,
     table_offset: u32,
     first: u32,
@@ -250,13 +254,14 @@ struct TailsPush {
 }
 
 /// A piece of the fitted glossy update, in the order the pieces must run: the residual (the
-/// environment less the lights, with its MIP chain: whole), then ranges of the tails' and of the
-/// taps' flattened texels. `FittedPath::record` runs them all; a time-sliced update spreads them
-/// over frames (`convolve::schedule`).
+/// environment less the lights, with its MIP chain: whole), then ranges of the sums' texels (one
+/// GLOSSY_WIDE_SIZE² cube's: each texel sums every index) and of the taps' flattened texels.
+/// `FittedPath::record` runs them all; a time-sliced update spreads them over frames
+/// (`convolve::schedule`).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum GlossyPiece {
     Residual,
-    Tails(std::ops::Range<u32>),
+    Sums(std::ops::Range<u32>),
     Taps(std::ops::Range<u32>),
 }
 
@@ -267,16 +272,17 @@ pub struct GlossyWork {
     pub cost: f64,
 }
 
-/// The narrow levels' tails (glossy_tails.comp): one GLOSSY_WIDE_SIZE² cube per level.
-struct Tails {
-    kernel: Kernel<TailsPush>,
+/// Every index's sum over the residual (glossy_sums.comp): the narrow indices' tails, the wide
+/// indices' whole lobe; one GLOSSY_WIDE_SIZE² cube per index after the mirror.
+struct Sums {
+    kernel: Kernel<SumsPush>,
     image: crate::gpu::Image,
     view: vk::ImageView,
     set: vk::DescriptorSet,
-    push: TailsPush,
+    push: SumsPush,
 }
 
-impl Destroy for Tails {
+impl Destroy for Sums {
     unsafe fn destroy(self, ctx: &Context) {
         self.set.destroy(ctx);
         self.view.destroy(ctx);
@@ -309,7 +315,7 @@ pub(super) struct FittedPath {
     set: vk::DescriptorSet,
     push: GlossyPush,
     residual: Option<Residual>,
-    tails: Tails,
+    sums: Sums,
 }
 
 impl FittedPath {
@@ -379,24 +385,22 @@ impl FittedPath {
         binds.push(Bind::StorageBuffer(taps.handle));
         binds.push(Bind::StorageBuffer(lights.handle));
         binds.push(Bind::Sampled(env.cube.view, env.sampler));
-        // Without the split, the wide lobes sum the environment's own level of that size.
+        // Without the split, the sums read the environment's own level of that size.
         let coarse_view = match &split {
             Some(s) => s.coarse,
             None => env.level_views[env.level_of_size(coarse.size).unwrap_or(0) as usize],
         };
-        binds.push(Bind::Sampled(coarse_view, env.sampler));
-        binds.push(Bind::StorageBuffer(coarse.table.handle));
-        let tails = {
-            let kernel = gpu::guard(ctx, Kernel::new(ctx, &shaders::GLOSSY_TAILS_COMP)?);
+        let sums = {
+            let kernel = gpu::guard(ctx, Kernel::new(ctx, &shaders::GLOSSY_SUMS_COMP)?);
             let usage = vk::ImageUsageFlags::STORAGE
                 | vk::ImageUsageFlags::SAMPLED
                 | vk::ImageUsageFlags::TRANSFER_DST;
             let desc = crate::gpu::ImageDesc::new_cube_array(
-                "glossy tails",
+                "glossy sums",
                 crate::environment::CUBE_FORMAT,
                 config::GLOSSY_WIDE_SIZE,
                 1,
-                config::GLOSSY_FIRST_SUM - 1,
+                GLOSSY_INDICES - 1,
                 usage,
             );
             let image = gpu::guard(ctx, gpu::create_image(ctx, &desc)?);
@@ -410,15 +414,15 @@ impl FittedPath {
                     Bind::StorageImage(*view),
                 ],
             )?;
-            let push = TailsPush {
+            let push = SumsPush {
                 coarse_size: coarse.size,
                 table_offset: coarse.offset,
                 first: 0,
-                end: TAILS_TEXELS,
+                end: SUMS_TEXELS,
             };
             gpu::guard(
                 ctx,
-                Tails {
+                Sums {
                     kernel: kernel.keep(),
                     view: view.keep(),
                     image: image.keep(),
@@ -427,7 +431,7 @@ impl FittedPath {
                 },
             )
         };
-        binds.push(Bind::Sampled(tails.image.view, env.sampler));
+        binds.push(Bind::Sampled(sums.image.view, env.sampler));
         binds.push(Bind::StorageBuffer(caps.handle));
         let set = kernel.set(ctx, &binds)?;
         let total = (0..GLOSSY_INDICES)
@@ -439,8 +443,6 @@ impl FittedPath {
             env_size: source.size as f32,
             env_max_lod: (source.levels() - 1) as f32,
             mirror_size: env.size as f32,
-            coarse_size: coarse.size,
-            table_offset: coarse.offset,
             first: 0,
             end: total,
         };
@@ -451,7 +453,7 @@ impl FittedPath {
             set,
             push,
             residual: residual.map(|r| r.keep()),
-            tails: tails.keep(),
+            sums: sums.keep(),
         })
     }
 
@@ -471,19 +473,19 @@ impl FittedPath {
         }
     }
 
-    /// Records the tails' clear to zero, sampled (the Ibl's creation).
+    /// Records the sums' clear to zero, sampled (the Ibl's creation).
     pub fn record_clear(&self, ctx: &Context, cmd: vk::CommandBuffer) {
-        gpu::record_clear(ctx, cmd, &self.tails.image, state::SAMPLED);
+        gpu::record_clear(ctx, cmd, &self.sums.image, state::SAMPLED);
     }
 
     /// The whole update as pieces, with what each of their texels costs (inner-loop iterations
     /// of its kernel: a tap, a summed texel, a light), in an order that keeps what each reads
     /// before it and the sharp lobes first: the residual (from the irradiance's lights; every taps
-    /// dispatch binds it), the mirror, then per narrow index its tails (one 16² cube) and its
-    /// taps, then the wide sums (the lights path's residual, written by the irradiance).
+    /// dispatch binds it), the mirror, the sums (from the lights path's residual, written by the
+    /// irradiance), then the other indices' taps.
     pub fn work(&self) -> Vec<GlossyWork> {
         let p = &self.push;
-        let coarse = f64::from(6 * p.coarse_size * p.coarse_size);
+        let coarse = f64::from(6 * self.sums.push.coarse_size.pow(2));
         let lights = f64::from(crate::shaders::config::MAX_LIGHTS);
         let mut work = Vec::new();
         if let Some(r) = &self.residual {
@@ -493,21 +495,21 @@ impl FittedPath {
                 cost: texels * (1.0 + lights),
             });
         }
-        let tail = 6 * config::GLOSSY_WIDE_SIZE.pow(2);
         let mut start = 0;
         for i in 0..GLOSSY_INDICES {
+            // The sums after the mirror, before any taps that read them.
+            if i == 1 {
+                work.push(GlossyWork {
+                    piece: GlossyPiece::Sums(0..SUMS_TEXELS),
+                    cost: coarse * SUMS_ITERATION,
+                });
+            }
             let n = 6 * index_size(p.base_size, i).pow(2);
             let cost = match i {
                 0 => 1.0,
-                _ if i >= config::GLOSSY_FIRST_SUM => coarse + lights,
+                _ if i >= config::GLOSSY_FIRST_SUM => 1.0 + lights,
                 _ => f64::from(config::GLOSSY_TAPS) + 1.0 + lights,
             };
-            if i > 0 && i < config::GLOSSY_FIRST_SUM {
-                work.push(GlossyWork {
-                    piece: GlossyPiece::Tails((i - 1) * tail..i * tail),
-                    cost: coarse,
-                });
-            }
             work.push(GlossyWork {
                 piece: GlossyPiece::Taps(start..start + n),
                 cost,
@@ -542,12 +544,12 @@ impl FittedPath {
                     .dispatch(ctx, cmd, r.set, &r.push, [6 * n * n, 1, 1]);
                 crate::environment::record_mip_chain(ctx, cmd, &r.env);
             }
-            GlossyPiece::Tails(ids) => {
-                let t = &self.tails;
+            GlossyPiece::Sums(ids) => {
+                let t = &self.sums;
                 let range = gpu::full_range(&t.image);
                 let image = t.image.handle;
                 gpu::image_barrier(ctx, cmd, image, range, prior, state::COMPUTE_WRITE);
-                let push = TailsPush {
+                let push = SumsPush {
                     first: ids.start,
                     end: ids.end,
                     ..t.push
@@ -569,13 +571,19 @@ impl FittedPath {
     }
 }
 
-/// Texels of the tails: one GLOSSY_WIDE_SIZE² cube per narrow index after the mirror.
-const TAILS_TEXELS: u32 = (config::GLOSSY_FIRST_SUM - 1) * 6 * config::GLOSSY_WIDE_SIZE.pow(2);
+/// What one summed texel of glossy_sums.comp costs for all its indices, in taps (lavapipe: the
+/// texel's fetch and half vector are most of it).
+const SUMS_ITERATION: f64 = 0.65;
+
+/// Texels of the sums: one GLOSSY_WIDE_SIZE² cube, each texel summing every index.
+const SUMS_TEXELS: u32 = 6 * config::GLOSSY_WIDE_SIZE.pow(2);
+// A wide index reads its sum at its own texel: its cube is the sums' size.
+const _: () = assert!(config::GLOSSY_FIRST_SUM >= config::GLOSSY_NARROW);
 
 impl Destroy for FittedPath {
     unsafe fn destroy(self, ctx: &Context) {
         self.set.destroy(ctx);
-        self.tails.destroy(ctx);
+        self.sums.destroy(ctx);
         self.residual.destroy(ctx);
         self.caps.destroy(ctx);
         self.taps.destroy(ctx);

@@ -16,9 +16,11 @@ use super::specular::{record_glossy_pieces, SpecularDispatch};
 use super::*;
 use crate::environment::Faces;
 
-/// Frames per cycle in a live session (`arlight profile`, `arlight view`, the Android app): on
-/// lavapipe each glossy slice then costs about what the irradiance does (`arlight profile`).
-pub const SESSION_FRAMES: usize = 16;
+/// Frames per cycle in a live session (`arlight profile`, `arlight view`, the Android app). On
+/// lavapipe (`arlight profile --frames 200`) a glossy slice then costs about a third of the
+/// irradiance's slice and the lighting is ~15% of the GPU frame; 16 frames gave 7.5% and twice
+/// the latency, the irradiance's frame then standing out the most from the others.
+pub const SESSION_FRAMES: usize = 8;
 
 /// One frame's share of a cycle.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -182,7 +184,7 @@ pub fn record_lighting_update(
 pub fn cut(work: &[glossy::GlossyWork], slices: usize) -> Vec<Vec<GlossyPiece>> {
     let texels = |p: &GlossyPiece| match p {
         GlossyPiece::Residual => 1,
-        GlossyPiece::Tails(r) | GlossyPiece::Taps(r) => r.len() as u64,
+        GlossyPiece::Sums(r) | GlossyPiece::Taps(r) => r.len() as u64,
     };
     let total: f64 = work.iter().map(|w| w.cost * texels(&w.piece) as f64).sum();
     let target = total / slices.max(1) as f64;
@@ -197,7 +199,7 @@ pub fn cut(work: &[glossy::GlossyWork], slices: usize) -> Vec<Vec<GlossyPiece>> 
                 spent += w.cost;
                 continue;
             }
-            GlossyPiece::Tails(r) | GlossyPiece::Taps(r) => r.clone(),
+            GlossyPiece::Sums(r) | GlossyPiece::Taps(r) => r.clone(),
         };
         let mut start = range.start;
         while start < range.end {
@@ -211,7 +213,7 @@ pub fn cut(work: &[glossy::GlossyWork], slices: usize) -> Vec<Vec<GlossyPiece>> 
             };
             let part = start..start + n;
             out[k].push(match w.piece {
-                GlossyPiece::Tails(_) => GlossyPiece::Tails(part),
+                GlossyPiece::Sums(_) => GlossyPiece::Sums(part),
                 _ => GlossyPiece::Taps(part),
             });
             spent += f64::from(n) * w.cost;
@@ -237,7 +239,7 @@ mod tests {
                 cost: 1.0,
             },
             GlossyWork {
-                piece: GlossyPiece::Tails(0..300),
+                piece: GlossyPiece::Sums(0..300),
                 cost: 40.0,
             },
             GlossyWork {
@@ -255,16 +257,16 @@ mod tests {
             let cut = cut(&work(), slices);
             assert_eq!(cut.len(), slices);
             let flat: Vec<&GlossyPiece> = cut.iter().flatten().collect();
-            let (mut taps, mut tails) = (Vec::new(), Vec::new());
+            let (mut taps, mut sums) = (Vec::new(), Vec::new());
             for p in &flat {
                 match p {
                     GlossyPiece::Taps(r) => taps.extend(r.clone()),
-                    GlossyPiece::Tails(r) => tails.extend(r.clone()),
+                    GlossyPiece::Sums(r) => sums.extend(r.clone()),
                     GlossyPiece::Residual => {}
                 }
             }
             assert_eq!(taps, (0..1300).collect::<Vec<_>>(), "{slices} slices");
-            assert_eq!(tails, (0..300).collect::<Vec<_>>(), "{slices} slices");
+            assert_eq!(sums, (0..300).collect::<Vec<_>>(), "{slices} slices");
             assert_eq!(flat[0], &GlossyPiece::Residual);
             let cost = |s: &Vec<GlossyPiece>| -> f64 {
                 s.iter()
@@ -272,7 +274,7 @@ mod tests {
                         GlossyPiece::Residual => 500.0,
                         GlossyPiece::Taps(r) if r.start >= 1000 => 40.0 * r.len() as f64,
                         GlossyPiece::Taps(r) => r.len() as f64,
-                        GlossyPiece::Tails(r) => 40.0 * r.len() as f64,
+                        GlossyPiece::Sums(r) => 40.0 * r.len() as f64,
                     })
                     .sum()
             };

@@ -124,7 +124,7 @@ pub fn record_prefilter(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
 
 /// Records `pieces` of the fitted glossy update (a time slice, `convolve::schedule`): its output
 /// cubes stay as they are outside the pieces' texels, so they go from SAMPLED to written and back
-/// rather than from UNDEFINED. The cubes and the tails are sampled from `Ibl::new` on (cleared
+/// rather than from UNDEFINED. The cubes and the sums are sampled from `Ibl::new` on (cleared
 /// black); the residual is written by its own piece before any taps piece. Nothing for the chain.
 pub(super) fn record_glossy_pieces(
     ctx: &Context,

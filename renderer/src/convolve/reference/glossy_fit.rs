@@ -73,7 +73,7 @@ pub fn pattern(roughness: f64, core: f64, footprint: f64) -> Vec<[f32; 4]> {
     pattern_within(roughness, core, footprint, None)
 }
 
-/// The tail of a narrow level: beyond `radius` (smooth over ±`edge`), summed by glossy_tails.comp.
+/// The tail of a narrow level: beyond `radius` (smooth over ±`edge`), summed by glossy_sums.comp.
 #[derive(Clone, Copy, Debug)]
 pub struct Tail {
     pub radius: f64,
