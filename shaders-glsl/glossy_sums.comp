@@ -11,7 +11,8 @@
 // One loop for all of them: the source texel's fetch, its direction's dot, angle and half vector
 // are shared and only D(h) differs per index. lavapipe, courtyard, 16² residual: the eleven sums
 // took 190 ms as one dispatch per index; in one loop, 15-24 ms (and 40 ms as two loops, the tails'
-// and the wide indices': the shared part is most of the cost).
+// and the wide indices': the shared part is most of the cost), the same sums (a wide index's now
+// rounded to fp16 here and again with its lights added, a half-ulp more).
 #include "config.glsl"
 #include "cube.glsl"
 #include "ggx.glsl"

@@ -291,13 +291,13 @@ impl Ibl {
             desc.irradiance_size = desc.irradiance_size.max(LIGHTS_IRRADIANCE_SIZE);
         }
         desc.irradiance_source_size = desc.irradiance_source_size.min(env.size);
-        desc.specular_size = desc.specular_size.min(env.size);
         match desc.glossy {
             Glossy::Fitted => {
                 desc.specular_size = GLOSSY_BASE_SIZE;
                 desc.specular_levels = shaders::config::GLOSSY_NARROW_LEVELS;
             }
             Glossy::Prefiltered => {
+                desc.specular_size = desc.specular_size.min(env.size);
                 let most = desc.specular_size.trailing_zeros() + 1;
                 desc.specular_levels = desc.specular_levels.clamp(1, most);
             }

@@ -233,7 +233,7 @@ pub(super) struct LightSplit<'a> {
     pub block: u32,
     pub blocks: &'a Buffer,
     pub lights: &'a Buffer,
-    /// The residual at LIGHT_RESIDUAL_SIZE², a 2D-array view (the wide lobes' sum).
+    /// The residual at LIGHT_RESIDUAL_SIZE², a 2D-array view (what glossy_sums.comp sums).
     pub coarse: vk::ImageView,
 }
 
@@ -571,8 +571,11 @@ impl FittedPath {
     }
 }
 
-/// What one summed texel of glossy_sums.comp costs for all its indices, in taps (lavapipe: the
-/// texel's fetch and half vector are most of it).
+/// What one summed texel of glossy_sums.comp costs for all its indices, in taps: calibrated on
+/// lavapipe, where the texel's fetch and half vector are most of it (9-10 ns a summed texel
+/// against 14-15 ns a tap in one run). A GPU that is bound by ALU rather than by fetches pays
+/// more per index: the census (docs/phone) counts 85% of the glossy pass's ALU operations there,
+/// so its slices holding the sums would run longer than the others.
 const SUMS_ITERATION: f64 = 0.65;
 
 /// Texels of the sums: one GLOSSY_WIDE_SIZE² cube, each texel summing every index.
