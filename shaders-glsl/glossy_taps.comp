@@ -134,13 +134,13 @@ void main() {
         store(0u, texel, face, nearest_half(vec4(textureLod(mirror_env, n, lod).rgb, 1.0)));
         return;
     }
-    mat3 frame = basis_around(n);
-    float lod_size = log2(pc.env_size);
     uint base = (i - 1u) * (GLOSSY_TAPS + 2u) + 1u;
     vec4 header = taps[base - 1u];
     // A wide index's texel is its sum's texel centre; a narrow one reads its tail bilinearly.
     vec3 sum = textureLod(sums, vec4(n, float(i - 1u)), 0.0).rgb;
     if (i < GLOSSY_FIRST_SUM) {
+        mat3 frame = basis_around(n);
+        float lod_size = log2(pc.env_size);
         for (uint k = 0u; k < GLOSSY_TAPS; ++k) {
             vec4 tap = taps[base + 1u + k];
             vec3 l = frame * vec3(tap.xy, sqrt(max(0.0, 1.0 - dot(tap.xy, tap.xy))));
