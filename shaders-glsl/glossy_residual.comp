@@ -5,6 +5,9 @@
 // what dominant_lights.comp took out of that block into the light; every other texel stays as it
 // is (the excess no light took stays in the residual there too). glossy_taps.comp filters this
 // residual and adds each light's cap exactly.
+// The level was copied from the source before (glossy.rs): only the cut texels are written, one
+// workgroup per block and nothing for a block no light took. lavapipe, 256² faces: the whole
+// level through a kernel took 4.7 ms, the copy and the cut about 1.
 #include "config.glsl"
 #include "half.glsl"
 #include "shadow.glsl"
@@ -18,16 +21,17 @@ layout(set = 0, binding = 3, rgba16f) uniform writeonly image2DArray dst;
 layout(push_constant) uniform Push { uint size; uint block; } pc;
 
 void main() {
-    uint id = gl_GlobalInvocationID.x;
-    uint size = pc.size;
-    if (id >= 6u * size * size) return;
-    uint face = id / (size * size), r = id - face * size * size;
-    uvec2 t = uvec2(r % size, r / size);
-    vec3 l = texelFetch(src, ivec3(t, face), 0).rgb;
+    // Workgroup b is block b (face-major, row-major, as dominant_lights.comp numbers them).
+    uint b = gl_WorkGroupID.x;
+    uint n = pc.size / pc.block;
+    if (b >= 6u * n * n || blocks.block[b].peak.w <= 0.0) return;
+    uint face = b / (n * n), r = b - face * n * n;
+    uvec2 corner = pc.block * uvec2(r % n, r / n);
     float tau = uintBitsToFloat(lights.count.y);
-    uint n = size / pc.block;
-    uint b = face * n * n + (t.y / pc.block) * n + t.x / pc.block;
-    float y = shadow_luminance(l);
-    if (blocks.block[b].peak.w > 0.0 && y > tau) l *= tau / y;
-    imageStore(dst, ivec3(t, face), nearest_half(vec4(l, 1.0)));
+    for (uint k = gl_LocalInvocationID.x; k < pc.block * pc.block; k += 64u) {
+        uvec2 t = corner + uvec2(k % pc.block, k / pc.block);
+        vec3 l = texelFetch(src, ivec3(t, face), 0).rgb;
+        float y = shadow_luminance(l);
+        if (y > tau) imageStore(dst, ivec3(t, face), vec4(nearest_half(l * (tau / y)), 1.0));
+    }
 }

@@ -8,14 +8,17 @@
 //   the level's radius R (smooth over +-edge) is summed here and the taps cover the core within R.
 // - the wide indices from GLOSSY_FIRST_SUM on: the residual's lobe-weighted mean (exact for a
 //   constant; no bright source is left in the residual to need a finer level).
-// One loop for all of them: the source texel's fetch, its direction's dot, angle and half vector
-// are shared and only D(h) differs per index. lavapipe, courtyard, 16² residual: the eleven sums
-// took 190 ms as one dispatch per index; in one loop, 15-24 ms (and 40 ms as two loops, the tails'
-// and the wide indices': the shared part is most of the cost), the same sums (a wide index's now
-// rounded to fp16 here and again with its lights added, a half-ulp more).
+// One loop for all of them: the source texel's fetch and its direction's dot are shared and only
+// D(h) differs per index, D read from n.l alone (n.h² = (1 + n.l) / 2 for unit n and l: no half
+// vector), the angle taken only in the tails' band, the face behind n skipped. lavapipe, 16²
+// residual: the eleven sums took 190 ms as one dispatch per index; in one loop with a half vector
+// and an angle per texel, 15-24 ms (40 ms as two loops, the tails' and the wide indices': the
+// shared part is most of the cost); so, 9-10 ms in the same runs (the same sums to float
+// rounding: eval ibl's errors the same to three digits). Tried and left out: the residual staged
+// in shared memory (no change: the fetch is not what costs), each row's loop cut to the texels in
+// front of n (5%, within the noise).
 #include "config.glsl"
 #include "cube.glsl"
-#include "ggx.glsl"
 #include "half.glsl"
 
 const uint LEVELS = GLOSSY_STEPS + 1u; // indices 1 ..= GLOSSY_STEPS + 1
@@ -36,33 +39,63 @@ void main() {
     uint face = id / (n * n);
     uvec2 t = uvec2(id % n, (id / n) % n);
     vec3 dir = cube_texel_dir(face, t, n);
-    // Per index (i - 1): alpha, and the tail's smooth edge (a narrow index's only).
-    float alpha[LEVELS];
+    // Per index (i - 1): alpha² - 1, and the tail's smooth edge (a narrow index's only). Every
+    // sum is a ratio (sum / wsum), so D(h)'s constant factor a² / pi cancels and is left out.
+    float a2m1[LEVELS];
     vec2 edge[TAILS];
     vec3 sum[LEVELS];
     float wsum[LEVELS];
     for (uint i = 0u; i < LEVELS; ++i) {
-        alpha[i] = taps[i * (GLOSSY_TAPS + 2u)].x;
+        float alpha = taps[i * (GLOSSY_TAPS + 2u)].x;
+        a2m1[i] = alpha * alpha - 1.0;
         sum[i] = vec3(0.0);
         wsum[i] = 0.0;
     }
+    // The tails' band: at an angle below every edge's start each tail weighs 0, past every
+    // edge's end 1; only inside it does a texel need its angle (a tenth of the hemisphere).
+    float band_lo = 4.0, band_hi = 0.0;
     for (uint i = 0u; i < TAILS; ++i) {
         vec4 tail = taps[i * (GLOSSY_TAPS + 2u) + 1u];
         edge[i] = vec2(tail.x - tail.y, tail.x + tail.y);
+        band_lo = min(band_lo, edge[i].x);
+        band_hi = max(band_hi, edge[i].y);
     }
+    float cos_lo = cos(max(band_lo, 0.0)), cos_hi = cos(min(band_hi, 3.14159265));
     uint c = pc.coarse_size;
-    for (uint k = 0u; k < 6u * c * c; ++k) {
-        vec4 d = table.texel[pc.table_offset + k];
-        float nl = dot(dir, d.xyz);
-        if (nl <= 0.0) continue;
-        float theta = acos(min(nl, 1.0));
-        float nh = dot(dir, normalize(dir + d.xyz));
-        vec3 l = texelFetch(coarse, ivec3(k % c, (k / c) % c, k / (c * c)), 0).rgb;
-        for (uint i = 0u; i < LEVELS; ++i) {
-            float w = ggx_d(nh, alpha[i]) * nl * d.w;
-            if (i < TAILS) w *= smoothstep(edge[i].x, edge[i].y, theta);
-            sum[i] += w * l;
-            wsum[i] += w;
+    uint k = pc.table_offset;
+    for (uint f = 0u; f < 6u; ++f) {
+        // A face wholly behind dir adds nothing: n.l is linear over the face's square, so its
+        // largest value is at a corner.
+        float reach = -1.0;
+        for (uint q = 0u; q < 4u; ++q) {
+            reach = max(reach, dot(dir, cube_dir_unnormalised(f, vec2(q & 1u, q >> 1u))));
+        }
+        if (reach <= 0.0) {
+            k += c * c;
+            continue;
+        }
+        for (uint y = 0u; y < c; ++y) {
+            for (uint x = 0u; x < c; ++x, ++k) {
+                vec4 d = table.texel[k];
+                float nl = dot(dir, d.xyz);
+                if (nl <= 0.0) continue;
+                // n.h² for h = normalize(n + l), both unit: (1 + n.l) / 2.
+                float nh2 = 0.5 + 0.5 * nl;
+                float wl = nl * d.w;
+                vec3 l = texelFetch(coarse, ivec3(x, y, f), 0).rgb;
+                float theta = nl < cos_lo && nl > cos_hi ? acos(min(nl, 1.0)) : 0.0;
+                for (uint i = 0u; i < LEVELS; ++i) {
+                    float g = nh2 * a2m1[i] + 1.0;
+                    float w = wl / (g * g);
+                    if (i < TAILS) {
+                        w *= nl >= cos_lo ? 0.0
+                           : nl <= cos_hi ? 1.0
+                           : smoothstep(edge[i].x, edge[i].y, theta);
+                    }
+                    sum[i] += w * l;
+                    wsum[i] += w;
+                }
+            }
         }
     }
     for (uint i = 0u; i < LEVELS; ++i) {

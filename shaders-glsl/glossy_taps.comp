@@ -59,10 +59,11 @@ void store(uint i, uvec2 texel, uint face, vec4 v) {
     }
 }
 
-// w(l) = D(h) (n.l), h = normalize(n + l): the prefilter's lobe around n = v.
+// w(l) = D(h) (n.l), h = normalize(n + l): the prefilter's lobe around n = v. For unit n and l,
+// n.h = sqrt((1 + n.l) / 2): no half vector to normalise.
 float lobe(vec3 n, vec3 l, float alpha) {
     float nl = dot(n, l);
-    return nl > 0.0 ? ggx_d(dot(n, normalize(n + l)), alpha) * nl : 0.0;
+    return nl > 0.0 ? ggx_d(sqrt(0.5 + 0.5 * nl), alpha) * nl : 0.0;
 }
 
 // The mean of index i's lobe over a cap of radius rho_m at distance d_m from n (both in median
@@ -98,6 +99,8 @@ vec3 light_lobe(Light light, vec3 n, vec4 header, uint i) {
     float cos_rho = 1.0 - omega / 6.28318530717958648;
     float rho = acos(clamp(cos_rho, -1.0, 1.0));
     float d = acos(clamp(dot(n, c), -1.0, 1.0));
+    // A cap wholly below n's horizon: every point of it has n.l <= 0, the lobe nothing.
+    if (d - rho >= 1.57079632679489662) return vec3(0.0);
     float d_last = 0.5 * float(GLOSSY_CAP_D - 1u) * median;
     // A cap under half a median angle: its mean is the lobe's near the peak, finer than the table.
     if (rho < 0.5 * median || d - rho > d_last) {

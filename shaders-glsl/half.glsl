@@ -16,6 +16,8 @@ float nearest_half(float x) {
     return roundEven(x / ulp) * ulp;
 }
 
+vec3 nearest_half(vec3 v) { return vec3(nearest_half(v.x), nearest_half(v.y), nearest_half(v.z)); }
+
 vec4 nearest_half(vec4 v) {
     return vec4(nearest_half(v.x), nearest_half(v.y), nearest_half(v.z), nearest_half(v.w));
 }

@@ -94,25 +94,30 @@ pub(crate) fn probes_of(dirs: &[DVec3], roughness: f64) -> Vec<Probe> {
         .collect()
 }
 
-/// Times `record` (median of `runs` submissions, after one warm-up).
-fn time_pass(
+/// Times each of `records` (median of `runs` submissions each, after one warm-up), in turns:
+/// round k times every pass once, so each sees the same machine. lavapipe on a shared 2-core
+/// machine runs at two speeds 1.6x apart for seconds at a time (one core or both); one pass
+/// timed after another saw different ones, which moved a ratio of two passes by up to 2x.
+fn time_passes(
     ctx: &Context,
     runs: usize,
-    mut record: impl FnMut(renderer::ash::vk::CommandBuffer),
-) -> Result<f64> {
+    records: &mut [&mut dyn FnMut(renderer::ash::vk::CommandBuffer)],
+) -> Result<Vec<f64>> {
     let mut ts = renderer::gpu::guard(ctx, Timestamps::new(ctx, 1)?);
-    let mut times = Vec::new();
+    let mut times = vec![Vec::new(); records.len()];
     for i in 0..runs + 1 {
-        ctx.run_commands(|cmd| {
-            ts.reset(ctx, cmd);
-            ts.pass(ctx, cmd, "pass", || record(cmd));
-            Ok(())
-        })?;
-        if i > 0 {
-            times.extend(ts.read(ctx)?.into_iter().map(|t| t.1));
+        for (record, times) in records.iter_mut().zip(&mut times) {
+            ctx.run_commands(|cmd| {
+                ts.reset(ctx, cmd);
+                ts.pass(ctx, cmd, "pass", || record(cmd));
+                Ok(())
+            })?;
+            if i > 0 {
+                times.extend(ts.read(ctx)?.into_iter().map(|t| t.1));
+            }
         }
     }
-    Ok(median(times))
+    Ok(times.into_iter().map(median).collect())
 }
 
 /// The environment cube of `eq` with its MIP chain.
@@ -133,33 +138,53 @@ struct Probed {
     values: Vec<ProbeResult>,
 }
 
-/// Builds an IBL with `desc`, times its irradiance (or prefilter) pass, and probes it.
-fn run_ibl(
+/// Builds an IBL per desc, times their irradiance (or prefilter) passes in turns
+/// (`time_passes`), and probes each.
+fn run_ibls(
     ctx: &Context,
     env: &Environment,
-    desc: IblDesc,
+    descs: &[IblDesc],
     runs: usize,
     glossy: bool,
     probes: &[Probe],
-) -> Result<Probed> {
-    let ibl = Ibl::new(ctx, env, desc)?;
+) -> Result<Vec<Probed>> {
+    let mut ibls = Vec::new();
     let result = (|| {
+        for desc in descs {
+            ibls.push(Ibl::new(ctx, env, *desc)?);
+        }
         ctx.run_commands(|cmd| {
-            convolve::record_irradiance(ctx, cmd, &ibl);
-            convolve::record_prefilter(ctx, cmd, &ibl);
+            for ibl in &ibls {
+                convolve::record_irradiance(ctx, cmd, ibl);
+                convolve::record_prefilter(ctx, cmd, ibl);
+            }
             Ok(())
         })?;
-        let ms = if glossy {
-            time_pass(ctx, runs, |cmd| convolve::record_prefilter(ctx, cmd, &ibl))?
-        } else {
-            time_pass(ctx, runs, |cmd| convolve::record_irradiance(ctx, cmd, &ibl))?
-        };
-        Ok(Probed {
-            ms,
-            values: convolve::probe(ctx, env, &ibl, probes)?,
-        })
+        let mut records: Vec<Box<dyn FnMut(renderer::ash::vk::CommandBuffer)>> = ibls
+            .iter()
+            .map(|ibl| -> Box<dyn FnMut(_)> {
+                if glossy {
+                    Box::new(move |cmd| convolve::record_prefilter(ctx, cmd, ibl))
+                } else {
+                    Box::new(move |cmd| convolve::record_irradiance(ctx, cmd, ibl))
+                }
+            })
+            .collect();
+        let mut refs: Vec<&mut dyn FnMut(_)> = records.iter_mut().map(|r| &mut **r as _).collect();
+        let ms = time_passes(ctx, runs, &mut refs)?;
+        ibls.iter()
+            .zip(ms)
+            .map(|(ibl, ms)| {
+                Ok(Probed {
+                    ms,
+                    values: convolve::probe(ctx, env, ibl, probes)?,
+                })
+            })
+            .collect()
     })();
-    renderer::gpu::destroy(ctx, ibl);
+    for ibl in ibls {
+        renderer::gpu::destroy(ctx, ibl);
+    }
     result
 }
 
@@ -279,9 +304,13 @@ fn evaluate_map(
             IblDesc { ..small },
         ));
         let mut mcguire: Option<Vec<ProbeResult>> = None;
-        for (method, setting, desc) in diffuse_configs {
-            eprintln!("{map}: {method} {setting}");
-            let p = run_ibl(ctx, &env, desc, args.runs, false, &probes)?;
+        eprintln!(
+            "{map}: {} diffuse methods, timed in turns",
+            diffuse_configs.len()
+        );
+        let descs: Vec<IblDesc> = diffuse_configs.iter().map(|c| c.2).collect();
+        let probed = run_ibls(ctx, &env, &descs, args.runs, false, &probes)?;
+        for ((method, setting, _), p) in diffuse_configs.into_iter().zip(probed) {
             let got: Vec<DVec3> = p.values.iter().map(|v| rgb(v.irradiance)).collect();
             let (rel_rms, max_rel) = errors(got[..dirs.len()].iter().copied(), truth);
             let seam = largest_jump(&got[dirs.len()..]);
@@ -360,12 +389,12 @@ fn evaluate_map(
             (Glossy::Fitted, "fitted taps"),
             (Glossy::Prefiltered, "GGX prefiltered"),
         ];
-        for (glossy, method) in methods {
-            let desc = IblDesc {
-                glossy,
-                ..IblDesc::default()
-            };
-            let p = run_ibl(ctx, &env, desc, args.runs, true, &gprobes)?;
+        let descs = methods.map(|(glossy, _)| IblDesc {
+            glossy,
+            ..IblDesc::default()
+        });
+        let probed = run_ibls(ctx, &env, &descs, args.runs, true, &gprobes)?;
+        for ((glossy, method), p) in methods.into_iter().zip(probed) {
             for (i, r) in roughness.iter().enumerate() {
                 let range = i * gdirs.len()..(i + 1) * gdirs.len();
                 let vals = &p.values[range.clone()];

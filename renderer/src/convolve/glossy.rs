@@ -291,12 +291,17 @@ impl Destroy for Sums {
     }
 }
 
-/// The environment less the lights, with its MIP chain, and the kernel that writes it.
+/// The environment less the lights, with its MIP chain, and the kernel that cuts the lights'
+/// texels after a copy of the source level.
 struct Residual {
     kernel: Kernel<ResidualPush>,
     env: Environment,
     set: vk::DescriptorSet,
     push: ResidualPush,
+    /// The environment's cube (not owned: the caller keeps the environment beyond this path) and
+    /// its level of the residual's size, the copy's source.
+    source: vk::Image,
+    source_level: u32,
 }
 
 impl Destroy for Residual {
@@ -366,6 +371,12 @@ impl FittedPath {
                     size: s.size,
                     block: s.block,
                 };
+                let Some(source_level) = env.level_of_size(s.size) else {
+                    bail!(
+                        "the lights' extraction level {}² is not a level of the environment",
+                        s.size
+                    );
+                };
                 Some(gpu::guard(
                     ctx,
                     Residual {
@@ -373,6 +384,8 @@ impl FittedPath {
                         env: renv.keep(),
                         set,
                         push,
+                        source: env.cube.handle,
+                        source_level,
                     },
                 ))
             }
@@ -489,10 +502,11 @@ impl FittedPath {
         let lights = f64::from(crate::shaders::config::MAX_LIGHTS);
         let mut work = Vec::new();
         if let Some(r) = &self.residual {
+            // A copied texel and its share of the chain; the lights' few cut texels aside.
             let texels = f64::from(6 * r.push.size * r.push.size);
             work.push(GlossyWork {
                 piece: GlossyPiece::Residual,
-                cost: texels * (1.0 + lights),
+                cost: texels,
             });
         }
         let mut start = 0;
@@ -534,14 +548,28 @@ impl FittedPath {
                 let Some(r) = &self.residual else { return };
                 // dominant_lights.comp's blocks and lights, written before.
                 gpu::compute_barrier(ctx, cmd);
-                // Level 0 is rewritten, then the chain (which takes the other levels).
-                let cube = &r.env.cube;
+                // Level 0 is the source level's copy with the lights' texels cut (one workgroup
+                // per block), then the chain (which takes the other levels).
+                let (cube, src) = (&r.env.cube, r.source);
                 let level_0 = gpu::level_range(cube, 0);
-                let (from, to) = (state::REWRITE, state::COMPUTE_WRITE);
+                // The source level: the residual's layers, at the environment's level.
+                let src_level = vk::ImageSubresourceRange {
+                    base_mip_level: r.source_level,
+                    ..level_0
+                };
+                let (from, to) = (state::SAMPLED, state::TRANSFER_SRC);
+                gpu::image_barrier(ctx, cmd, src, src_level, from, to);
+                let (from, to) = (state::REWRITE, state::TRANSFER_DST);
                 gpu::image_barrier(ctx, cmd, cube.handle, level_0, from, to);
-                let n = r.push.size;
+                gpu::record_copy_level(ctx, cmd, (src, r.source_level), (cube, 0));
+                let (from, to) = (state::TRANSFER_SRC, state::SAMPLED);
+                gpu::image_barrier(ctx, cmd, src, src_level, from, to);
+                let (from, to) = (state::TRANSFER_DST, state::COMPUTE_WRITE);
+                gpu::image_barrier(ctx, cmd, cube.handle, level_0, from, to);
+                let blocks = 6 * (r.push.size / r.push.block).pow(2);
+                let local = r.kernel.shader.local_size[0];
                 r.kernel
-                    .dispatch(ctx, cmd, r.set, &r.push, [6 * n * n, 1, 1]);
+                    .dispatch(ctx, cmd, r.set, &r.push, [blocks * local, 1, 1]);
                 crate::environment::record_mip_chain(ctx, cmd, &r.env);
             }
             GlossyPiece::Sums(ids) => {
@@ -571,12 +599,13 @@ impl FittedPath {
     }
 }
 
-/// What one summed texel of glossy_sums.comp costs for all its indices, in taps: calibrated on
-/// lavapipe, where the texel's fetch and half vector are most of it (9-10 ns a summed texel
-/// against 14-15 ns a tap in one run). A GPU that is bound by ALU rather than by fetches pays
-/// more per index: the census (docs/phone) counts 85% of the glossy pass's ALU operations there,
-/// so its slices holding the sums would run longer than the others.
-const SUMS_ITERATION: f64 = 0.65;
+/// What one summed texel of glossy_sums.comp costs for all its indices, in units of `work()`'s
+/// taps texel (a tap, or a light): calibrated on lavapipe, 4.1 ns a summed texel against 10.2 ns
+/// a unit of the 64² index's taps in the same run (0.65 before its loop lost the half vector and
+/// the angle). A GPU that is bound by ALU rather than by fetches pays more per index: the census
+/// (docs/phone) counts most of the glossy pass's ALU operations there, so its slices holding the
+/// sums would run longer than the others.
+const SUMS_ITERATION: f64 = 0.4;
 
 /// Texels of the sums: one GLOSSY_WIDE_SIZE² cube, each texel summing every index.
 const SUMS_TEXELS: u32 = 6 * config::GLOSSY_WIDE_SIZE.pow(2);

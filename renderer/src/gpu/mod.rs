@@ -603,6 +603,46 @@ pub fn record_copy_to_buffer(
     };
 }
 
+/// Records a copy of level `src_level` of `src` (TRANSFER_SRC_OPTIMAL) into level `dst_level`
+/// of `dst` (TRANSFER_DST_OPTIMAL), every layer of `dst`: `src` must have those layers, and the
+/// two levels one extent and a size-compatible format.
+pub fn record_copy_level(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    (src, src_level): (vk::Image, u32),
+    (dst, dst_level): (&Image, u32),
+) {
+    let layers = |mip_level| vk::ImageSubresourceLayers {
+        aspect_mask: aspect_of(dst.format),
+        mip_level,
+        base_array_layer: 0,
+        layer_count: dst.layers,
+    };
+    let region = vk::ImageCopy {
+        src_subresource: layers(src_level),
+        dst_subresource: layers(dst_level),
+        extent: vk::Extent3D {
+            width: (dst.extent.width >> dst_level).max(1),
+            height: (dst.extent.height >> dst_level).max(1),
+            depth: 1,
+        },
+        ..Default::default()
+    };
+    // SAFETY: `cmd` is recording; the caller has the levels in the layouts named (Vulkan spec
+    // 20.3 "Copying Data Between Images": srcImageLayout / dstImageLayout must be theirs), of one
+    // extent and a size-compatible format, and both images live until the command completes.
+    unsafe {
+        ctx.device.cmd_copy_image(
+            cmd,
+            src,
+            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            dst.handle,
+            vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+            &[region],
+        )
+    };
+}
+
 /// Records `region` of `buffer` into `image` (TRANSFER_DST_OPTIMAL).
 pub fn record_copy_to_image(
     ctx: &Context,
