@@ -17,13 +17,15 @@ layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
 layout(set = 0, binding = 0) uniform sampler2DArray src; // one level, read with texelFetch
 layout(std430, set = 0, binding = 1) readonly buffer Table { vec4 dir_solid_angle[]; } table;
 layout(set = 0, binding = 2, rgba16f) uniform writeonly image2DArray dst;
-layout(push_constant) uniform Push { uint src_size; uint dst_size; uint table_offset; uint mode; float alpha; } pc;
+// face_base: the dispatch's first face (z is the face from it; the lights' residual sum is split
+// over two frames by faces, every other caller dispatches all six).
+layout(push_constant) uniform Push { uint src_size; uint dst_size; uint table_offset; uint mode; float alpha; uint face_base; } pc;
 
 shared vec4 tile_dir[64];
 shared vec3 tile_radiance[64];
 
 void main() {
-    uvec3 id = gl_GlobalInvocationID;
+    uvec3 id = gl_GlobalInvocationID + uvec3(0u, 0u, pc.face_base);
     uint local = gl_LocalInvocationIndex;
     // Invocations past the face edge still help stage tiles (the barriers need every invocation).
     uvec2 texel = min(id.xy, uvec2(pc.dst_size - 1u));

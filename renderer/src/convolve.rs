@@ -243,6 +243,8 @@ struct ConvolvePush {
     table_offset: u32,
     mode: u32,
     alpha: f32,
+    /// The dispatch's first face (its z is the face from it).
+    face_base: u32,
 }
 
 #[repr(C)]
@@ -414,6 +416,7 @@ impl Ibl {
                 table_offset: offsets[&src_size],
                 mode,
                 alpha,
+                face_base: 0,
             };
             Ok(gpu::guard(ctx, Convolution { set, push }))
         };
@@ -674,6 +677,42 @@ impl Destroy for Ibl {
 /// Records the irradiance convolution. Expects `env` sampled (after `record_mip_chain`); leaves the
 /// irradiance cube SHADER_READ_ONLY_OPTIMAL.
 pub fn record_irradiance(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
+    record_irradiance_part(ctx, cmd, ibl, IrradiancePart::Whole)
+}
+
+/// A share of the irradiance update, for a time-sliced one (`schedule`): the dominant lights'
+/// path is cut in two, `First` the lights and the first half of their residual's sum, `Second`
+/// its other half and the compose (which writes the irradiance); every other method runs whole
+/// in `First` and has nothing in `Second`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IrradiancePart {
+    Whole,
+    First,
+    Second,
+}
+
+impl Ibl {
+    /// Whether `IrradiancePart::Second` has work: the dominant lights' path.
+    pub fn irradiance_splits(&self) -> bool {
+        matches!(self.irradiance_dispatch, IrradianceDispatch::Lights(_))
+    }
+}
+
+/// Records `part` of the irradiance update (`record_irradiance`: the whole of it).
+pub fn record_irradiance_part(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    ibl: &Ibl,
+    part: IrradiancePart,
+) {
+    if let IrradianceDispatch::Lights(p) = &ibl.irradiance_dispatch {
+        if part == IrradiancePart::First {
+            // The irradiance is not written until the second part: left as it is, sampled.
+            return p.record(ctx, cmd, &ibl.convolve_kernel, part);
+        }
+    } else if part == IrradiancePart::Second {
+        return;
+    }
     let range = gpu::full_range(&ibl.irradiance);
     gpu::image_barrier(
         ctx,
@@ -706,7 +745,7 @@ pub fn record_irradiance(ctx: &Context, cmd: vk::CommandBuffer, ibl: &Ibl) {
             let evaluate = ShPush { mode: 2, ..p.push };
             p.pass.dispatch(ctx, cmd, 0, &evaluate, [6 * n * n, 1, 1]);
         }
-        IrradianceDispatch::Lights(p) => p.record(ctx, cmd, &ibl.convolve_kernel),
+        IrradianceDispatch::Lights(p) => p.record(ctx, cmd, &ibl.convolve_kernel, part),
     }
     gpu::image_barrier(
         ctx,

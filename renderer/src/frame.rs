@@ -91,18 +91,27 @@ pub fn record_frame(
     }
     on_stage(Stage::Lighting);
     // What the shadow follows: the environment it reads changed, or the lighting it reads was
-    // recomputed (a sliced update does that in a cycle's first slice, maybe frames after).
-    let relit = match schedule {
+    // recomputed (a sliced update finishes that in a cycle's second slice, maybe frames after).
+    let (relit, halfway) = match schedule {
         Some(s) => {
             s.record(ctx, cmd, lighting, changed, ts);
-            s.relit()
+            (s.relit(), s.halfway())
         }
-        None => convolve::record_lighting_update(ctx, cmd, lighting, changed, ts) > 0,
+        None => (
+            convolve::record_lighting_update(ctx, cmd, lighting, changed, ts) > 0,
+            false,
+        ),
     };
     let shadow_trigger = if relit { Faces::ALL } else { changed };
     if let Some(mut f) = forward {
         if let Some(s) = f.shadows.as_deref_mut() {
-            if let Some(rows) = s.schedule(shadow_trigger) {
+            // Between the irradiance's two parts the shadow waits a frame (the next relights
+            // it): it reads the lights, new, and the irradiance, still the old one.
+            let rows = match halfway {
+                true => s.schedule_halfway(),
+                false => s.schedule(shadow_trigger),
+            };
+            if let Some(rows) = rows {
                 on_stage(Stage::Shadows);
                 ts.pass(ctx, cmd, "shadow update", || {
                     shadows::record_shadow_update(ctx, cmd, s, rows)

@@ -211,6 +211,8 @@ fn a_sliced_cycle_converges_to_the_whole_update() {
             rel(&step[irradiance + 1..], &rebuilt[irradiance + 1..])
         );
     }
-    // The irradiance is the first slice's.
-    assert_eq!(steps[0][irradiance], rebuilt[irradiance]);
+    // The irradiance is the first two slices' (the lights and half their residual's sum, then
+    // the other half and the compose): the old one until then.
+    assert_ne!(steps[0][irradiance], rebuilt[irradiance]);
+    assert_eq!(steps[1][irradiance], rebuilt[irradiance]);
 }

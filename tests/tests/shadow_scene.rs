@@ -453,9 +453,13 @@ fn a_lighting_change_is_spread_over_bands_of_rows() {
         let n = g.warp.texels;
         let none = renderer::environment::Faces::NONE;
         let all = renderer::environment::Faces::ALL;
-        // A new layout is written whole, then nothing until the lighting changes.
-        assert_eq!(g.schedule(none), Some(0..n));
+        // A new layout is written whole, then nothing until the lighting changes; a frame
+        // between the irradiance's two parts writes it whole too (the forward pass reads it)
+        // and leaves it for the next frame to write whole again, and otherwise waits.
+        assert_eq!(g.schedule_halfway(), Some(0..n));
+        assert_eq!(g.schedule(all), Some(0..n));
         assert_eq!(g.schedule(none), None);
+        assert_eq!(g.schedule_halfway(), None);
         // A change: update_slices bands that tile the rows, one per frame, changed or not.
         let mut covered = vec![0u32; n as usize];
         for frame in 0..settings.update_slices {

@@ -182,6 +182,7 @@ impl LightsPath {
                     table_offset,
                     mode: 0,
                     alpha: 0.0,
+                    face_base: 0,
                 },
             },
         );
@@ -219,13 +220,53 @@ impl LightsPath {
         })
     }
 
-    /// Records the three passes; `dst` (the irradiance cube) is in COMPUTE_WRITE and stays there.
+    /// Records the three passes, or `part` of them: the first part extracts the lights and sums
+    /// the residual's first three faces, the second sums the other three and composes. `dst` (the
+    /// irradiance cube, written by the compose) is in COMPUTE_WRITE and stays there.
     pub(super) fn record(
         &self,
         ctx: &Context,
         cmd: vk::CommandBuffer,
         convolve: &Kernel<ConvolvePush>,
+        part: IrradiancePart,
     ) {
+        let r = self.residual_size;
+        let barrier = |image: &Image, from, to| {
+            gpu::image_barrier(ctx, cmd, image.handle, gpu::full_range(image), from, to)
+        };
+        let faces = match part {
+            IrradiancePart::Whole => 0..6,
+            IrradiancePart::First => 0..3,
+            IrradiancePart::Second => 3..6,
+        };
+        if part != IrradiancePart::Second {
+            self.record_extract(ctx, cmd);
+        }
+        // The residual's sum over `faces`; the second part's writes the others' beside the
+        // first's (disjoint layers of a cube in GENERAL since the first part's barrier).
+        let sum = &self.residual_sum;
+        let push = ConvolvePush {
+            face_base: faces.start,
+            ..sum.push
+        };
+        convolve.dispatch(ctx, cmd, sum.set, &push, [r, r, faces.len() as u32]);
+        if part == IrradiancePart::First {
+            return;
+        }
+        // The barrier's first scope holds the first part's dispatch too, a frame earlier on the
+        // same queue (Vulkan spec, "Execution and Memory Dependencies": submission order).
+        barrier(
+            &self.residual_irradiance,
+            state::COMPUTE_WRITE,
+            state::SAMPLED,
+        );
+        let n = self.dst_size;
+        let push = ComposePush { dst_size: n };
+        self.compose.dispatch(ctx, cmd, 0, &push, [n, n, 6]);
+    }
+
+    /// The lights, the residual with its MIP chain and its part above SH (what the sum reads).
+    fn record_extract(&self, ctx: &Context, cmd: vk::CommandBuffer) {
         let r = self.residual_size;
         let barrier = |image: &Image, from, to| {
             gpu::image_barrier(ctx, cmd, image.handle, gpu::full_range(image), from, to)
@@ -253,16 +294,6 @@ impl LightsPath {
         gpu::compute_to_host_barrier(ctx, cmd);
         barrier(&self.residual_high, state::COMPUTE_WRITE, state::SAMPLED);
         crate::environment::record_mip_chain(ctx, cmd, &self.residual);
-        let sum = &self.residual_sum;
-        convolve.dispatch(ctx, cmd, sum.set, &sum.push, [r, r, 6]);
-        barrier(
-            &self.residual_irradiance,
-            state::COMPUTE_WRITE,
-            state::SAMPLED,
-        );
-        let n = self.dst_size;
-        let push = ComposePush { dst_size: n };
-        self.compose.dispatch(ctx, cmd, 0, &push, [n, n, 6]);
     }
 }
 

@@ -1,8 +1,9 @@
 //! The lighting update of a live session, spread over frames: every frame whose capture changed a
 //! face still gets its MIP update, but the convolutions run as a cycle of `frames` slices of about
-//! equal cost — the irradiance (the dominant lights and their residual, and the glossy residual
-//! that subtracts those lights) in the first, the fitted glossy filter's other pieces
-//! (`glossy::GlossyPiece`, cut by cost) in the rest — one slice per frame.
+//! equal cost — the irradiance (the dominant lights and half their residual's sum, and the glossy
+//! residual that subtracts those lights) in the first, the residual's other half and the compose
+//! in the second, the fitted glossy filter's other pieces (`glossy::GlossyPiece`, cut by cost) in
+//! the rest — one slice per frame.
 //! A face changed during a cycle starts another when it ends, so a scan keeps cycling and a still
 //! scene stops after at most two cycles. A cycle over an unchanged environment gives exactly what
 //! the whole update gives (`tests/tests/lighting_update.rs`).
@@ -25,7 +26,7 @@ pub const SESSION_FRAMES: usize = 8;
 /// One frame's share of a cycle.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Slice {
-    pub irradiance: bool,
+    pub irradiance: Option<IrradiancePart>,
     pub glossy: GlossySlice,
 }
 
@@ -44,22 +45,27 @@ pub struct LightingSchedule {
     next: Option<usize>,
     /// A face changed since the running cycle began (or since the last one ended).
     pending: bool,
-    /// The last `record` recorded the irradiance (and so new lights).
+    /// The last `record` finished the irradiance (and so the lights are new too).
     relit: bool,
+    /// The last `record` recorded the irradiance's first part only: the lights are new, the
+    /// irradiance is not yet.
+    halfway: bool,
 }
 
 impl LightingSchedule {
-    /// A cycle of `frames` slices: the irradiance, then the glossy levels cut into `frames - 1`
-    /// pieces of equal cost. `frames` ≤ 1: one slice, the whole update (as without a schedule).
+    /// A cycle of `frames` slices: the irradiance (in two slices for the dominant lights, from 3
+    /// frames on), then the glossy levels cut into the other slices at equal cost. `frames` ≤ 1:
+    /// one slice, the whole update (as without a schedule).
     /// `Ibl::new` leaves every output black and sampled (and the residuals are written before
     /// anything samples them), so the first cycle may start from nothing.
     pub fn new(lighting: &Lighting, frames: usize) -> LightingSchedule {
         let slice = |irradiance, glossy| Slice { irradiance, glossy };
+        let whole = Some(IrradiancePart::Whole);
         let slices = match &lighting.ibl.specular_dispatch {
-            _ if frames <= 1 => vec![slice(true, GlossySlice::Whole)],
+            _ if frames <= 1 => vec![slice(whole, GlossySlice::Whole)],
             SpecularDispatch::Chain(_) => vec![
-                slice(true, GlossySlice::None),
-                slice(false, GlossySlice::Whole),
+                slice(whole, GlossySlice::None),
+                slice(None, GlossySlice::Whole),
             ],
             SpecularDispatch::Fitted(path, _) => {
                 // The residual (the environment less the lights) goes with the lights it
@@ -73,9 +79,18 @@ impl LightingSchedule {
                     true => GlossySlice::None,
                     false => GlossySlice::Pieces(vec![GlossyPiece::Residual]),
                 };
-                let rest = cut(&rest, frames - 1).into_iter();
-                std::iter::once(slice(true, first))
-                    .chain(rest.map(|p| slice(false, GlossySlice::Pieces(p))))
+                // The dominant lights' residual sum is most of the irradiance (lavapipe, 64²
+                // cube: 14.5 of 18 ms): its second half and the compose take a frame of their
+                // own, so that no frame carries it whole.
+                let split = lighting.ibl.irradiance_splits() && frames >= 3;
+                let (head, second) = match split {
+                    true => (Some(IrradiancePart::First), Some(IrradiancePart::Second)),
+                    false => (whole, None),
+                };
+                let rest = cut(&rest, frames - 1 - usize::from(split)).into_iter();
+                std::iter::once(slice(head, first))
+                    .chain(second.map(|s| slice(Some(s), GlossySlice::None)))
+                    .chain(rest.map(|p| slice(None, GlossySlice::Pieces(p))))
                     .collect()
             }
         };
@@ -84,6 +99,7 @@ impl LightingSchedule {
             next: None,
             pending: false,
             relit: false,
+            halfway: false,
         }
     }
 
@@ -96,6 +112,12 @@ impl LightingSchedule {
     /// reads them, must follow (`frame::record_frame`).
     pub fn relit(&self) -> bool {
         self.relit
+    }
+
+    /// Whether the last `record` left the irradiance between its two parts: the lights are the
+    /// new ones and the irradiance the old one, so what reads both (the shadow) waits a frame.
+    pub fn halfway(&self) -> bool {
+        self.halfway
     }
 
     /// Records this frame's part of the lighting update after a capture that changed `changed`:
@@ -112,6 +134,7 @@ impl LightingSchedule {
         let (env, ibl) = (&lighting.env, &lighting.ibl);
         let mut passes = 0;
         self.relit = false;
+        self.halfway = false;
         if !changed.is_empty() {
             ts.pass(ctx, cmd, "cube MIP update", || {
                 crate::environment::record_mip_update(ctx, cmd, env, changed)
@@ -126,9 +149,14 @@ impl LightingSchedule {
             return passes;
         };
         let slice = &self.slices[k];
-        if slice.irradiance {
-            ts.pass(ctx, cmd, "irradiance", || record_irradiance(ctx, cmd, ibl));
-            self.relit = true;
+        if let Some(part) = slice.irradiance {
+            ts.pass(ctx, cmd, "irradiance", || {
+                record_irradiance_part(ctx, cmd, ibl, part)
+            });
+            // What the shadow reads, the lights and the irradiance, is all new once the second
+            // part (or the whole) ran: the first part leaves the irradiance as it was.
+            self.relit = part != IrradiancePart::First;
+            self.halfway = part == IrradiancePart::First;
             passes += 1;
         }
         match &slice.glossy {

@@ -290,6 +290,14 @@ impl ShadowGpu {
         Some(k * n / self.slices..(k + 1) * n / self.slices)
     }
 
+    /// `schedule` for a frame whose lighting update is between the irradiance's two parts
+    /// (`LightingSchedule::halfway`: the lights new, the irradiance still the old one): the
+    /// texture waits for the next frame, which relights it, except a stale one, which this
+    /// frame's forward pass reads: written whole now and left stale, so whole again then.
+    pub fn schedule_halfway(&self) -> Option<std::ops::Range<u32>> {
+        (self.active && self.stale).then_some(0..self.warp.texels)
+    }
+
     /// Makes the next frame record a shadow update: for a lighting changed outside
     /// `frame::record_frame` (and for benchmarks of the update).
     pub fn invalidate(&mut self) {
