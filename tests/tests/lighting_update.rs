@@ -139,7 +139,7 @@ fn a_sliced_cycle_converges_to_the_whole_update() {
     }
     let desc = IblDesc::default();
     let frames = renderer::convolve::schedule::SESSION_FRAMES;
-    let (steps, rebuilt, idle, env_levels) = with_gpu(|ctx| {
+    let cycles = with_gpu(|ctx| {
         let (lighting, _) = render::prepare_lighting_from(
             ctx,
             EnvSource::Cube {
@@ -152,40 +152,55 @@ fn a_sliced_cycle_converges_to_the_whole_update() {
         let mut schedule = renderer::convolve::LightingSchedule::new(&lighting, frames);
         assert_eq!(schedule.slices().len(), frames);
         let mut ts = Timestamps::new(ctx, 8)?;
-        let staging = ctx.run_commands(|cmd| {
-            environment::record_cube_from_texels(ctx, cmd, &lighting.env, &after, Faces::ALL, false)
-        })?;
-        gpu::destroy(ctx, staging);
-        // Frame 0 carries the capture's change; each frame records one slice.
-        let mut steps = Vec::new();
-        for frame in 0..frames {
-            let changed = if frame == 0 { Faces::ALL } else { Faces::NONE };
-            ctx.run_commands(|cmd| {
-                ts.reset(ctx, cmd);
-                schedule.record(ctx, cmd, &lighting, changed, &mut ts);
-                Ok(())
+        // Two cycles, to `after` then back to `before`: the schedule's first cycle has its
+        // irradiance whole in its first frame, the next ones in two halves. Frame 0 of each
+        // carries the capture's change; each frame records one slice.
+        let mut cycles = Vec::new();
+        for texels in [&after, &before] {
+            let staging = ctx.run_commands(|cmd| {
+                environment::record_cube_from_texels(
+                    ctx,
+                    cmd,
+                    &lighting.env,
+                    texels,
+                    Faces::ALL,
+                    false,
+                )
             })?;
-            steps.push(levels(ctx, &lighting)?);
+            gpu::destroy(ctx, staging);
+            let mut steps = Vec::new();
+            for frame in 0..frames {
+                let changed = if frame == 0 { Faces::ALL } else { Faces::NONE };
+                ctx.run_commands(|cmd| {
+                    ts.reset(ctx, cmd);
+                    schedule.record(ctx, cmd, &lighting, changed, &mut ts);
+                    Ok(())
+                })?;
+                steps.push(levels(ctx, &lighting)?);
+            }
+            let idle = ctx.run_commands(|cmd| {
+                ts.reset(ctx, cmd);
+                Ok(schedule.record(ctx, cmd, &lighting, Faces::NONE, &mut ts))
+            })?;
+            let (rebuilt, env_levels) = rebuild(ctx, n, texels, desc)?;
+            cycles.push((steps, rebuilt, idle, env_levels));
         }
-        let idle = ctx.run_commands(|cmd| {
-            ts.reset(ctx, cmd);
-            Ok(schedule.record(ctx, cmd, &lighting, Faces::NONE, &mut ts))
-        })?;
         gpu::destroy(ctx, ts);
         gpu::destroy(ctx, lighting);
-        let (rebuilt, env_levels) = rebuild(ctx, n, &after, desc)?;
-        Ok((steps, rebuilt, idle, env_levels))
+        Ok(cycles)
     });
-    assert_eq!(
-        idle, 0,
-        "work recorded after the cycle, with nothing changed"
-    );
-    let last = steps.last().unwrap();
-    for (i, (u, r)) in last.iter().zip(&rebuilt).enumerate() {
+    for (steps, rebuilt, idle, _) in &cycles {
         assert_eq!(
-            u, r,
-            "image {i} differs from the whole update after a full cycle"
+            *idle, 0,
+            "work recorded after the cycle, with nothing changed"
         );
+        let last = steps.last().unwrap();
+        for (i, (u, r)) in last.iter().zip(rebuilt).enumerate() {
+            assert_eq!(
+                u, r,
+                "image {i} differs from the whole update after a full cycle"
+            );
+        }
     }
     // The error of the irradiance and of the specular levels against the converged ones.
     let rel = |a: &[Vec<[f32; 4]>], b: &[Vec<[f32; 4]>]| {
@@ -200,19 +215,24 @@ fn a_sliced_cycle_converges_to_the_whole_update() {
         }
         (d / t.max(1e-30)).sqrt()
     };
-    let irradiance = env_levels;
-    for (frame, step) in steps.iter().enumerate() {
-        println!(
-            "after frame {frame}: irradiance rel RMS {:.4}, specular levels rel RMS {:.4}",
-            rel(
-                &step[irradiance..=irradiance],
-                &rebuilt[irradiance..=irradiance]
-            ),
-            rel(&step[irradiance + 1..], &rebuilt[irradiance + 1..])
-        );
+    for (cycle, (steps, rebuilt, _, irradiance)) in cycles.iter().enumerate() {
+        let irradiance = *irradiance;
+        for (frame, step) in steps.iter().enumerate() {
+            println!(
+                "cycle {cycle}, after frame {frame}: irradiance rel RMS {:.4}, specular levels rel RMS {:.4}",
+                rel(
+                    &step[irradiance..=irradiance],
+                    &rebuilt[irradiance..=irradiance]
+                ),
+                rel(&step[irradiance + 1..], &rebuilt[irradiance + 1..])
+            );
+        }
+        // The first cycle's irradiance is its first slice's; a later one's its first two slices'
+        // (the lights and half their residual's sum, then the other half and the compose).
+        let done = usize::from(cycle > 0);
+        if done > 0 {
+            assert_ne!(steps[0][irradiance], rebuilt[irradiance]);
+        }
+        assert_eq!(steps[done][irradiance], rebuilt[irradiance]);
     }
-    // The irradiance is the first two slices' (the lights and half their residual's sum, then
-    // the other half and the compose): the old one until then.
-    assert_ne!(steps[0][irradiance], rebuilt[irradiance]);
-    assert_eq!(steps[1][irradiance], rebuilt[irradiance]);
 }

@@ -603,7 +603,7 @@ impl FittedPath {
 /// taps texel (a tap, or a light): calibrated on lavapipe, 4.1 ns a summed texel against 10.2 ns
 /// a unit of the 64² index's taps in the same run (0.65 before its loop lost the half vector and
 /// the angle). A GPU that is bound by ALU rather than by fetches pays more per index: the census
-/// (docs/phone) counts most of the glossy pass's ALU operations there, so its slices holding the
+/// (docs/phone) counts 82% of the glossy pass's ALU operations there, so its slices holding the
 /// sums would run longer than the others.
 const SUMS_ITERATION: f64 = 0.4;
 

@@ -50,12 +50,16 @@ pub struct LightingSchedule {
     /// The last `record` recorded the irradiance's first part only: the lights are new, the
     /// irradiance is not yet.
     halfway: bool,
+    /// No cycle has ended yet: what lights the first frames (and the shadow's first bake) is
+    /// still the lighting this schedule was made over, a fresh `Ibl`'s black or a start's.
+    first_cycle: bool,
 }
 
 impl LightingSchedule {
     /// A cycle of `frames` slices: the irradiance (in two slices for the dominant lights, from 3
-    /// frames on), then the glossy levels cut into the other slices at equal cost. `frames` ≤ 1:
-    /// one slice, the whole update (as without a schedule).
+    /// frames on; whole in the first slice of the schedule's first cycle), then the glossy levels
+    /// cut into the other slices at equal cost. `frames` ≤ 1: one slice, the whole update (as
+    /// without a schedule).
     /// `Ibl::new` leaves every output black and sampled (and the residuals are written before
     /// anything samples them), so the first cycle may start from nothing.
     pub fn new(lighting: &Lighting, frames: usize) -> LightingSchedule {
@@ -100,6 +104,7 @@ impl LightingSchedule {
             pending: false,
             relit: false,
             halfway: false,
+            first_cycle: true,
         }
     }
 
@@ -149,7 +154,14 @@ impl LightingSchedule {
             return passes;
         };
         let slice = &self.slices[k];
-        if let Some(part) = slice.irradiance {
+        // The first cycle has its irradiance whole in its first frame: a session's first frames
+        // are lit by it, and the shadow is first written whole against it, at once.
+        let irradiance = match (self.first_cycle, slice.irradiance) {
+            (true, Some(IrradiancePart::First)) => Some(IrradiancePart::Whole),
+            (true, Some(IrradiancePart::Second)) => None,
+            (_, part) => part,
+        };
+        if let Some(part) = irradiance {
             ts.pass(ctx, cmd, "irradiance", || {
                 record_irradiance_part(ctx, cmd, ibl, part)
             });
@@ -175,6 +187,7 @@ impl LightingSchedule {
             }
         }
         self.next = Some(k + 1).filter(|&n| n < self.slices.len());
+        self.first_cycle &= self.next.is_some();
         passes
     }
 }
