@@ -18,9 +18,9 @@ use super::*;
 use crate::environment::Faces;
 
 /// Frames per cycle in a live session (`arlight profile`, `arlight view`, the Android app). On
-/// lavapipe (`arlight profile --frames 200`) a glossy slice then costs about a third of the
-/// irradiance's slice and the lighting is ~15% of the GPU frame; 16 frames gave 7.5% and twice
-/// the latency, the irradiance's frame then standing out the most from the others.
+/// lavapipe (`arlight profile --frames 200`) a glossy slice then costs about as much as one of the
+/// irradiance's two halves (12 and 14 ms) and the lighting is ~13.5% of the GPU frame; 16 frames
+/// gave 7.5% and twice the latency.
 pub const SESSION_FRAMES: usize = 8;
 
 /// One frame's share of a cycle.
