@@ -26,8 +26,8 @@ pub struct ForwardDraw<'a> {
 
 /// What one frame records. Stages without their inputs are skipped: no capture without a
 /// `Capture` (or without a submitted camera frame), no lighting work when no face changed, no
-/// shadow update unless `ShadowGpu::schedule` asks for one, no forward pass without a
-/// `ForwardDraw`, no readback without a buffer.
+/// shadow update unless `ShadowGpu::schedule` (`schedule_halfway` between the irradiance's two
+/// halves) asks for one, no forward pass without a `ForwardDraw`, no readback without a buffer.
 pub struct FrameWork<'a> {
     pub capture: Option<&'a mut Capture>,
     pub lighting: &'a Lighting,
@@ -91,7 +91,8 @@ pub fn record_frame(
     }
     on_stage(Stage::Lighting);
     // What the shadow follows: the environment it reads changed, or the lighting it reads was
-    // recomputed (a sliced update finishes that in a cycle's second slice, maybe frames after).
+    // recomputed (a sliced update finishes that in a cycle's second slice, in the schedule's first
+    // cycle its first, maybe frames after).
     let (relit, halfway) = match schedule {
         Some(s) => {
             s.record(ctx, cmd, lighting, changed, ts);

@@ -50,9 +50,9 @@ pub struct ProfileArgs {
     /// Spheres of the shadow (0: none).
     #[arg(long, default_value_t = 16)]
     spheres: usize,
-    /// Frames one lighting update is spread over (`convolve::schedule`: the irradiance in one,
-    /// the glossy levels cut by cost into the rest); 1: the whole update in every frame whose
-    /// capture changed a face.
+    /// Frames one lighting update is spread over (`convolve::schedule`: the dominant lights'
+    /// irradiance in two halves, whole in the first cycle, the glossy levels cut by cost into the
+    /// rest); 1: the whole update in every frame whose capture changed a face.
     #[arg(long, default_value_t = renderer::convolve::schedule::SESSION_FRAMES)]
     lighting_frames: usize,
     /// Chrome/Perfetto trace-event JSON.

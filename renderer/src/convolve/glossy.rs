@@ -356,6 +356,12 @@ impl FittedPath {
         let caps = gpu::guard(ctx, caps);
         let residual = match &split {
             Some(s) => {
+                let Some(source_level) = env.level_of_size(s.size) else {
+                    bail!(
+                        "the lights' extraction level {}² is not a level of the environment",
+                        s.size
+                    );
+                };
                 let kernel = gpu::guard(ctx, Kernel::new(ctx, &shaders::GLOSSY_RESIDUAL_COMP)?);
                 let renv = gpu::guard(ctx, Environment::new(ctx, s.size)?);
                 let set = kernel.set(
@@ -370,12 +376,6 @@ impl FittedPath {
                 let push = ResidualPush {
                     size: s.size,
                     block: s.block,
-                };
-                let Some(source_level) = env.level_of_size(s.size) else {
-                    bail!(
-                        "the lights' extraction level {}² is not a level of the environment",
-                        s.size
-                    );
                 };
                 Some(gpu::guard(
                     ctx,

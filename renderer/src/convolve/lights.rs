@@ -222,7 +222,8 @@ impl LightsPath {
 
     /// Records the three passes, or `part` of them: the first part extracts the lights and sums
     /// the residual's first three faces, the second sums the other three and composes. `dst` (the
-    /// irradiance cube, written by the compose) is in COMPUTE_WRITE and stays there.
+    /// irradiance cube, written by the compose) is in COMPUTE_WRITE and stays there; the first
+    /// part leaves it alone, sampled.
     pub(super) fn record(
         &self,
         ctx: &Context,

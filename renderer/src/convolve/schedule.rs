@@ -56,9 +56,10 @@ pub struct LightingSchedule {
 }
 
 impl LightingSchedule {
-    /// A cycle of `frames` slices: the irradiance (in two slices for the dominant lights, from 3
-    /// frames on; whole in the first slice of the schedule's first cycle), then the glossy levels
-    /// cut into the other slices at equal cost. `frames` ≤ 1: one slice, the whole update (as
+    /// A cycle of `frames` slices: the irradiance (for the dominant lights with the fitted glossy
+    /// filter, from 3 frames on, in two slices, whole in the first slice of the schedule's first
+    /// cycle; the chain's and the other methods' whole), then the glossy levels cut into the other
+    /// slices at equal cost. `frames` ≤ 1: one slice, the whole update (as
     /// without a schedule).
     /// `Ibl::new` leaves every output black and sampled (and the residuals are written before
     /// anything samples them), so the first cycle may start from nothing.
