@@ -121,9 +121,9 @@ pub struct ShadowSettings {
     /// (`ShadowGpu::schedule`), so a live session pays a fraction of a full update per frame; a
     /// new layout is written whole at once. 32 (four cycles of the lighting update,
     /// `convolve::schedule`, two when it was 16 frames): `arlight profile` (16 spheres, lavapipe)
-    /// measured the union's update at 10.2 ms median per frame and a 76 ms GPU frame, against 19.5 ms and 86 ms in 16
-    /// bands (the pairwise combination in 4 bands of a 128² texture, the session's before: 5.3 ms,
-    /// 76 ms).
+    /// measured the union's update at 10.2 ms median per frame and a 76 ms GPU frame, against
+    /// 19.5 ms and 86 ms in 16 bands (the pairwise combination in 4 bands of a 128² texture, the
+    /// session's before: 5.3 ms, 76 ms).
     pub update_slices: u32,
 }
 

@@ -94,22 +94,24 @@ pub(crate) fn probes_of(dirs: &[DVec3], roughness: f64) -> Vec<Probe> {
         .collect()
 }
 
-/// Times each of `records` (median of `runs` submissions each, after one warm-up), in turns:
-/// round k times every pass once, so each sees the same machine. lavapipe on a shared 2-core
-/// machine runs at two speeds 1.6x apart for seconds at a time (one core or both); one pass
-/// timed after another saw different ones, which moved a ratio of two passes by up to 2x.
+/// Times passes 0..count, `record(k, cmd)` recording pass k (median of `runs` submissions each,
+/// after one warm-up), in turns: round r times every pass once, so each sees the same machine.
+/// lavapipe on a shared 2-core machine runs at two speeds 1.6x apart for seconds at a time (one
+/// core or both); one pass timed after another saw different ones, which moved a ratio of two
+/// passes by up to 2x.
 fn time_passes(
     ctx: &Context,
     runs: usize,
-    records: &mut [&mut dyn FnMut(renderer::ash::vk::CommandBuffer)],
+    count: usize,
+    mut record: impl FnMut(usize, renderer::ash::vk::CommandBuffer),
 ) -> Result<Vec<f64>> {
     let mut ts = renderer::gpu::guard(ctx, Timestamps::new(ctx, 1)?);
-    let mut times = vec![Vec::new(); records.len()];
+    let mut times = vec![Vec::new(); count];
     for i in 0..runs + 1 {
-        for (record, times) in records.iter_mut().zip(&mut times) {
+        for (k, times) in times.iter_mut().enumerate() {
             ctx.run_commands(|cmd| {
                 ts.reset(ctx, cmd);
-                ts.pass(ctx, cmd, "pass", || record(cmd));
+                ts.pass(ctx, cmd, "pass", || record(k, cmd));
                 Ok(())
             })?;
             if i > 0 {
@@ -160,18 +162,10 @@ fn run_ibls(
             }
             Ok(())
         })?;
-        let mut records: Vec<Box<dyn FnMut(renderer::ash::vk::CommandBuffer)>> = ibls
-            .iter()
-            .map(|ibl| -> Box<dyn FnMut(_)> {
-                if glossy {
-                    Box::new(move |cmd| convolve::record_prefilter(ctx, cmd, ibl))
-                } else {
-                    Box::new(move |cmd| convolve::record_irradiance(ctx, cmd, ibl))
-                }
-            })
-            .collect();
-        let mut refs: Vec<&mut dyn FnMut(_)> = records.iter_mut().map(|r| &mut **r as _).collect();
-        let ms = time_passes(ctx, runs, &mut refs)?;
+        let ms = time_passes(ctx, runs, ibls.len(), |k, cmd| match glossy {
+            true => convolve::record_prefilter(ctx, cmd, &ibls[k]),
+            false => convolve::record_irradiance(ctx, cmd, &ibls[k]),
+        })?;
         ibls.iter()
             .zip(ms)
             .map(|(ibl, ms)| {

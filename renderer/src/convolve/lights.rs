@@ -232,9 +232,6 @@ impl LightsPath {
         part: IrradiancePart,
     ) {
         let r = self.residual_size;
-        let barrier = |image: &Image, from, to| {
-            gpu::image_barrier(ctx, cmd, image.handle, gpu::full_range(image), from, to)
-        };
         let faces = match part {
             IrradiancePart::Whole => 0..6,
             IrradiancePart::First => 0..3,
@@ -256,11 +253,10 @@ impl LightsPath {
         }
         // The barrier's first scope holds the first part's dispatch too, a frame earlier on the
         // same queue (Vulkan spec, "Execution and Memory Dependencies": submission order).
-        barrier(
-            &self.residual_irradiance,
-            state::COMPUTE_WRITE,
-            state::SAMPLED,
-        );
+        let image = &self.residual_irradiance;
+        let range = gpu::full_range(image);
+        let (from, to) = (state::COMPUTE_WRITE, state::SAMPLED);
+        gpu::image_barrier(ctx, cmd, image.handle, range, from, to);
         let n = self.dst_size;
         let push = ComposePush { dst_size: n };
         self.compose.dispatch(ctx, cmd, 0, &push, [n, n, 6]);

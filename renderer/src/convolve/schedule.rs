@@ -45,11 +45,8 @@ pub struct LightingSchedule {
     next: Option<usize>,
     /// A face changed since the running cycle began (or since the last one ended).
     pending: bool,
-    /// The last `record` finished the irradiance (and so the lights are new too).
-    relit: bool,
-    /// The last `record` recorded the irradiance's first part only: the lights are new, the
-    /// irradiance is not yet.
-    halfway: bool,
+    /// The part of the irradiance the last `record` recorded (None: none).
+    last_part: Option<IrradiancePart>,
     /// No cycle has ended yet: what lights the first frames (and the shadow's first bake) is
     /// still the lighting this schedule was made over, a fresh `Ibl`'s black or a start's.
     first_cycle: bool,
@@ -59,8 +56,7 @@ impl LightingSchedule {
     /// A cycle of `frames` slices: the irradiance (for the dominant lights with the fitted glossy
     /// filter, from 3 frames on, in two slices, whole in the first slice of the schedule's first
     /// cycle; the chain's and the other methods' whole), then the glossy levels cut into the other
-    /// slices at equal cost. `frames` ≤ 1: one slice, the whole update (as
-    /// without a schedule).
+    /// slices at equal cost. `frames` ≤ 1: one slice, the whole update (as without a schedule).
     /// `Ibl::new` leaves every output black and sampled (and the residuals are written before
     /// anything samples them), so the first cycle may start from nothing.
     pub fn new(lighting: &Lighting, frames: usize) -> LightingSchedule {
@@ -103,8 +99,7 @@ impl LightingSchedule {
             slices,
             next: None,
             pending: false,
-            relit: false,
-            halfway: false,
+            last_part: None,
             first_cycle: true,
         }
     }
@@ -117,13 +112,18 @@ impl LightingSchedule {
     /// Whether the last `record` recomputed the irradiance and the lights: what the shadow, which
     /// reads them, must follow (`frame::record_frame`).
     pub fn relit(&self) -> bool {
-        self.relit
+        // What the shadow reads, the lights and the irradiance, is all new once the second part
+        // (or the whole) ran: the first part leaves the irradiance as it was.
+        matches!(
+            self.last_part,
+            Some(IrradiancePart::Whole | IrradiancePart::Second)
+        )
     }
 
     /// Whether the last `record` left the irradiance between its two parts: the lights are the
     /// new ones and the irradiance the old one, so what reads both (the shadow) waits a frame.
     pub fn halfway(&self) -> bool {
-        self.halfway
+        self.last_part == Some(IrradiancePart::First)
     }
 
     /// Records this frame's part of the lighting update after a capture that changed `changed`:
@@ -139,8 +139,7 @@ impl LightingSchedule {
     ) -> usize {
         let (env, ibl) = (&lighting.env, &lighting.ibl);
         let mut passes = 0;
-        self.relit = false;
-        self.halfway = false;
+        self.last_part = None;
         if !changed.is_empty() {
             ts.pass(ctx, cmd, "cube MIP update", || {
                 crate::environment::record_mip_update(ctx, cmd, env, changed)
@@ -166,10 +165,7 @@ impl LightingSchedule {
             ts.pass(ctx, cmd, "irradiance", || {
                 record_irradiance_part(ctx, cmd, ibl, part)
             });
-            // What the shadow reads, the lights and the irradiance, is all new once the second
-            // part (or the whole) ran: the first part leaves the irradiance as it was.
-            self.relit = part != IrradiancePart::First;
-            self.halfway = part == IrradiancePart::First;
+            self.last_part = Some(part);
             passes += 1;
         }
         match &slice.glossy {

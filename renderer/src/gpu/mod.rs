@@ -575,11 +575,16 @@ pub fn layers_copy(
             base_array_layer,
             layer_count,
         })
-        .image_extent(vk::Extent3D {
-            width: (extent.width >> level).max(1),
-            height: (extent.height >> level).max(1),
-            depth: 1,
-        })
+        .image_extent(level_extent(extent, level))
+}
+
+/// The extent of MIP level `level` of a 2D image whose level 0 is `extent`.
+fn level_extent(extent: vk::Extent2D, level: u32) -> vk::Extent3D {
+    vk::Extent3D {
+        width: (extent.width >> level).max(1),
+        height: (extent.height >> level).max(1),
+        depth: 1,
+    }
 }
 
 /// Records `region` of `image` (TRANSFER_SRC_OPTIMAL) into `buffer`.
@@ -621,11 +626,7 @@ pub fn record_copy_level(
     let region = vk::ImageCopy {
         src_subresource: layers(src_level),
         dst_subresource: layers(dst_level),
-        extent: vk::Extent3D {
-            width: (dst.extent.width >> dst_level).max(1),
-            height: (dst.extent.height >> dst_level).max(1),
-            depth: 1,
-        },
+        extent: level_extent(dst.extent, dst_level),
         ..Default::default()
     };
     // SAFETY: `cmd` is recording; the caller has the levels in the layouts named (Vulkan spec
