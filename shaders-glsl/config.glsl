@@ -4,6 +4,7 @@
 #define CONFIG_GLSL
 #define SH_GROUPS 48u // workgroups of the SH9 projection's first pass (sh_project.comp, mode 0)
 #define MAX_LIGHTS 8u // dominant lights one update extracts at most (lights.glsl)
+#define MAX_LIGHT_PIECES 256u // the lights' blocks the glossy levels add one by one (lights.glsl; 8 lights of up to 32 blocks)
 #define LIGHT_RESIDUAL_SIZE 16u // face size of the lights' residual (dominant_lights.comp's blocks)
 #define LIGHT_SOURCE_SIZE 256u // the largest level the lights are extracted from
 #define BRIGHT_CUT 8.0 // capture fill: a seen texel brighter than this x its hemisphere's geometric mean is a light, not spread (4/8/16 measured, docs/CAPTURE_FILL.md)

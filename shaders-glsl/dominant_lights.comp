@@ -17,7 +17,7 @@
 //     MAX_LIGHTS, no excess left, or a light under min_share of the map's flux. Then the residual:
 //     each block's clamped flux, plus its excess where no light took it, over its solid angle;
 //     its projection on SH bands 0-2 and 4, whose irradiance lights_compose.comp evaluates
-//     exactly; and the rest.
+//     exactly; and the rest. And the lights' pieces for the glossy levels (lights.glsl).
 #include "config.glsl"
 #include "cube.glsl"
 #include "half.glsl"
@@ -166,9 +166,33 @@ void cluster_pass(uint local, float total) {
         found = k + 1u;
     }
     barrier();
+    // The lights' pieces (lights.glsl), light by light in block order: one invocation, so the
+    // order, and with it the glossy levels' sums, is the same every run.
+    uint pieces = 0u;
+    if (local == 0u) {
+        for (uint k = 0u; k < found; ++k) {
+            uint first = pieces;
+            bool fits = true;
+            for (uint i = 0u; i < count && fits; ++i) {
+                if (s_owner[i] != k + 1u) continue;
+                fits = pieces < MAX_LIGHT_PIECES;
+                if (fits) {
+                    Block b = blocks.block[i];
+                    vec3 mean = b.moment.xyz / b.moment.w;
+                    float omega = clamp(4.0 * 3.14159265358979323846 * (1.0 - length(mean)), 0.0,
+                                        2.0 * 3.14159265358979323846);
+                    lights.piece[pieces].dir_solid_angle = vec4(normalize(mean), omega);
+                    lights.piece[pieces].flux = vec4(b.excess.rgb, 0.0);
+                    pieces += 1u;
+                }
+            }
+            if (!fits) pieces = first;
+            lights.light[k].flux.w = float(pieces - first);
+        }
+    }
     // count.y: tau, for glossy_residual.comp, which cuts the same texels at full resolution.
     float tau = pc.threshold * total / (4.0 * 3.14159265358979323846);
-    if (local == 0u) lights.count = uvec4(found, floatBitsToUint(tau), 0u, 0u);
+    if (local == 0u) lights.count = uvec4(found, floatBitsToUint(tau), pieces, 0u);
     // The residual, and its projection on light_sh_basis (each block's flux at its luminance
     // centroid).
     vec3 sh[LIGHT_SH];

@@ -8,9 +8,10 @@
 // Karis 2013), is read at the level whose texel has the tap's solid angle there, and weighs w.
 // Every tap crosses faces through the cube sampler, so all six faces contribute without seams.
 // The taps read `env` less the dominant lights (glossy_residual.comp; the environment itself when
-// the diffuse method extracts none), and each light is added exactly: its cap's integral of the
-// lobe, in float64 the lights' share of the prefilter (measured: 0.2-2.2% of the full prefilter
-// at roughness 0.3-1 with exact filtering of the residual, `lights_split_floor`).
+// the diffuse method extracts none), and each light is added as its pieces (lights.glsl: each
+// block it took, a cap of its own), each cap's integral of the lobe from the level's table. In
+// float64, with the residual filtered exactly, one cap per light is 4.1% off the lobe on the
+// studio at roughness 0.2 (its softboxes are rectangles) and one cap per piece 1.0%.
 #include "half.glsl"
 #include "cube.glsl"
 #include "ggx.glsl"
@@ -87,33 +88,51 @@ float cap_mean(uint i, float rho_m, float d_m, float median) {
     return scale * mix(a, c, fx);
 }
 
+// Radon's 7-point rule for the lobe's mean over a cap of radius rho around c (exact for cubics
+// on a disc).
+float cap_radon(vec3 n, vec3 c, float rho, float alpha) {
+    mat3 cf = basis_around(c);
+    float r = sqrt(2.0 / 3.0) * rho;
+    float s = 0.25 * lobe(n, c, alpha);
+    for (int k = 0; k < 6; ++k) {
+        float phi = 1.04719755119659775 * float(k);
+        vec3 l = cf * vec3(sin(r) * cos(phi), sin(r) * sin(phi), cos(r));
+        s += 0.125 * lobe(n, l, alpha);
+    }
+    return s;
+}
+
 // A light's share of the prefiltered radiance at n: its radiance times the integral of the
-// lobe over its cap, over the lobe's whole integral: flux x the lobe's mean over the cap, from
-// the level's cap table (integrated in float64); a cap under half a median angle or far from n
-// (past the table): Radon's 7-point rule over the cap (exact for cubics on a disc).
+// lobe over its cap, over the lobe's whole integral: flux x the lobe's mean over the cap.
+// - A cap whose near edge is within a median angle of n, from the level's cap table
+//   (integrated in float64; bilinear in the cap's radius and distance, in steps of half a median).
+// - Farther out, where the lobe falls as a power of the angle and the table's bilinear steps
+//   overshoot (roughness 0.2, studio: 2.54% RMS off the lobe with the table out to 16 median
+//   angles, 2.35% out to 4, 1.96% out to 1): a cap under a fifth of its distance at its centre,
+//   a wider one by Radon's 7-point rule.
+// - A cap under half a median angle (near n too): Radon's rule, finer than the table there.
+// The tests on distance are on cosines, so a far cap (most of a light's pieces) costs no acos.
 vec3 light_lobe(Light light, vec3 n, vec4 header, uint i) {
     vec3 c = light.dir_solid_angle.xyz;
     float omega = light.dir_solid_angle.w;
     float alpha = header.x, inv_norm = header.y, median = header.z;
+    float cd = dot(n, c);
     if (omega <= 1e-10) return light.flux.rgb * lobe(n, c, alpha) * inv_norm;
     float cos_rho = 1.0 - omega / 6.28318530717958648;
+    float sin_rho = sqrt(max(1.0 - cos_rho * cos_rho, 0.0));
+    // A cap wholly below n's horizon (d - rho >= pi/2: cos d <= -sin rho): the lobe is 0 on it.
+    if (cd <= -sin_rho) return vec3(0.0);
     float rho = acos(clamp(cos_rho, -1.0, 1.0));
-    float d = acos(clamp(dot(n, c), -1.0, 1.0));
-    // A cap wholly below n's horizon: every point of it has n.l <= 0, the lobe nothing.
-    if (d - rho >= 1.57079632679489662) return vec3(0.0);
-    float d_last = 0.5 * float(GLOSSY_CAP_D - 1u) * median;
-    // A cap under half a median angle: its mean is the lobe's near the peak, finer than the table.
-    if (rho < 0.5 * median || d - rho > d_last) {
-        mat3 cf = basis_around(c);
-        float r = sqrt(2.0 / 3.0) * rho;
-        float s = 0.25 * lobe(n, c, alpha);
-        for (int k = 0; k < 6; ++k) {
-            float phi = 1.04719755119659775 * float(k);
-            vec3 l = cf * vec3(sin(r) * cos(phi), sin(r) * sin(phi), cos(r));
-            s += 0.125 * lobe(n, l, alpha);
-        }
-        return light.flux.rgb * s * inv_norm;
+    // Near: d < rho + a median angle, on cosines (no such cap where that passes pi).
+    float near = rho + median;
+    if (near < 3.14159265358979324 && cd < cos(near)) {
+        // Far: d > 5 rho (cos d < cos 5 rho, where 5 rho < pi) at the centre.
+        bool small = 5.0 * rho < 3.14159265358979324 && cd < cos(5.0 * rho);
+        float mean = small ? lobe(n, c, alpha) : cap_radon(n, c, rho, alpha);
+        return light.flux.rgb * mean * inv_norm;
     }
+    if (rho < 0.5 * median) return light.flux.rgb * cap_radon(n, c, rho, alpha) * inv_norm;
+    float d = acos(clamp(cd, -1.0, 1.0));
     return light.flux.rgb * cap_mean(i, rho / median, d / median, median);
 }
 
@@ -155,9 +174,27 @@ void main() {
             sum += tap.w * textureLod(env, l, lod).rgb;
         }
     }
+    // Each light as its pieces (lights.glsl) where n is near it; where n is farther than 5 of
+    // its radii and 2 median angles, the light as its one cap: the pieces' flux, direction and
+    // spread are the light's, what differs is second order in radius / distance (studio,
+    // roughness 0.2: 2.02% RMS off the lobe, 1.92% with the pieces everywhere, for a tenth of the
+    // pieces' evaluations). A light whose pieces did not fit is its one cap everywhere.
     uint count = min(lights.count.x, MAX_LIGHTS);
+    uint first = 0u;
     for (uint j = 0u; j < count; ++j) {
-        sum += light_lobe(lights.light[j], n, header, i);
+        Light light = lights.light[j];
+        uint pieces = uint(light.flux.w);
+        float rho = acos(clamp(1.0 - light.dir_solid_angle.w / 6.28318530717958648, -1.0, 1.0));
+        float reach = 5.0 * rho + 2.0 * header.z;
+        bool far = reach < 3.14159265358979324 && dot(n, light.dir_solid_angle.xyz) < cos(reach);
+        if (pieces == 0u || far) {
+            sum += light_lobe(light, n, header, i);
+        } else {
+            for (uint p = first; p < min(first + pieces, MAX_LIGHT_PIECES); ++p) {
+                sum += light_lobe(lights.piece[p], n, header, i);
+            }
+        }
+        first += pieces;
     }
     store(i, texel, face, nearest_half(vec4(sum, 1.0)));
 }

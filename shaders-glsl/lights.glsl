@@ -51,7 +51,13 @@ struct Block {
     vec4 mean_dir; // xyz: sum of direction x luminance of the clamped radiance x solid angle
 };
 
-#define LIGHTS_BLOCK uvec4 count; Light light[MAX_LIGHTS]; vec4 sh[LIGHT_SH];
+// count: x the lights, y tau (glossy_residual.comp), z the pieces. A piece is one block a light
+// took, as a cap of its own (the block's excess: its flux, its luminance-weighted mean direction
+// and the cap of that spread, as dominant_lights.comp makes a light of its blocks), listed light
+// by light: the glossy levels add the pieces, not the light's one cap (a studio's softbox is a
+// rectangle, not a disc). A light's flux.w is how many pieces it has listed: 0 when they did not
+// all fit (the glossy levels then add its one cap).
+#define LIGHTS_BLOCK uvec4 count; Light light[MAX_LIGHTS]; vec4 sh[LIGHT_SH]; Light piece[MAX_LIGHT_PIECES];
 
 // E(n)/pi of one light. Wholly above the horizon the cap's integral is pi sin^2(alpha) cos(theta)
 // and, with x = 1 - cos(alpha) = solid angle / 2pi, radiance * that / pi is flux * cos(theta) *

@@ -55,8 +55,13 @@ fn lights_plus_a_coarse_residual_on_the_real_maps() {
         let (s_rms, s_max) = rel_rms(&split, &truth);
         worst_map = worst_map.max(s_rms);
         // The GPU method (Diffuse::Lights) on the same normals, and its float64 twin.
-        let (gpu_lights, gpu, twin) =
-            gpu_and_twin(&e, environment::face_size_for(e.width), &normals);
+        let (split, twin) = gpu_and_twin(
+            &e,
+            environment::face_size_for(e.width),
+            &normals,
+            LightSettings::default(),
+        );
+        let (gpu_lights, gpu) = (split.lights, split.irradiance);
         let twin_e: Vec<DVec3> = normals.iter().map(|n| twin.irradiance(*n)).collect();
         let (g_rms, g_max) = rel_rms(&gpu, &truth);
         worst_gpu = worst_gpu.max(g_rms);
@@ -89,15 +94,23 @@ use renderer::convolve::{self, Diffuse, GpuLight, IblDesc, LightSettings};
 use renderer::lights::BlockSplit;
 use renderer::{environment, render};
 
-/// The lights path (`Diffuse::Lights`) on `eq` at `face`² cube faces: the GPU's lights, its
-/// irradiance cube read at `normals` through the forward pass's lookup, and the float64 twin run
-/// on the very extraction level the GPU read (so the two see the same fp16 texels).
+/// What the GPU's lights path leaves: its lights and their pieces, its irradiance.
+struct GpuSplit {
+    lights: Vec<GpuLight>,
+    pieces: Vec<GpuLight>,
+    irradiance: Vec<DVec3>,
+}
+
+/// The lights path (`Diffuse::Lights`) on `eq` at `face`² cube faces: the GPU's lights and
+/// pieces, its irradiance cube read at `normals` through the forward pass's lookup, and the
+/// float64 twin run on the very extraction level the GPU read (so the two see the same fp16
+/// texels).
 fn gpu_and_twin(
     eq: &Equirect,
     face: u32,
     normals: &[DVec3],
-) -> (Vec<GpuLight>, Vec<DVec3>, BlockSplit) {
-    let settings = LightSettings::default();
+    settings: LightSettings,
+) -> (GpuSplit, BlockSplit) {
     with_gpu(|ctx| {
         let desc = IblDesc {
             diffuse: Diffuse::Lights(settings),
@@ -106,10 +119,11 @@ fn gpu_and_twin(
         };
         let (lighting, _) = render::prepare_lighting(ctx, eq, Some(face), desc)?;
         let run = (|| {
-            let found = lighting
+            let lights = lighting
                 .ibl
                 .read_lights()?
                 .expect("the lights path has lights");
+            let pieces = lighting.ibl.read_light_pieces()?.expect("and pieces");
             let got = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes(normals))?;
             let (source, residual) = convolve::light_sizes(face);
             let level = lighting
@@ -126,11 +140,50 @@ fn gpu_and_twin(
                 residual as usize,
                 &settings.into(),
             );
-            Ok((found, got.iter().map(|g| rgb(g.irradiance)).collect(), twin))
+            let irradiance = got.iter().map(|g| rgb(g.irradiance)).collect();
+            Ok((
+                GpuSplit {
+                    lights,
+                    pieces,
+                    irradiance,
+                },
+                twin,
+            ))
         })();
         renderer::gpu::destroy(ctx, lighting);
         run
     })
+}
+
+/// `got` (GPU lights or pieces) against `want` (the twin's): direction within 0.01°, flux within
+/// `tol` (relative), solid angle within 0.1% (+1e-5 sr).
+fn assert_same_caps(name: &str, got: &[GpuLight], want: &[lights::Light], tol: f64) {
+    assert_eq!(
+        got.len(),
+        want.len(),
+        "{name}: {got:?} vs the twin's {want:?}"
+    );
+    for (g, t) in got.iter().zip(want) {
+        let d = dir_of(g).normalize();
+        let angle = d.cross(t.dir).length().atan2(d.dot(t.dir)).to_degrees();
+        let flux = flux_of(g);
+        assert!(angle < 0.01, "{name}: direction {angle}° off the twin");
+        assert!(
+            (flux - t.flux).length() < tol * t.flux.length(),
+            "{name}: flux {flux} vs {}",
+            t.flux
+        );
+        let omega = g.dir_solid_angle[3] as f64;
+        assert!(
+            (omega - t.solid_angle).abs() < 1e-5 + 1e-3 * t.solid_angle,
+            "{name}: Ω {omega} vs {}",
+            t.solid_angle
+        );
+    }
+}
+
+fn flux_of(l: &GpuLight) -> DVec3 {
+    DVec3::new(l.flux[0] as f64, l.flux[1] as f64, l.flux[2] as f64)
 }
 
 fn dir_of(l: &GpuLight) -> DVec3 {
@@ -168,31 +221,21 @@ fn gpu_lights_match_their_float64_twin_on_the_hard_cases() {
         ("black", Equirect::constant(512, 256, [0.0; 3]), 0),
     ];
     for (name, eq, expected) in cases {
-        let (found, got, twin) = gpu_and_twin(&eq, 128, &normals);
+        let (split, twin) = gpu_and_twin(&eq, 128, &normals, LightSettings::default());
+        let (found, got) = (&split.lights, &split.irradiance);
         assert_eq!(found.len(), expected, "{name}: {found:?}");
-        assert_eq!(
-            found.len(),
-            twin.lights.len(),
-            "{name}: twin {:?}",
-            twin.lights
+        assert_same_caps(name, found, &twin.lights, 1e-3);
+        // The pieces: the twin's, every light listed, and together each light's flux.
+        assert_same_caps(name, &split.pieces, &twin.pieces, 1e-3);
+        let counts: Vec<usize> = found.iter().map(|l| l.flux[3] as usize).collect();
+        assert_eq!(counts, twin.piece_counts, "{name}");
+        assert!(counts.iter().all(|&c| c > 0), "{name}: {counts:?}");
+        let pieces: DVec3 = split.pieces.iter().map(flux_of).sum();
+        let whole: DVec3 = found.iter().map(flux_of).sum();
+        assert!(
+            (pieces - whole).length() <= 1e-4 * whole.length(),
+            "{name}: pieces {pieces} vs the lights' {whole}"
         );
-        for (g, t) in found.iter().zip(&twin.lights) {
-            let d = dir_of(g).normalize();
-            let angle = d.cross(t.dir).length().atan2(d.dot(t.dir)).to_degrees();
-            let flux = DVec3::new(g.flux[0] as f64, g.flux[1] as f64, g.flux[2] as f64);
-            assert!(angle < 0.01, "{name}: direction {angle}° off the twin");
-            assert!(
-                (flux - t.flux).length() < 1e-3 * t.flux.length(),
-                "{name}: flux {flux} vs {}",
-                t.flux
-            );
-            let omega = g.dir_solid_angle[3] as f64;
-            assert!(
-                (omega - t.solid_angle).abs() < 1e-5 + 1e-3 * t.solid_angle,
-                "{name}: Ω {omega} vs {}",
-                t.solid_angle
-            );
-        }
         let truth = reference::irradiance_many(&eq, &normals);
         let twin_e: Vec<DVec3> = normals.iter().map(|n| twin.irradiance(*n)).collect();
         // Finite, never negative, never above the whole map's flux over pi (fp32 lights, fp16 cube).
@@ -213,8 +256,8 @@ fn gpu_lights_match_their_float64_twin_on_the_hard_cases() {
             );
             continue;
         }
-        let (vs_twin, vs_twin_max) = rel_rms(&got, &twin_e);
-        let (vs_truth, vs_truth_max) = rel_rms(&got, &truth);
+        let (vs_twin, vs_twin_max) = rel_rms(got, &twin_e);
+        let (vs_truth, vs_truth_max) = rel_rms(got, &truth);
         let (twin_truth, _) = rel_rms(&twin_e, &truth);
         println!(
             "{name:<26} {} light(s): GPU vs twin {:.3}% RMS (max {:.2}%), vs truth {:.3}% (max {:.2}%); twin vs truth {:.3}%",
@@ -232,6 +275,202 @@ fn gpu_lights_match_their_float64_twin_on_the_hard_cases() {
             "{name}: {vs_twin} {vs_truth}"
         );
     }
+}
+
+/// The fitted glossy levels of `eq` (lights path, `settings`, 128² faces) read at `normals` and
+/// `roughness` through the forward pass's lookup: their relative RMS against the float64 lobe over
+/// the map (printed with the worst direction).
+fn glossy_error(
+    name: &str,
+    eq: &Equirect,
+    settings: LightSettings,
+    normals: &[DVec3],
+    roughness: f64,
+) -> f64 {
+    let got = with_gpu(|ctx| {
+        let desc = IblDesc {
+            diffuse: Diffuse::Lights(settings),
+            ..IblDesc::default()
+        };
+        let (lighting, _) = render::prepare_lighting(ctx, eq, Some(128), desc)?;
+        let probes: Vec<_> = probes(normals)
+            .into_iter()
+            .map(|mut p| {
+                p.n_roughness[3] = roughness as f32;
+                p.v_metallic = [p.n_roughness[0], p.n_roughness[1], p.n_roughness[2], 1.0];
+                p
+            })
+            .collect();
+        let got = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
+        renderer::gpu::destroy(ctx, lighting);
+        got
+    });
+    let got: Vec<DVec3> = got.iter().map(|g| rgb(g.prefiltered)).collect();
+    let queries: Vec<(DVec3, f64)> = normals.iter().map(|n| (*n, roughness)).collect();
+    let (rms, max) = rel_rms(&got, &reference::prefiltered_ggx_many(eq, &queries));
+    println!(
+        "{name}: glossy at roughness {roughness}: {:.2}% RMS (max {:.2}%)",
+        rms * 100.0,
+        max * 100.0
+    );
+    rms
+}
+
+/// A studio's softbox (a rectangle at 2000x the sky, 14° x 42°): several lights of a few blocks
+/// each, most of them partly covered. The pieces are the twin's and hold each light's flux; the
+/// glossy levels, which add them, against the float64 lobe at the narrowest fitted roughness.
+#[test]
+fn a_softbox_as_its_pieces() {
+    let mut eq = sky(512);
+    for row in 40..60 {
+        for col in 200..260 {
+            eq.texels[row * 512 + col] = [2e3, 1.9e3, 1.8e3];
+        }
+    }
+    let normals = reference::fibonacci_sphere(200);
+    let (split, twin) = gpu_and_twin(&eq, 128, &normals, LightSettings::default());
+    assert_eq!(split.lights.len(), 6, "{:?}", split.lights);
+    assert_same_caps("softbox", &split.lights, &twin.lights, 1e-3);
+    assert_same_caps("softbox", &split.pieces, &twin.pieces, 1e-3);
+    let counts: Vec<usize> = split.lights.iter().map(|l| l.flux[3] as usize).collect();
+    assert_eq!(counts, twin.piece_counts);
+    for (k, light) in split.lights.iter().enumerate() {
+        let first: usize = counts[..k].iter().sum();
+        let pieces: DVec3 = split.pieces[first..first + counts[k]]
+            .iter()
+            .map(flux_of)
+            .sum();
+        let whole = flux_of(light);
+        assert!(
+            (pieces - whole).length() <= 1e-4 * whole.length(),
+            "light {k}: {pieces} vs {whole}"
+        );
+    }
+    let rms = glossy_error("softbox", &eq, LightSettings::default(), &normals, 0.2);
+    assert!(rms < 0.03, "{rms}");
+}
+
+/// More pieces than the lights buffer holds (one light of a 60° cluster over a 50° cap at a cube
+/// corner, where the blocks are smallest, brightest at its centre so that the cluster starts
+/// there): that light has no pieces listed (flux.w 0), as its twin says, and the glossy levels,
+/// which then add its one cap, stay within the bound below of the float64 lobe.
+#[test]
+fn a_light_with_too_many_pieces_falls_back_to_its_cap() {
+    let corner = DVec3::ONE.normalize();
+    let eq = Equirect::from_fn(512, 256, "corner cap", |d| {
+        let c = d.dot(corner);
+        let l = if c > 50f64.to_radians().cos() {
+            100.0 + 100.0 * c as f32
+        } else {
+            1.0
+        };
+        [l, l, l]
+    });
+    let settings = LightSettings {
+        threshold: 2.0,
+        cluster_radius_deg: 60.0,
+        ..LightSettings::default()
+    };
+    let normals = reference::fibonacci_sphere(200);
+    let (split, twin) = gpu_and_twin(&eq, 128, &normals, settings);
+    assert_same_caps("corner cap", &split.lights, &twin.lights, 1e-3);
+    assert_same_caps("corner cap", &split.pieces, &twin.pieces, 1e-3);
+    assert_eq!(
+        twin.piece_counts.first(),
+        Some(&0),
+        "{:?}",
+        twin.piece_counts
+    );
+    let counts: Vec<usize> = split.lights.iter().map(|l| l.flux[3] as usize).collect();
+    assert_eq!(counts, twin.piece_counts);
+    let rms = glossy_error("corner cap", &eq, settings, &normals, 0.3);
+    assert!(rms < 0.05, "{rms}");
+}
+
+/// The glossy lobe over the lights, in float64 with the residual filtered exactly (the extraction
+/// level's 64² texels, the lights' cut to tau): each light as one cap against each light as its
+/// pieces (glossy_taps.comp), on the studio, whose softboxes are rectangles, at roughness 0.2
+/// (the narrowest fitted level). Measured: one cap per light 4.06% RMS off the lobe over the
+/// whole map, the pieces 0.95%, the 64² texels themselves 0.42%.
+#[test]
+fn a_studio_light_as_its_pieces_against_one_cap() {
+    let e = load_equirect(&shared_data().join("env/studio.hdr")).unwrap();
+    let (n, roughness) = (64, 0.2);
+    let alpha: f64 = roughness * roughness;
+    let texels: Vec<DVec3> = (0..6 * n * n)
+        .map(|k| reference::cube_texel_from_equirect(&e, k / (n * n), n, k % n, (k / n) % n, 4))
+        .collect();
+    let split = lights::extract_blocks(&texels, n, 16, &LightSettings::default().into());
+    let lobe = |d: DVec3, l: DVec3| {
+        let c = d.dot(l);
+        if c > 0.0 {
+            reference::ggx_d((0.5 + 0.5 * c).sqrt(), alpha) * c
+        } else {
+            0.0
+        }
+    };
+    // The lobe's mean over a cap: 48 rings of equal area x 64 azimuths.
+    let cap_mean = |d: DVec3, l: &lights::Light| {
+        if l.solid_angle < 1e-12 {
+            return lobe(d, l.dir);
+        }
+        let t = l.dir.any_orthonormal_vector();
+        let b = l.dir.cross(t);
+        let one_minus_cos = l.solid_angle / (2.0 * std::f64::consts::PI);
+        let mut s = 0.0;
+        for q in 0..48 {
+            let ct = 1.0 - one_minus_cos * (q as f64 + 0.5) / 48.0;
+            let st = (1.0 - ct * ct).max(0.0).sqrt();
+            for a in 0..64 {
+                let phi = std::f64::consts::TAU * (a as f64 + 0.5) / 64.0;
+                s += lobe(d, l.dir * ct + (t * phi.cos() + b * phi.sin()) * st);
+            }
+        }
+        s / (48.0 * 64.0)
+    };
+    // The residual at the extraction level: a taken block's texels above tau cut to it.
+    let block = n / 16;
+    let residual: Vec<(DVec3, f64, DVec3)> = texels
+        .iter()
+        .enumerate()
+        .map(|(k, l)| {
+            let (face, i, j) = (k / (n * n), k % n, (k / n) % n);
+            let owner = split.owner[(face * 16 + j / block) * 16 + i / block];
+            let y = renderer::color::luminance(*l);
+            let l = if owner != 0 && y > split.tau {
+                *l * (split.tau / y)
+            } else {
+                *l
+            };
+            let d = reference::cube_texel_dir(face, n, i, j);
+            (d, reference::cube_texel_solid_angle(n, i, j), l)
+        })
+        .collect();
+    let dirs = reference::fibonacci_sphere(300);
+    let queries: Vec<(DVec3, f64)> = dirs.iter().map(|d| (*d, roughness)).collect();
+    let truth = reference::prefiltered_ggx_many(&e, &queries);
+    let (mut caps, mut pieces) = (Vec::new(), Vec::new());
+    for d in &dirs {
+        let (mut num, mut den) = (DVec3::ZERO, 0.0);
+        for (l, omega, radiance) in &residual {
+            let w = lobe(*d, *l) * omega;
+            num += *radiance * w;
+            den += w;
+        }
+        let sum = |ls: &[lights::Light]| ls.iter().map(|l| l.flux * cap_mean(*d, l)).sum::<DVec3>();
+        caps.push((num + sum(&split.lights)) / den);
+        pieces.push((num + sum(&split.pieces)) / den);
+    }
+    let (caps, pieces) = (rel_rms(&caps, &truth).0, rel_rms(&pieces, &truth).0);
+    println!(
+        "studio, roughness 0.2: {} lights as one cap each {:.2}% RMS, as their {} pieces {:.2}%",
+        split.lights.len(),
+        caps * 100.0,
+        split.pieces.len(),
+        pieces * 100.0
+    );
+    assert!(split.piece_counts.iter().all(|&c| c > 0));
+    assert!(pieces < 0.012 && caps > 3.0 * pieces, "{caps} {pieces}");
 }
 
 /// A sky brighter towards the zenith over a dim ground.

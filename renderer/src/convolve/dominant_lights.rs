@@ -163,6 +163,15 @@ pub struct BlockSplit {
     pub residual: Vec<DVec3>,
     pub residual_size: usize,
     pub sh: [DVec3; 18],
+    /// The lights' pieces (lights.glsl): each block a light took, as a cap of its own (its
+    /// excess's flux, mean direction and spread), light by light in block order, and how many
+    /// each light has (0: its pieces would pass MAX_LIGHT_PIECES, so none are listed).
+    pub pieces: Vec<Light>,
+    pub piece_counts: Vec<usize>,
+    /// Per block (residual texel, face-major): 0, or 1 + the light that took its excess.
+    pub owner: Vec<usize>,
+    /// The brightness threshold (luminance) above which a texel's excess is a light's.
+    pub tau: f64,
 }
 
 /// Bands 0-2 and 4 at unit `d`, lights.glsl's `light_sh_basis` order.
@@ -229,7 +238,7 @@ struct Block {
 /// whose mean direction lies within `cluster_radius` of that texel joins it, until `max_lights`,
 /// no excess, or a light under `min_share` of the map's flux. The residual is each block's
 /// clamped flux plus its excess where no light took it, per solid angle, and `sh` its projection
-/// (each block's flux at the residual texel's centre).
+/// (each block's flux at the residual texel's centre); the pieces, each block a light took.
 pub fn extract_blocks(
     texels: &[DVec3],
     n: usize,
@@ -313,6 +322,22 @@ pub fn extract_blocks(
             flux,
         });
     }
+    let (mut pieces, mut piece_counts) = (Vec::new(), Vec::new());
+    for k in 0..lights.len() {
+        let first = pieces.len();
+        for (x, _) in blocks.iter().zip(&owner).filter(|(_, &o)| o == k + 1) {
+            let mean = x.moment / x.weight;
+            pieces.push(Light {
+                dir: mean.normalize(),
+                solid_angle: (4.0 * PI * (1.0 - mean.length())).clamp(0.0, 2.0 * PI),
+                flux: x.excess,
+            });
+        }
+        if pieces.len() > crate::shaders::config::MAX_LIGHT_PIECES as usize {
+            pieces.truncate(first);
+        }
+        piece_counts.push(pieces.len() - first);
+    }
     let residual: Vec<DVec3> = blocks
         .iter()
         .zip(&owner)
@@ -337,6 +362,10 @@ pub fn extract_blocks(
         residual,
         residual_size: r,
         sh,
+        pieces,
+        piece_counts,
+        owner,
+        tau,
     }
 }
 

@@ -17,7 +17,9 @@
 //! of pass 1 is `crate::convolve::dominant_lights::extract_blocks`.
 
 use super::*;
-use crate::shaders::config::{LIGHT_RESIDUAL_SIZE, LIGHT_SOURCE_SIZE, MAX_LIGHTS};
+use crate::shaders::config::{
+    LIGHT_RESIDUAL_SIZE, LIGHT_SOURCE_SIZE, MAX_LIGHTS, MAX_LIGHT_PIECES,
+};
 
 /// How the lights are picked (the float64 twin takes the same numbers).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -76,9 +78,11 @@ struct ComposePush {
     dst_size: u32,
 }
 
-/// Bytes of the lights buffer (lights.glsl's LIGHTS_BLOCK): a uvec4 count, MAX_LIGHTS lights and
-/// the residual's 18 SH irradiance coefficients (bands 0-2 and 4, vec4 each).
-pub const LIGHTS_BUFFER_BYTES: u64 = 16 + MAX_LIGHTS as u64 * GPU_LIGHT_BYTES + 18 * 16;
+/// Bytes of the lights buffer (lights.glsl's LIGHTS_BLOCK): a uvec4 count, MAX_LIGHTS lights,
+/// the residual's 18 SH irradiance coefficients (bands 0-2 and 4, vec4 each) and
+/// MAX_LIGHT_PIECES pieces (the lights' blocks, each a light of its own for the glossy levels).
+pub const LIGHTS_BUFFER_BYTES: u64 =
+    16 + MAX_LIGHTS as u64 * GPU_LIGHT_BYTES + 18 * 16 + MAX_LIGHT_PIECES as u64 * GPU_LIGHT_BYTES;
 const GPU_LIGHT_BYTES: u64 = std::mem::size_of::<GpuLight>() as u64;
 const _: () = assert!(GPU_LIGHT_BYTES == 32, "GpuLight is lights.glsl's two vec4s");
 
@@ -338,6 +342,19 @@ impl Ibl {
         let count = (words[0][0] as usize).min(MAX_LIGHTS as usize);
         let lights: &[GpuLight] = bytemuck::cast_slice(&words[1..]);
         Ok(Some(lights[..count].to_vec()))
+    }
+
+    /// The lights' pieces of the last update (lights.glsl: each block a light took, as a cap),
+    /// read on the host like `read_lights`.
+    pub fn read_light_pieces(&self) -> Result<Option<Vec<GpuLight>>> {
+        let IrradianceDispatch::Lights(p) = &self.irradiance_dispatch else {
+            return Ok(None);
+        };
+        let head = 1 + 2 * MAX_LIGHTS as usize + 18;
+        let words = gpu::read_buffer::<[u32; 4]>(&p.lights, head + 2 * MAX_LIGHT_PIECES as usize)?;
+        let count = (words[0][2] as usize).min(MAX_LIGHT_PIECES as usize);
+        let pieces: &[GpuLight] = bytemuck::cast_slice(&words[head..]);
+        Ok(Some(pieces[..count].to_vec()))
     }
 }
 

@@ -165,20 +165,16 @@ fn quantile_within(alpha: f64, q: f64, tail: Option<Tail>) -> f64 {
 /// The lobe's mean over a cap (radius, and its centre's distance from n, both in steps of half a
 /// median angle), per steradian of the cap and over the lobe's whole integral: ∫cap w dω /
 /// (Ω_cap ∫ w dω), so a light adds flux x this; smooth in the radius down to a point (radius 0:
-/// w(d) / ∫ w). GLOSSY_CAP_RHO x GLOSSY_CAP_D entries, radius-major. Integrated over the lobe on a
-/// grid of its quantiles (1024) x 256 azimuths.
+/// w(d) / ∫ w). GLOSSY_CAP_RHO x GLOSSY_CAP_D entries, radius-major. Integrated over θ (the angle
+/// off n) across the cap's span, each circle of θ taking the exact arc of it inside the cap:
+/// a cap far out in the tail spans a few of the lobe's equal-weight rings only, so counting
+/// points on rings (as before) put up to 2.7x the lobe's weight on a studio's softboxes seen
+/// from a dark direction at roughness 0.2.
 pub fn cap_table(alpha: f64, median: f64) -> Vec<f32> {
     use crate::shaders::config::{GLOSSY_CAP_D, GLOSSY_CAP_RHO};
     use rayon::prelude::*;
-    const RINGS_Q: usize = 1024;
-    const AZIMUTHS: usize = 256;
-    // Rings of equal lobe weight: (angle, weight) at each ring's middle quantile.
-    let rings: Vec<(f64, f64)> = (0..RINGS_Q)
-        .map(|k| {
-            let q = (k as f64 + 0.5) / RINGS_Q as f64;
-            (quantile_within(alpha, q, None), 1.0 / RINGS_Q as f64)
-        })
-        .collect();
+    const STEPS_CAP: usize = 4096;
+    let norm = 2.0 * PI * integrate(0.0, FRAC_PI_2, |t| radial_weight(t, alpha));
     let entries: Vec<(usize, usize)> = (0..GLOSSY_CAP_RHO as usize)
         .flat_map(|j| (0..GLOSSY_CAP_D as usize).map(move |k| (j, k)))
         .collect();
@@ -188,7 +184,6 @@ pub fn cap_table(alpha: f64, median: f64) -> Vec<f32> {
             let rho = 0.5 * median * j as f64;
             let d = 0.5 * median * k as f64;
             if j == 0 {
-                let norm = 2.0 * PI * integrate(0.0, FRAC_PI_2, |t| radial_weight(t, alpha));
                 let w = if d < FRAC_PI_2 {
                     ggx_d((0.5 * d).cos(), alpha) * d.cos()
                 } else {
@@ -196,20 +191,29 @@ pub fn cap_table(alpha: f64, median: f64) -> Vec<f32> {
                 };
                 return (w / norm) as f32;
             }
-            let c = glam::DVec3::new(d.sin(), 0.0, d.cos());
-            let cos_rho = rho.cos();
-            let mut inside = 0.0;
-            for &(theta, w) in &rings {
-                let (st, ct) = theta.sin_cos();
-                let mut n_in = 0usize;
-                for a in 0..AZIMUTHS {
-                    let phi = 2.0 * PI * (a as f64 + 0.5) / AZIMUTHS as f64;
-                    let l = glam::DVec3::new(st * phi.cos(), st * phi.sin(), ct);
-                    n_in += usize::from(l.dot(c) >= cos_rho);
-                }
-                inside += w * n_in as f64 / AZIMUTHS as f64;
+            let (lo, hi) = ((d - rho).max(0.0), (d + rho).min(FRAC_PI_2));
+            if hi <= lo {
+                return 0.0;
             }
-            (inside / (2.0 * PI * (1.0 - cos_rho))) as f32
+            let h = (hi - lo) / STEPS_CAP as f64;
+            let (cos_rho, (sin_d, cos_d)) = (rho.cos(), d.sin_cos());
+            let inside: f64 = (0..STEPS_CAP)
+                .map(|q| {
+                    let theta = lo + (q as f64 + 0.5) * h;
+                    let (st, ct) = theta.sin_cos();
+                    // The arc of the circle θ inside the cap: cos φ0 = (cos ρ − cos θ cos d) /
+                    // (sin θ sin d); the whole circle where it lies within the cap.
+                    let arc = if theta + d <= rho {
+                        2.0 * PI
+                    } else {
+                        let c = (cos_rho - ct * cos_d) / (st * sin_d).max(1e-300);
+                        2.0 * c.clamp(-1.0, 1.0).acos()
+                    };
+                    radial_weight(theta, alpha) * arc
+                })
+                .sum::<f64>()
+                * h;
+            (inside / (2.0 * PI * (1.0 - cos_rho) * norm)) as f32
         })
         .collect()
 }
@@ -297,6 +301,67 @@ mod tests {
         assert!(m.windows(2).all(|w| w[0] < w[1]), "{m:?}");
         assert!(m[0] > 0.03 && m[0] < 0.15, "{m:?}");
         assert!(m[3] < FRAC_PI_2, "{m:?}");
+    }
+
+    /// The cap table against the lobe summed over each cap directly (a fine grid over the cap:
+    /// 256 rings of equal area x 512 azimuths), for every cap clear of the lobe's peak (its near
+    /// edge a median angle or more from n: a light seen from a dark direction). Counting points
+    /// on the lobe's rings instead, the table was 0 for some of these caps and 1.3x for others
+    /// at roughness 0.2 (a studio's softboxes 2.7x too bright there); within 0.2% now.
+    #[test]
+    fn cap_table_matches_a_direct_sum_over_the_cap() {
+        use crate::shaders::config::{GLOSSY_CAP_D, GLOSSY_CAP_RHO};
+        use glam::DVec3;
+        let lobe = |n: DVec3, l: DVec3, alpha: f64| {
+            let c = n.dot(l);
+            if c > 0.0 {
+                ggx_d((0.5 + 0.5 * c).sqrt(), alpha) * c
+            } else {
+                0.0
+            }
+        };
+        let mut worst = 0.0f64;
+        for roughness in [0.2, 0.3, 0.6, 1.0] {
+            let alpha: f64 = roughness * roughness;
+            let (median, norm) = (
+                median_angle(alpha),
+                1.0 / level(roughness, 0.2, 0.3, 0.0).inv_norm,
+            );
+            let table = cap_table(alpha, median);
+            for j in (1..GLOSSY_CAP_RHO as usize).step_by(3) {
+                for k in (0..GLOSSY_CAP_D as usize).step_by(2) {
+                    let (rho, d) = (0.5 * median * j as f64, 0.5 * median * k as f64);
+                    if d - rho < median || d + rho > FRAC_PI_2 {
+                        continue;
+                    }
+                    let c = DVec3::new(d.sin(), 0.0, d.cos());
+                    let (t, b) = (DVec3::new(d.cos(), 0.0, -d.sin()), DVec3::Y);
+                    let (rings, azimuths) = (256, 512);
+                    let mut sum = 0.0;
+                    for q in 0..rings {
+                        let ct = 1.0 - (1.0 - rho.cos()) * (q as f64 + 0.5) / rings as f64;
+                        let st = (1.0 - ct * ct).sqrt();
+                        for a in 0..azimuths {
+                            let phi = 2.0 * PI * (a as f64 + 0.5) / azimuths as f64;
+                            let l = c * ct + (t * phi.cos() + b * phi.sin()) * st;
+                            sum += lobe(DVec3::Z, l, alpha);
+                        }
+                    }
+                    let want = sum / (rings * azimuths) as f64 / norm;
+                    let got = f64::from(table[j * GLOSSY_CAP_D as usize + k]);
+                    let e = (got - want).abs() / want;
+                    assert!(
+                        e < 2e-3,
+                        "roughness {roughness}, rho {j}, d {k}: table {got:e}, direct {want:e}"
+                    );
+                    worst = worst.max(e);
+                }
+            }
+        }
+        println!(
+            "cap table against the direct sum: worst {:.3}%",
+            worst * 100.0
+        );
     }
 }
 #[cfg(test)]
