@@ -5,7 +5,8 @@
 // index i >= 1 sums GLOSSY_TAPS taps of the environment's box MIP chain from a table fitted
 // offline against the float64 GGX lobe (`arlight fit glossy`, renderer/assets/glossy_taps.json):
 // tap k lies at (x, y, sqrt(1 - x² - y²)) in the frame around the texel's direction n (= v = r,
-// Karis 2013), is read at the level whose texel has the tap's solid angle there, and weighs w.
+// Karis 2013), is read bilinearly at the MIP level nearest the one whose texel has the tap's
+// solid angle there (glossy.rs: the taps' sampler), and weighs w.
 // Every tap crosses faces through the cube sampler, so all six faces contribute without seams.
 // The taps read `env` less the dominant lights (glossy_residual.comp; the environment itself when
 // the diffuse method extracts none), and each light is added as its pieces (lights.glsl: each

@@ -321,6 +321,8 @@ pub(super) struct FittedPath {
     push: GlossyPush,
     residual: Option<Residual>,
     sums: Sums,
+    /// The taps' sampler: bilinear within the one MIP level nearest each tap's footprint.
+    taps_sampler: vk::Sampler,
 }
 
 impl FittedPath {
@@ -393,7 +395,23 @@ impl FittedPath {
         };
         let source = residual.as_ref().map_or(env, |r| &r.env);
         let lights = split.as_ref().map_or(no_lights, |s| s.lights);
-        let mut binds = vec![Bind::Sampled(source.cube.view, source.sampler)];
+        // Each tap reads one MIP level, bilinearly, the level nearest its cell's solid angle:
+        // trilinear filtering (two levels) cost a sixth of the update on lavapipe for the same
+        // error once the table is refitted (nine maps, level 1: 1.98% mean, 3.60% worst map
+        // at the fit's settings, against 1.97%, 3.56%).
+        let info = vk::SamplerCreateInfo::default()
+            .mag_filter(vk::Filter::LINEAR)
+            .min_filter(vk::Filter::LINEAR)
+            .mipmap_mode(vk::SamplerMipmapMode::NEAREST)
+            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .max_lod(vk::LOD_CLAMP_NONE);
+        let taps_sampler = gpu::guard(
+            ctx,
+            gpu::create_sampler_from(ctx, &info, "glossy taps (nearest level)")?,
+        );
+        let mut binds = vec![Bind::Sampled(source.cube.view, *taps_sampler)];
         binds.extend(level_views.iter().map(|v| Bind::StorageImage(*v)));
         binds.push(Bind::StorageBuffer(taps.handle));
         binds.push(Bind::StorageBuffer(lights.handle));
@@ -467,6 +485,7 @@ impl FittedPath {
             push,
             residual: residual.map(|r| r.keep()),
             sums: sums.keep(),
+            taps_sampler: taps_sampler.keep(),
         })
     }
 
@@ -615,6 +634,7 @@ const _: () = assert!(config::GLOSSY_FIRST_SUM >= config::GLOSSY_NARROW);
 impl Destroy for FittedPath {
     unsafe fn destroy(self, ctx: &Context) {
         self.set.destroy(ctx);
+        self.taps_sampler.destroy(ctx);
         self.sums.destroy(ctx);
         self.residual.destroy(ctx);
         self.caps.destroy(ctx);
