@@ -78,12 +78,12 @@ fn fitted_glossy_levels_match_float64() {
             worst * 100.0
         );
     }
-    // Measured (courtyard, 24 directions): 3.43% RMS (worst 16.9%) at 0.2-0.3, 1.09% (3.5%) at
+    // Measured (courtyard, 24 directions): 2.27% RMS (worst 6.6%) at 0.2-0.3, 1.18% (4.0%) at
     // 0.4-0.6, 1.27% (4.5%) at 0.7-1; the chain in the same places is 10-17% at 0.2-0.3 (below).
-    // Near the sun at 0.2-0.3 the light's cap model and the taps over the clamped residual are
-    // what is left (docs/IBL_EVAL.md), and the 64² base level's bilinear filter across the sun's
-    // highlight: with a 128² base the worst was 11.7% (3.30% RMS), at about twice the time.
-    let bounds = [(0.04, 0.19), (0.015, 0.05), (0.016, 0.06)];
+    // Before the lights were added as their pieces and the cap table integrated exactly: 3.43%
+    // (16.9%), 1.09% (3.5%), 1.27% (4.5%). At 0.2-0.3 the taps over the textured residual are
+    // what is left (docs/IBL_EVAL.md).
+    let bounds = [(0.03, 0.09), (0.015, 0.05), (0.016, 0.06)];
     for (i, (&(rms, worst), (b_rms, b_worst))) in e.iter().zip(bounds).enumerate() {
         assert!(
             rms < b_rms && worst < b_worst,
