@@ -177,12 +177,14 @@ void cluster_pass(uint local, float total) {
                 if (s_owner[i] != k + 1u) continue;
                 fits = pieces < MAX_LIGHT_PIECES;
                 if (fits) {
-                    Block b = blocks.block[i];
-                    vec3 mean = b.moment.xyz / b.moment.w;
+                    // Only the block's excess: the other invocations write its peak.w below.
+                    vec4 moment = blocks.block[i].moment;
+                    vec3 excess = blocks.block[i].excess.rgb;
+                    vec3 mean = moment.xyz / moment.w;
                     float omega = clamp(4.0 * 3.14159265358979323846 * (1.0 - length(mean)), 0.0,
                                         2.0 * 3.14159265358979323846);
                     lights.piece[pieces].dir_solid_angle = vec4(normalize(mean), omega);
-                    lights.piece[pieces].flux = vec4(b.excess.rgb, 0.0);
+                    lights.piece[pieces].flux = vec4(excess, 0.0);
                     pieces += 1u;
                 }
             }

@@ -108,9 +108,10 @@ float cap_radon(vec3 n, vec3 c, float rho, float alpha) {
 // - A cap whose near edge is within a median angle of n, from the level's cap table
 //   (integrated in float64; bilinear in the cap's radius and distance, in steps of half a median).
 // - Farther out, where the lobe falls as a power of the angle and the table's bilinear steps
-//   overshoot (roughness 0.2, studio: 2.54% RMS off the lobe with the table out to 16 median
-//   angles, 2.35% out to 4, 1.96% out to 1): a cap under a fifth of its distance at its centre,
-//   a wider one by Radon's 7-point rule.
+//   overshoot (roughness 0.2, studio, every cap past the table's reach at its centre: 2.54% RMS
+//   off the lobe with the table out to 16 median angles, 2.35% out to 4, 1.96% out to 1; 1.92%
+//   with the wide caps by Radon's rule): a cap under a fifth of its distance at its centre, a
+//   wider one by Radon's 7-point rule.
 // - A cap under half a median angle (near n too): Radon's rule, finer than the table there.
 // The tests on distance are on cosines, so a far cap (most of a light's pieces) costs no acos.
 vec3 light_lobe(Light light, vec3 n, vec4 header, uint i) {

@@ -40,8 +40,9 @@ float light_sh_factor(int k) {
     return k == 0 ? 1.0 : (k < 4 ? 2.0 / 3.0 : (k < 9 ? 0.25 : -1.0 / 24.0));
 }
 
-// The lights buffer (convolve::LIGHTS_BUFFER_BYTES): how many, the lights, and the residual's
-// smooth part as irradiance coefficients (E(n)/pi = sum sh_k y_k(n), light_sh_basis's order).
+// The lights buffer (convolve::LIGHTS_BUFFER_BYTES): how many, the lights, the residual's smooth
+// part as irradiance coefficients (E(n)/pi = sum sh_k y_k(n), light_sh_basis's order), and the
+// lights' pieces (below).
 // One block of dominant_lights.comp: the extraction level's texels under one residual texel.
 struct Block {
     vec4 clamped; // rgb: flux with bright texels cut to tau; w: the block's solid angle

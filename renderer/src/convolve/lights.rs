@@ -55,7 +55,8 @@ impl Default for LightSettings {
 pub struct GpuLight {
     /// Unit direction to the cap's centre (xyz) and its solid angle (w).
     pub dir_solid_angle: [f32; 4],
-    /// Its flux, the integral of L over it (rgb).
+    /// Its flux, the integral of L over it (rgb); w: a light's number of pieces in the buffer
+    /// (0: none listed), 0 for a piece.
     pub flux: [f32; 4],
 }
 
@@ -315,8 +316,9 @@ pub(super) fn light_split(d: &IrradianceDispatch) -> Option<super::glossy::Light
 
 /// The lights output of the lighting stage.
 impl Ibl {
-    /// The dominant lights' buffer (lights.glsl's LIGHTS_BLOCK: the count, the lights, the
-    /// residual's SH coefficients); a count of 0 when the diffuse method extracts none.
+    /// The dominant lights' buffer (lights.glsl's LIGHTS_BLOCK: the counts, the lights, the
+    /// residual's SH coefficients, the lights' pieces); a count of 0 when the diffuse method
+    /// extracts none.
     pub fn lights(&self) -> &Buffer {
         match &self.irradiance_dispatch {
             IrradianceDispatch::Lights(p) => &p.lights,

@@ -182,7 +182,9 @@ pub fn cap_table(alpha: f64, median: f64) -> Vec<f32> {
         .par_iter()
         .map(|&(j, k)| {
             let rho = 0.5 * median * j as f64;
-            let d = 0.5 * median * k as f64;
+            // Past pi the grid's distance (the wide levels') is no place on the sphere: the
+            // antipode's entry, which glossy_taps.comp never reads.
+            let d = (0.5 * median * k as f64).min(PI);
             if j == 0 {
                 let w = if d < FRAC_PI_2 {
                     ggx_d((0.5 * d).cos(), alpha) * d.cos()
@@ -304,10 +306,12 @@ mod tests {
     }
 
     /// The cap table against the lobe summed over each cap directly (a fine grid over the cap:
-    /// 256 rings of equal area x 512 azimuths), for every cap clear of the lobe's peak (its near
-    /// edge a median angle or more from n: a light seen from a dark direction). Counting points
-    /// on the lobe's rings instead, the table was 0 for some of these caps and 1.3x for others
-    /// at roughness 0.2 (a studio's softboxes 2.7x too bright there); within 0.2% now.
+    /// rings of equal area x 512 azimuths). Caps clear of the lobe's peak (the near edge a
+    /// median angle or more from n: a light seen from a dark direction; 256 rings): counting
+    /// points on the lobe's rings instead, the table was 0 for some of these and 1.3x for others
+    /// at roughness 0.2 (a studio's softboxes 2.7x too bright there). Caps at the peak, n inside
+    /// them or within a median angle (what glossy_taps.comp reads the table for; 2048 rings).
+    /// Measured: within 0.003% and 0.007% of the direct sums.
     #[test]
     fn cap_table_matches_a_direct_sum_over_the_cap() {
         use crate::shaders::config::{GLOSSY_CAP_D, GLOSSY_CAP_RHO};
@@ -320,7 +324,7 @@ mod tests {
                 0.0
             }
         };
-        let mut worst = 0.0f64;
+        let mut worst = [0.0f64; 2];
         for roughness in [0.2, 0.3, 0.6, 1.0] {
             let alpha: f64 = roughness * roughness;
             let (median, norm) = (
@@ -331,12 +335,13 @@ mod tests {
             for j in (1..GLOSSY_CAP_RHO as usize).step_by(3) {
                 for k in (0..GLOSSY_CAP_D as usize).step_by(2) {
                     let (rho, d) = (0.5 * median * j as f64, 0.5 * median * k as f64);
-                    if d - rho < median || d + rho > FRAC_PI_2 {
+                    if d + rho > FRAC_PI_2 {
                         continue;
                     }
+                    let near = d - rho < median;
                     let c = DVec3::new(d.sin(), 0.0, d.cos());
                     let (t, b) = (DVec3::new(d.cos(), 0.0, -d.sin()), DVec3::Y);
-                    let (rings, azimuths) = (256, 512);
+                    let (rings, azimuths) = (if near { 2048 } else { 256 }, 512);
                     let mut sum = 0.0;
                     for q in 0..rings {
                         let ct = 1.0 - (1.0 - rho.cos()) * (q as f64 + 0.5) / rings as f64;
@@ -351,16 +356,18 @@ mod tests {
                     let got = f64::from(table[j * GLOSSY_CAP_D as usize + k]);
                     let e = (got - want).abs() / want;
                     assert!(
-                        e < 2e-3,
+                        e < 1e-3,
                         "roughness {roughness}, rho {j}, d {k}: table {got:e}, direct {want:e}"
                     );
-                    worst = worst.max(e);
+                    let w = &mut worst[usize::from(near)];
+                    *w = w.max(e);
                 }
             }
         }
         println!(
-            "cap table against the direct sum: worst {:.3}%",
-            worst * 100.0
+            "cap table against the direct sum: worst {:.3}% clear of the peak, {:.3}% at it",
+            worst[0] * 100.0,
+            worst[1] * 100.0
         );
     }
 }
