@@ -399,14 +399,9 @@ impl FittedPath {
         // trilinear filtering (two levels) cost a sixth of the update on lavapipe for the same
         // error once the table is refitted (nine maps, level 1: 1.98% mean, 3.60% worst map
         // at the fit's settings, against 1.97%, 3.56%).
-        let info = vk::SamplerCreateInfo::default()
-            .mag_filter(vk::Filter::LINEAR)
-            .min_filter(vk::Filter::LINEAR)
-            .mipmap_mode(vk::SamplerMipmapMode::NEAREST)
-            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .max_lod(vk::LOD_CLAMP_NONE);
+        let info =
+            gpu::linear_sampler_info(vk::SamplerAddressMode::CLAMP_TO_EDGE, vk::LOD_CLAMP_NONE)
+                .mipmap_mode(vk::SamplerMipmapMode::NEAREST);
         let taps_sampler = gpu::guard(
             ctx,
             gpu::create_sampler_from(ctx, &info, "glossy taps (nearest level)")?,

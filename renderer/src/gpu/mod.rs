@@ -718,7 +718,16 @@ pub fn create_sampler(
     max_lod: f32,
     name: &str,
 ) -> Result<vk::Sampler> {
-    let info = vk::SamplerCreateInfo::default()
+    create_sampler_from(ctx, &linear_sampler_info(address, max_lod), name)
+}
+
+/// What `create_sampler` makes: linear within and between MIP levels, `address` on every axis,
+/// levels 0..=`max_lod`; a caller changes what differs before `create_sampler_from`.
+pub fn linear_sampler_info(
+    address: vk::SamplerAddressMode,
+    max_lod: f32,
+) -> vk::SamplerCreateInfo<'static> {
+    vk::SamplerCreateInfo::default()
         .mag_filter(vk::Filter::LINEAR)
         .min_filter(vk::Filter::LINEAR)
         .mipmap_mode(vk::SamplerMipmapMode::LINEAR)
@@ -726,8 +735,7 @@ pub fn create_sampler(
         .address_mode_v(address)
         .address_mode_w(address)
         .min_lod(0.0)
-        .max_lod(max_lod);
-    create_sampler_from(ctx, &info, name)
+        .max_lod(max_lod)
 }
 
 pub fn create_sampler_from(
