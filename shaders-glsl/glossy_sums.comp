@@ -1,12 +1,12 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Convolve stage, glossy: every fitted index's exact sum over the residual at
-// LIGHT_RESIDUAL_SIZE², in one loop, stored at GLOSSY_WIDE_SIZE² (cube i - 1 of the array) for
-// glossy_taps.comp to read:
-// - the narrow indices 1 .. GLOSSY_FIRST_SUM - 1: their tail. A GGX lobe puts a fifth of its
+// LIGHT_RESIDUAL_SIZE², in one loop, stored at GLOSSY_SUMS_SIZE² (cube i - 1 of the array) for
+// glossy_taps.comp to read bilinearly:
+// - the sharper lobes, indices 1 .. GLOSSY_FIRST_SUM - 1: their tail. A GGX lobe puts a fifth of its
 //   weight beyond 4 alpha; there the lobe is smooth and so is what it gathers, so the lobe beyond
 //   the level's radius R (smooth over +-edge) is summed here and the taps cover the core within R.
-// - the wide indices from GLOSSY_FIRST_SUM on: the residual's lobe-weighted mean (exact for a
+// - the widest lobes, from GLOSSY_FIRST_SUM on: the residual's lobe-weighted mean (exact for a
 //   constant; no bright source is left in the residual to need a finer level).
 // One loop for all of them: the source texel's fetch and its direction's dot are shared and only
 // D(h) differs per index, D read from n.l alone (n.h² = (1 + n.l) / 2 for unit n and l: no half
@@ -29,17 +29,17 @@ layout(set = 0, binding = 0) uniform sampler2DArray coarse;
 layout(std430, set = 0, binding = 1) readonly buffer Table { vec4 texel[]; } table;
 layout(std430, set = 0, binding = 2) readonly buffer Taps { vec4 taps[]; };
 layout(set = 0, binding = 3, rgba16f) uniform writeonly image2DArray dst;
-// first..end-1: this dispatch's slice of the texels of one GLOSSY_WIDE_SIZE² cube (0..6 n²: all).
+// first..end-1: this dispatch's slice of the texels of one GLOSSY_SUMS_SIZE² cube (0..6 n²: all).
 layout(push_constant) uniform Push { uint coarse_size; uint table_offset; uint first; uint end; } pc;
 
 void main() {
-    const uint n = GLOSSY_WIDE_SIZE;
+    const uint n = GLOSSY_SUMS_SIZE;
     uint id = pc.first + gl_GlobalInvocationID.x;
     if (id >= min(pc.end, 6u * n * n)) return;
     uint face = id / (n * n);
     uvec2 t = uvec2(id % n, (id / n) % n);
     vec3 dir = cube_texel_dir(face, t, n);
-    // Per index (i - 1): alpha² - 1, and the tail's smooth edge (a narrow index's only). Every
+    // Per index (i - 1): alpha² - 1, and the tail's smooth edge (below GLOSSY_FIRST_SUM only). Every
     // sum is a ratio (sum / wsum), so D(h)'s constant factor a² / pi cancels and is left out.
     float a2m1[LEVELS];
     vec2 edge[TAILS];

@@ -34,8 +34,8 @@ layout(std430, set = 0, binding = 5) readonly buffer Taps { vec4 taps[]; };
 layout(std430, set = 0, binding = 6) readonly buffer Lights { LIGHTS_BLOCK } lights;
 // The environment itself, for the mirror (index 0); `env` is it less the lights.
 layout(set = 0, binding = 7) uniform samplerCube mirror_env;
-// Cube i - 1 per index i >= 1 (glossy_sums.comp, GLOSSY_WIDE_SIZE²): a narrow index's tail,
-// and from GLOSSY_FIRST_SUM on (wide lobes, stored at that size) the exact sum over the residual.
+// Cube i - 1 per index i >= 1 (glossy_sums.comp, GLOSSY_SUMS_SIZE², read bilinearly): the tail
+// of an index below GLOSSY_FIRST_SUM, and from there on the exact sum over the residual.
 layout(set = 0, binding = 8) uniform samplerCubeArray sums;
 // Per index i >= 1, GLOSSY_CAP_RHO x GLOSSY_CAP_D shares of the lobe a cap holds (glossy_fit.rs).
 layout(std430, set = 0, binding = 9) readonly buffer Caps { float cap[]; } caps;
@@ -160,7 +160,7 @@ void main() {
     }
     uint base = (i - 1u) * (GLOSSY_TAPS + 2u) + 1u;
     vec4 header = taps[base - 1u];
-    // A wide index's texel is its sum's texel centre; a narrow one reads its tail bilinearly.
+    // The residual's part from GLOSSY_FIRST_SUM on, the tail below: smooth at the sums' size.
     vec3 sum = textureLod(sums, vec4(n, float(i - 1u)), 0.0).rgb;
     if (i < GLOSSY_FIRST_SUM) {
         mat3 frame = basis_around(n);

@@ -18,7 +18,6 @@ struct Light {
 // The residual's smooth part: its projection on the real SH of bands 0, 1, 2 and 4, every band up
 // to 4 whose clamped-cosine factor is not 0 (A_3 = 0), sh9.glsl's nine then band 4 (m = -4..4,
 // the standard Cartesian forms; float64 twin sh::sh_band4_basis, orthonormality tested there).
-#define LIGHT_SH 18
 void light_sh_basis(vec3 d, out float y[LIGHT_SH]) {
     float y9[9];
     sh9_basis(d, y9);

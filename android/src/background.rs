@@ -149,7 +149,7 @@ mod tests {
             mode: 0,
             max_lod: 0.0,
             blend: 1.0,
-            _pad: 0.0,
+            quadratic: 0,
         };
         FrameUniforms::new(&camera, 1.0, 1.0, lookup, OutputFormat::Srgb8).camera_uv
     }

@@ -78,18 +78,99 @@ fn fitted_glossy_levels_match_float64() {
             worst * 100.0
         );
     }
-    // Measured (courtyard, 24 directions): 2.27% RMS (worst 6.6%) at 0.2-0.3, 1.18% (4.0%) at
-    // 0.4-0.6, 1.27% (4.5%) at 0.7-1; the chain in the same places is 10-17% at 0.2-0.3 (below).
+    // Measured (courtyard, 24 directions): 2.27% RMS (worst 6.6%) at 0.2-0.3, 1.63% (4.8%) at
+    // 0.4-0.6, 1.00% (3.6%) at 0.7-1; the chain in the same places is 10-17% at 0.2-0.3 (below).
+    // With the wide levels at 16² and every step a two-level blend: 2.27% (6.6%), 1.18% (4.0%),
+    // 1.27% (4.5%); the quadratic steps from 0.447 on pass on more of this textured map's level
+    // errors at 0.5-0.6 and take the studio's there from 1.56% to 0.64% (docs/IBL_EVAL.md).
     // Before the lights were added as their pieces and the cap table integrated exactly: 3.43%
     // (16.9%), 1.09% (3.5%), 1.27% (4.5%). At 0.2-0.3 the taps over the textured residual are
-    // what is left (docs/IBL_EVAL.md).
-    let bounds = [(0.03, 0.09), (0.015, 0.05), (0.016, 0.06)];
+    // what is left. The bounds are #13's 2% where a band meets it on this map.
+    let bounds = [(0.03, 0.09), (0.02, 0.06), (0.013, 0.05)];
     for (i, (&(rms, worst), (b_rms, b_worst))) in e.iter().zip(bounds).enumerate() {
         assert!(
             rms < b_rms && worst < b_worst,
             "band {i}: rms {rms}, max {worst}"
         );
     }
+}
+
+/// The lookup between two fitted levels (glossy.glsl's ibl_prefiltered) is its float64 twin's
+/// weights (`glossy::level_weights`) over the levels the same lookup reads at their own
+/// roughness: the shipped table's quadratic steps and its t^blend steps, at a quarter, half and
+/// three quarters of each.
+#[test]
+fn between_level_lookup_is_its_twins_weights() {
+    use renderer::convolve::glossy::{self, GlossyTable, GLOSSY_INDICES};
+    let eq = load_equirect(&renderer::default_environment_path()).unwrap();
+    let dirs = reference::fibonacci_sphere(16);
+    let lookup = GlossyTable::shipped().lookup();
+    let steps = GLOSSY_INDICES - 2;
+    let quadratic = (1..=steps)
+        .filter(|i| lookup.quadratic & (1 << i) != 0)
+        .count();
+    assert!(
+        quadratic > 0 && quadratic < steps as usize,
+        "the shipped table has both blends (quadratic steps {:#b})",
+        lookup.quadratic
+    );
+    let nodes: Vec<f64> = (1..GLOSSY_INDICES).map(glossy::index_roughness).collect();
+    let between: Vec<f64> = (1..=steps)
+        .flat_map(|i| {
+            [0.25, 0.5, 0.75].map(|t| {
+                let (a, b) = (glossy::index_roughness(i), glossy::index_roughness(i + 1));
+                a * (b / a).powf(t)
+            })
+        })
+        .collect();
+    let roughs: Vec<f64> = nodes.iter().chain(&between).copied().collect();
+    let mut probes = Vec::new();
+    for d in &dirs {
+        for &r in &roughs {
+            probes.push(Probe {
+                n_roughness: [d.x as f32, d.y as f32, d.z as f32, r as f32],
+                v_metallic: [d.x as f32, d.y as f32, d.z as f32, 1.0],
+                base_color: [1.0; 4],
+            });
+        }
+    }
+    let got = with_gpu(|ctx| {
+        let (lighting, _) = render::prepare_lighting(ctx, &eq, None, IblDesc::default())?;
+        let r = convolve::probe(ctx, &lighting.env, &lighting.ibl, &probes);
+        renderer::gpu::destroy(ctx, lighting);
+        r
+    });
+    let mut worst = (0.0f64, 0.0);
+    for (k, _) in dirs.iter().enumerate() {
+        let row = &got[k * roughs.len()..(k + 1) * roughs.len()];
+        let level = |r: f64| {
+            let i = nodes.iter().position(|n| (n - r).abs() < 1e-9).unwrap();
+            rgb(row[i].prefiltered)
+        };
+        for (j, &r) in between.iter().enumerate() {
+            let want: DVec3 = glossy::level_weights(r, &lookup)
+                .iter()
+                .filter(|(_, w)| *w != 0.0)
+                .map(|&(lr, w)| level(lr) * w)
+                .sum();
+            let e = rel_err(rgb(row[nodes.len() + j].prefiltered), want);
+            if e > worst.0 {
+                worst = (e, r);
+            }
+        }
+    }
+    println!(
+        "between-level lookup against its twin's weights: worst {:.3}% (roughness {:.3})",
+        worst.0 * 100.0,
+        worst.1
+    );
+    // fp32 weights against float64 ones over fp16 levels read at the same place.
+    assert!(
+        worst.0 < 1e-3,
+        "worst {:e} at roughness {}",
+        worst.0,
+        worst.1
+    );
 }
 
 #[test]
@@ -268,8 +349,8 @@ fn split_sum_against_the_full_ggx_lobe() {
             m.3 * 100.0
         );
     }
-    // Measured on the courtyard map (lavapipe): Filament's lookup 18.2% / 60.6% RMS at 30° / 70°
-    // (44.8% over all, worst 193%); the fitted correction 5.5% / 17.8% (13.2%, worst 50.5%), the
+    // Measured on the courtyard map (lavapipe): Filament's lookup 17.5% / 61.9% RMS at 30° / 70°
+    // (45.5% over all, worst 201%); the fitted correction 5.7% / 17.2% (12.8%, worst 48.4%), the
     // (f, s) lookup alone before it 11.7% / 27.3%. Issue #13's goals: 10% / 25%.
     assert!(
         before.2 < 0.6 && before.3 < 2.5,

@@ -207,9 +207,10 @@ fn fit(
             glossy_fit::cap_table(alpha, glossy_fit::median_angle(alpha))
         })
         .collect();
-    let table_of = |params: &[(f64, f64, f64)], blend: f64| GlossyTable {
+    let table_of = |params: &[(f64, f64, f64)], blend: f64, quadratic: u32| GlossyTable {
         generated_by: String::new(),
         blend,
+        quadratic,
         levels: levels
             .iter()
             .zip(params)
@@ -228,7 +229,7 @@ fn fit(
     type Best = (f64, f64, f64, f64, f64);
     let mut best: Vec<Best> = vec![(f64::MAX, f64::MAX, 0.2, 0.3, 2.5); levels.len()];
     let mut consider = |params: Vec<(f64, f64, f64)>, best: &mut Vec<Best>| -> Result<()> {
-        let e = level_errors(ctx, ibls, &table_of(&params, 1.0), dirs, levels, truth)?;
+        let e = level_errors(ctx, ibls, &table_of(&params, 1.0, 0), dirs, levels, truth)?;
         for (l, ((mean, worst), (c, f, t))) in e.into_iter().zip(params).enumerate() {
             if worst < best[l].0 {
                 best[l] = (worst, mean, c, f, t);
@@ -265,25 +266,43 @@ fn fit(
     // The between-level weight's exponent: the worst map's error over every between point.
     let truth_between: Vec<Vec<Vec<DVec3>>> =
         truth.iter().map(|t| t[levels.len()..].to_vec()).collect();
-    let mut blend = (f64::MAX, 1.0, Vec::new());
-    for &b in &BLENDS {
-        let got = measure(ctx, ibls, &table_of(&params, b), dirs, between)?;
-        let per_point: Vec<f64> = (0..between.len())
+    let mut between_errors = |table: &GlossyTable| -> Result<Vec<f64>> {
+        let got = measure(ctx, ibls, table, dirs, between)?;
+        Ok((0..between.len())
             .map(|k| {
                 got.iter()
                     .zip(&truth_between)
                     .map(|(g, t)| rel_rms(&g[k * dirs.len()..(k + 1) * dirs.len()], &t[k]))
                     .fold(0.0, f64::max)
             })
-            .collect();
+            .collect())
+    };
+    let mut blend = (f64::MAX, 1.0, Vec::new());
+    for &b in &BLENDS {
+        let per_point = between_errors(&table_of(&params, b, 0))?;
         let worst = per_point.iter().cloned().fold(0.0, f64::max);
         eprintln!("blend {b}: worst between-level error {:.2}%", worst * 100.0);
         if worst < blend.0 {
             blend = (worst, b, per_point);
         }
     }
+    // Then per step, the quadratic blend through three levels where its worst map is better
+    // over the step's between points: it meets the lobe between levels more closely and passes
+    // on more of the levels' own errors. (Through the step's levels and the one after instead of
+    // the one before measured no better on any step.)
+    let all_quadratic = between_errors(&table_of(&params, blend.1, !0))?;
+    let mut quadratic = 0u32;
+    let mut per_point = blend.2.clone();
+    let worst = |e: &[f64]| e.iter().cloned().fold(0.0, f64::max);
+    for step in 0..per_point.len() / 3 {
+        let points = 3 * step..3 * step + 3;
+        if worst(&all_quadratic[points.clone()]) < worst(&blend.2[points.clone()]) {
+            quadratic |= 1 << (step + 1);
+            per_point[points.clone()].copy_from_slice(&all_quadratic[points]);
+        }
+    }
     let names: Vec<&str> = maps.iter().map(|m| m.name.as_str()).collect();
-    let mut table = table_of(&params, blend.1);
+    let mut table = table_of(&params, blend.1, quadratic);
     table.generated_by = format!(
         "arlight fit glossy --width {} --directions {} --env {}",
         args.width,
@@ -305,9 +324,22 @@ fn fit(
             b.0 * 100.0
         );
     }
-    println!("between levels (blend exponent {}):", blend.1);
-    for (r, e) in between.iter().zip(&blend.2) {
-        println!("  roughness {r:.3}: worst map {:.2}%", e * 100.0);
+    println!(
+        "between levels (blend exponent {}, quadratic steps {quadratic:#b}):",
+        blend.1
+    );
+    for (k, (r, e)) in between.iter().zip(&per_point).enumerate() {
+        let kind = if quadratic & (1 << (k / 3 + 1)) != 0 {
+            "quadratic"
+        } else {
+            "t^blend"
+        };
+        println!(
+            "  roughness {r:.3}: worst map {:.2}% ({kind}; t^blend {:.2}%, quadratic {:.2}%)",
+            e * 100.0,
+            blend.2[k] * 100.0,
+            all_quadratic[k] * 100.0
+        );
     }
     crate::json::write(&args.out, &table)?;
     println!(

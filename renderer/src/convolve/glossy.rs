@@ -2,12 +2,14 @@
 //!
 //! Index 0 of the specular cube array is the mirror; index i >= 1 holds the GGX-prefiltered
 //! radiance (n = v = r) at `index_roughness(i)`, alpha growing by 25^(1/10) per index from
-//! roughness GLOSSY_FIRST_ROUGHNESS to 1. Index i sits in cube i % 2 at MIP level i / 2.
+//! roughness GLOSSY_FIRST_ROUGHNESS to 1. Index i < GLOSSY_NARROW sits in cube i % 2 at MIP level
+//! i / 2; the others each have a GLOSSY_WIDE_SIZE² cube of their own.
 //! `glossy_taps.comp` writes every index in one dispatch, each texel from GLOSSY_TAPS reads of the
 //! environment's MIP chain placed, sized and weighted by a table fitted offline against the float64
 //! lobe (`reference::glossy_fit`, `arlight fit glossy`; shipped as `assets/glossy_taps.json`).
-//! What the taps leave, the narrow indices' tails and the wide indices' whole lobes, is an exact
-//! sum over the 16² residual that `glossy_sums.comp` takes for every index in one loop before.
+//! What the taps leave, the tails of the indices below GLOSSY_FIRST_SUM and the whole lobes from
+//! there on, is an exact sum over the 16² residual that `glossy_sums.comp` takes for every index
+//! in one loop before.
 
 use crate::context::Context;
 use crate::environment::Environment;
@@ -27,7 +29,9 @@ pub struct SpecularLookup {
     pub max_lod: f32,
     /// SPECULAR_FITTED: the between-level weight is t^blend.
     pub blend: f32,
-    pub _pad: f32,
+    /// SPECULAR_FITTED: bit i set (i >= 1), the step from index i to i + 1 is quadratic through
+    /// the levels i - 1, i, i + 1 (glossy.glsl's ibl_prefiltered) instead of their t^blend mix.
+    pub quadratic: u32,
 }
 
 /// Indices of the fitted layout: the mirror, then GLOSSY_STEPS + 1 roughness levels.
@@ -35,12 +39,11 @@ pub const GLOSSY_INDICES: u32 = config::GLOSSY_STEPS + 2;
 const _: () = assert!(config::GLOSSY_NARROW == 2 * config::GLOSSY_NARROW_LEVELS);
 
 /// The base face size of the fitted layout (the mirror, the environment at that size, and
-/// roughness 0.2; the narrow levels halve every two indices): the smallest whose narrow chain ends
-/// at the wide levels' size. Its sizes follow its error budget, not the map's: on the nine maps of
-/// docs/IBL_EVAL.md a 64² base (the table refitted there) is within -0.87..+0.30 points of a 128²
-/// base's rel RMS at every roughness, in 1/1.6-1/3.7 of the time on lavapipe (the worst single
-/// direction -7.4..+13.3 points).
-pub const GLOSSY_BASE_SIZE: u32 = config::GLOSSY_WIDE_SIZE << (config::GLOSSY_NARROW_LEVELS - 1);
+/// roughness 0.2; the narrow levels halve every two indices). Its sizes follow its error budget,
+/// not the map's: on the nine maps of docs/IBL_EVAL.md a 64² base (the table refitted there) is
+/// within -0.87..+0.30 points of a 128² base's rel RMS at every roughness, in 1/1.6-1/3.7 of the
+/// time on lavapipe (the worst single direction -7.4..+13.3 points).
+pub const GLOSSY_BASE_SIZE: u32 = 64;
 
 /// Perceptual roughness held by index `i` of the fitted layout (0: the mirror).
 pub fn index_roughness(i: u32) -> f64 {
@@ -61,21 +64,35 @@ pub fn glossy_index(roughness: f64) -> f64 {
     1.0 + f64::from(config::GLOSSY_STEPS) * (r / first).ln() / (1.0 / first).ln()
 }
 
-/// The two stored roughnesses a lookup at `roughness` blends, as (lower, upper, the upper one's
-/// weight): the float64 twin of glossy.glsl's ibl_prefiltered for either layout.
-pub fn level_blend(roughness: f64, lookup: &SpecularLookup) -> (f64, f64, f64) {
+/// The stored roughnesses a lookup at `roughness` weighs, as (roughness, weight) pairs (the
+/// unused ones weigh 0): the float64 twin of glossy.glsl's ibl_prefiltered for either layout.
+pub fn level_weights(roughness: f64, lookup: &SpecularLookup) -> [(f64, f64); 3] {
     if lookup.mode == config::SPECULAR_CHAIN {
         let last = f64::from(lookup.max_lod).max(1.0);
         let lod = roughness.clamp(0.0, 1.0) * last;
         let lo = lod.floor().min(last - 1.0);
-        return (lo / last, (lo + 1.0) / last, lod - lo);
+        let t = lod - lo;
+        return [(lo / last, 1.0 - t), ((lo + 1.0) / last, t), (0.0, 0.0)];
     }
     let x = glossy_index(roughness);
     let i = (x.floor() as u32).min(config::GLOSSY_STEPS);
+    if i > 0 && lookup.quadratic & (1 << i) != 0 {
+        let m = i.clamp(2, config::GLOSSY_STEPS);
+        let u = (x - f64::from(m)).clamp(-1.0, 1.0);
+        return [
+            (index_roughness(m - 1), 0.5 * u * (u - 1.0)),
+            (index_roughness(m), 1.0 - u * u),
+            (index_roughness(m + 1), 0.5 * u * (u + 1.0)),
+        ];
+    }
     let t = (x - f64::from(i))
         .clamp(0.0, 1.0)
         .powf(f64::from(lookup.blend));
-    (index_roughness(i), index_roughness(i + 1), t)
+    [
+        (index_roughness(i), 1.0 - t),
+        (index_roughness(i + 1), t),
+        (0.0, 0.0),
+    ]
 }
 
 /// Face size of index `i` for a layout of base size `base` (glossy_taps.comp's index_size).
@@ -94,6 +111,8 @@ pub struct GlossyTable {
     pub generated_by: String,
     /// Exponent of the between-level weight (SpecularLookup::blend).
     pub blend: f64,
+    /// The steps blended quadratically (SpecularLookup::quadratic).
+    pub quadratic: u32,
     /// Per index 1..GLOSSY_INDICES: its roughness, the pattern parameters and the fit's error.
     pub levels: Vec<FittedLevel>,
 }
@@ -199,7 +218,7 @@ impl GlossyTable {
             mode: config::SPECULAR_FITTED,
             max_lod: (config::GLOSSY_NARROW_LEVELS - 1) as f32,
             blend: self.blend as f32,
-            _pad: 0.0,
+            quadratic: self.quadratic,
         }
     }
 }
@@ -255,7 +274,7 @@ struct SumsPush {
 
 /// A piece of the fitted glossy update, in the order the pieces must run: the residual (the
 /// environment less the lights, with its MIP chain: whole), then ranges of the sums' texels (one
-/// GLOSSY_WIDE_SIZE² cube's: each texel sums every index) and of the taps' flattened texels.
+/// GLOSSY_SUMS_SIZE² cube's: each texel sums every index) and of the taps' flattened texels.
 /// `FittedPath::record` runs them all; a time-sliced update spreads them over frames
 /// (`convolve::schedule`).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -272,8 +291,8 @@ pub struct GlossyWork {
     pub cost: f64,
 }
 
-/// Every index's sum over the residual (glossy_sums.comp): the narrow indices' tails, the wide
-/// indices' whole lobe; one GLOSSY_WIDE_SIZE² cube per index after the mirror.
+/// Every index's sum over the residual (glossy_sums.comp): the tails below GLOSSY_FIRST_SUM, the
+/// whole lobe from there on; one GLOSSY_SUMS_SIZE² cube per index after the mirror.
 struct Sums {
     kernel: Kernel<SumsPush>,
     image: crate::gpu::Image,
@@ -424,7 +443,7 @@ impl FittedPath {
             let desc = crate::gpu::ImageDesc::new_cube_array(
                 "glossy sums",
                 crate::environment::CUBE_FORMAT,
-                config::GLOSSY_WIDE_SIZE,
+                config::GLOSSY_SUMS_SIZE,
                 1,
                 GLOSSY_INDICES - 1,
                 usage,
@@ -621,10 +640,8 @@ impl FittedPath {
 /// sums would run longer than the others.
 const SUMS_ITERATION: f64 = 0.4;
 
-/// Texels of the sums: one GLOSSY_WIDE_SIZE² cube, each texel summing every index.
-const SUMS_TEXELS: u32 = 6 * config::GLOSSY_WIDE_SIZE.pow(2);
-// A wide index reads its sum at its own texel: its cube is the sums' size.
-const _: () = assert!(config::GLOSSY_FIRST_SUM >= config::GLOSSY_NARROW);
+/// Texels of the sums: one GLOSSY_SUMS_SIZE² cube, each texel summing every index.
+const SUMS_TEXELS: u32 = 6 * config::GLOSSY_SUMS_SIZE.pow(2);
 
 impl Destroy for FittedPath {
     unsafe fn destroy(self, ctx: &Context) {
@@ -635,5 +652,59 @@ impl Destroy for FittedPath {
         self.caps.destroy(ctx);
         self.taps.destroy(ctx);
         self.kernel.destroy(ctx);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every step of either kind: weights summing to 1, the level itself at each index, the same
+    /// weights from both sides of an index (no jump in roughness), and on a quadratic step any
+    /// quadratic of the index reproduced exactly.
+    #[test]
+    fn level_weights_are_continuous_and_exact_on_levels() {
+        let roughness_at = |x: f64| {
+            let first = f64::from(config::GLOSSY_FIRST_ROUGHNESS);
+            first.powf(1.0 - (x - 1.0) / f64::from(config::GLOSSY_STEPS))
+        };
+        let index_of = |r: f64| {
+            (1..GLOSSY_INDICES)
+                .find(|&i| (index_roughness(i) - r).abs() < 1e-12)
+                .map_or(-1.0, f64::from)
+        };
+        // Every step t^blend, every one quadratic, and a mix.
+        for quadratic in [0u32, !0, 0b0101_0110] {
+            let lookup = SpecularLookup {
+                mode: config::SPECULAR_FITTED,
+                max_lod: 0.0,
+                blend: 1.35,
+                quadratic,
+            };
+            let f = |x: f64| 3.0 - 0.5 * x + 0.25 * x * x;
+            for k in 0..=100 {
+                let x = 1.0 + f64::from(config::GLOSSY_STEPS) * f64::from(k) / 100.0;
+                let w = level_weights(roughness_at(x), &lookup);
+                let sum: f64 = w.iter().map(|p| p.1).sum();
+                assert!((sum - 1.0).abs() < 1e-12, "x {x}: weights {w:?}");
+                let step = (x.floor() as u32).min(config::GLOSSY_STEPS);
+                if step > 0 && quadratic & (1 << step) != 0 {
+                    let q: f64 = w
+                        .iter()
+                        .filter(|p| p.1 != 0.0)
+                        .map(|p| p.1 * f(index_of(p.0)))
+                        .sum();
+                    assert!((q - f(x)).abs() < 1e-9, "x {x}: {q} against {}", f(x));
+                }
+            }
+            for i in 1..GLOSSY_INDICES {
+                let x = f64::from(i);
+                for side in [-1e-9, 0.0, 1e-9] {
+                    let w = level_weights(roughness_at(x + side), &lookup);
+                    let on: f64 = w.iter().filter(|p| index_of(p.0) == x).map(|p| p.1).sum();
+                    assert!((on - 1.0).abs() < 1e-6, "index {i}{side:+e}: {w:?}");
+                }
+            }
+        }
     }
 }

@@ -18,7 +18,7 @@
 
 use super::*;
 use crate::shaders::config::{
-    LIGHT_RESIDUAL_SIZE, LIGHT_SOURCE_SIZE, MAX_LIGHTS, MAX_LIGHT_PIECES,
+    LIGHT_RESIDUAL_SIZE, LIGHT_SH, LIGHT_SOURCE_SIZE, MAX_LIGHTS, MAX_LIGHT_PIECES,
 };
 
 /// How the lights are picked (the float64 twin takes the same numbers).
@@ -79,13 +79,19 @@ struct ComposePush {
     dst_size: u32,
 }
 
-/// Bytes of the lights buffer (lights.glsl's LIGHTS_BLOCK): a uvec4 count, MAX_LIGHTS lights,
-/// the residual's 18 SH irradiance coefficients (bands 0-2 and 4, vec4 each) and
-/// MAX_LIGHT_PIECES pieces (the lights' blocks, each a light of its own for the glossy levels).
-pub const LIGHTS_BUFFER_BYTES: u64 =
-    16 + MAX_LIGHTS as u64 * GPU_LIGHT_BYTES + 18 * 16 + MAX_LIGHT_PIECES as u64 * GPU_LIGHT_BYTES;
-const GPU_LIGHT_BYTES: u64 = std::mem::size_of::<GpuLight>() as u64;
-const _: () = assert!(GPU_LIGHT_BYTES == 32, "GpuLight is lights.glsl's two vec4s");
+/// The lights buffer (lights.glsl's LIGHTS_BLOCK) in vec4s: a uvec4 of counts (x: lights,
+/// z: pieces), MAX_LIGHTS lights, the residual's LIGHT_SH SH irradiance coefficients (bands 0-2
+/// and 4, a vec4 each) and MAX_LIGHT_PIECES pieces (the lights' blocks, each a light of its own
+/// for the glossy levels). A light is two vec4s.
+const LIGHTS_AT: usize = 1;
+const PIECES_AT: usize = LIGHTS_AT + 2 * MAX_LIGHTS as usize + LIGHT_SH as usize;
+const LIGHTS_BLOCK_VEC4S: usize = PIECES_AT + 2 * MAX_LIGHT_PIECES as usize;
+/// Bytes of the lights buffer.
+pub const LIGHTS_BUFFER_BYTES: u64 = 16 * LIGHTS_BLOCK_VEC4S as u64;
+const _: () = assert!(
+    std::mem::size_of::<GpuLight>() == 32,
+    "GpuLight is lights.glsl's two vec4s"
+);
 
 /// The face sizes of the extraction level and of the residual for a `env_size`² cube.
 pub fn light_sizes(env_size: u32) -> (u32, u32) {
@@ -340,10 +346,10 @@ impl Ibl {
         let IrradianceDispatch::Lights(p) = &self.irradiance_dispatch else {
             return Ok(None);
         };
-        let words = gpu::read_buffer::<[u32; 4]>(&p.lights, 1 + 2 * MAX_LIGHTS as usize)?;
+        let words = gpu::read_buffer::<[u32; 4]>(&p.lights, PIECES_AT)?;
         let count = (words[0][0] as usize).min(MAX_LIGHTS as usize);
-        let lights: &[GpuLight] = bytemuck::cast_slice(&words[1..]);
-        Ok(Some(lights[..count].to_vec()))
+        let lights: &[GpuLight] = bytemuck::cast_slice(&words[LIGHTS_AT..LIGHTS_AT + 2 * count]);
+        Ok(Some(lights.to_vec()))
     }
 
     /// The lights' pieces of the last update (lights.glsl: each block a light took, as a cap),
@@ -352,11 +358,10 @@ impl Ibl {
         let IrradianceDispatch::Lights(p) = &self.irradiance_dispatch else {
             return Ok(None);
         };
-        let head = 1 + 2 * MAX_LIGHTS as usize + 18;
-        let words = gpu::read_buffer::<[u32; 4]>(&p.lights, head + 2 * MAX_LIGHT_PIECES as usize)?;
+        let words = gpu::read_buffer::<[u32; 4]>(&p.lights, LIGHTS_BLOCK_VEC4S)?;
         let count = (words[0][2] as usize).min(MAX_LIGHT_PIECES as usize);
-        let pieces: &[GpuLight] = bytemuck::cast_slice(&words[head..]);
-        Ok(Some(pieces[..count].to_vec()))
+        let pieces: &[GpuLight] = bytemuck::cast_slice(&words[PIECES_AT..PIECES_AT + 2 * count]);
+        Ok(Some(pieces.to_vec()))
     }
 }
 

@@ -56,7 +56,7 @@ impl Ibl {
                 mode: shaders::config::SPECULAR_CHAIN,
                 max_lod: (self.desc.specular_levels - 1) as f32,
                 blend: 1.0,
-                _pad: 0.0,
+                quadratic: 0,
             },
         }
     }

@@ -292,6 +292,58 @@ mod tests {
         }
     }
 
+    /// Between two fitted levels, the lobes alone (no map): the L1 distance of the lookup's
+    /// weighted levels from the GGX lobe at that roughness, for the two blends glossy.glsl has.
+    /// Measured: the quadratic blend 0.16-0.64% between every pair of levels from index 2 on,
+    /// t^1.35 1.5-3.8% (what the fit's between-level errors on the maps follow where the levels'
+    /// own errors are small).
+    #[test]
+    fn quadratic_blend_meets_the_lobe_between_levels() {
+        use crate::convolve::glossy::{index_roughness, level_weights, SpecularLookup};
+        use crate::shaders::config::{GLOSSY_FIRST_ROUGHNESS, GLOSSY_STEPS, SPECULAR_FITTED};
+        let lobe = |alpha: f64| {
+            let total = integrate(0.0, FRAC_PI_2, |t| radial_weight(t, alpha));
+            move |t: f64| radial_weight(t, alpha) / total
+        };
+        let l1 = |roughness: f64, quadratic: u32| {
+            let lookup = SpecularLookup {
+                mode: SPECULAR_FITTED,
+                max_lod: 0.0,
+                blend: 1.35,
+                quadratic,
+            };
+            let want = lobe(roughness * roughness);
+            let parts: Vec<_> = level_weights(roughness, &lookup)
+                .iter()
+                .filter(|p| p.1 != 0.0)
+                .map(|&(r, w)| (lobe(r * r), w))
+                .collect();
+            integrate(0.0, FRAC_PI_2, |t| {
+                (want(t) - parts.iter().map(|(k, w)| w * k(t)).sum::<f64>()).abs()
+            })
+        };
+        let (mut quad, mut lin) = ((f64::MAX, 0.0f64), (f64::MAX, 0.0f64));
+        for i in 2..=GLOSSY_STEPS {
+            for t in [0.25, 0.5, 0.75] {
+                let first = f64::from(GLOSSY_FIRST_ROUGHNESS);
+                let r = first.powf(1.0 - (f64::from(i) + t - 1.0) / f64::from(GLOSSY_STEPS));
+                assert!(r > index_roughness(i) && r < index_roughness(i + 1));
+                let (q, l) = (l1(r, !0), l1(r, 0));
+                quad = (quad.0.min(q), quad.1.max(q));
+                lin = (lin.0.min(l), lin.1.max(l));
+                assert!(q < 0.4 * l, "roughness {r}: quadratic {q}, t^blend {l}");
+            }
+        }
+        println!(
+            "lobe L1 between levels: quadratic {:.2}-{:.2}%, t^1.35 {:.2}-{:.2}%",
+            quad.0 * 100.0,
+            quad.1 * 100.0,
+            lin.0 * 100.0,
+            lin.1 * 100.0
+        );
+        assert!(quad.1 < 0.01, "quadratic blend up to {}", quad.1);
+    }
+
     /// The median angle grows with alpha and stays below the horizon; the narrowest level's lobe
     /// is a few degrees wide (GGX in l: the half vector's angle is half the light's).
     #[test]
@@ -369,41 +421,5 @@ mod tests {
             worst[0] * 100.0,
             worst[1] * 100.0
         );
-    }
-}
-#[cfg(test)]
-mod debug_tests {
-    use super::*;
-    use glam::DVec3;
-    #[test]
-    fn six_colour_point_taps() {
-        let eq = crate::envmap::Equirect::six_colour(256, 128);
-        for d in crate::convolve::reference::fibonacci_sphere(6) {
-            for r in [0.4, 1.0] {
-                let taps = pattern(r, 0.1, 1.0);
-                let frame = {
-                    let n = d;
-                    let s = if n.z >= 0.0 { 1.0 } else { -1.0 };
-                    let a = -1.0 / (s + n.z);
-                    let b = n.x * n.y * a;
-                    (
-                        DVec3::new(1.0 + s * n.x * n.x * a, s * b, -s * n.x),
-                        DVec3::new(b, s + n.y * n.y * a, -n.y),
-                        n,
-                    )
-                };
-                let mut sum = DVec3::ZERO;
-                for t in &taps {
-                    let (x, y) = (t[0] as f64, t[1] as f64);
-                    let l =
-                        frame.0 * x + frame.1 * y + frame.2 * (1.0 - x * x - y * y).max(0.0).sqrt();
-                    // six colour: the face of the major axis
-                    let c = crate::convolve::reference::prefiltered_ggx(&eq, l, 0.0);
-                    sum += c * t[3] as f64;
-                }
-                let want = crate::convolve::reference::prefiltered_ggx(&eq, d, r);
-                println!("d {d:.2} r {r}: taps {sum:.3} want {want:.3}");
-            }
-        }
     }
 }

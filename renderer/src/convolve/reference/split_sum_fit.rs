@@ -5,7 +5,7 @@
 //! views at that n·v on every map given. (f, s) are searched on a grid; for each candidate the
 //! best w in [0, 1] is exact (the error is quadratic in it).
 
-use crate::convolve::glossy::{level_blend, GlossyTable, SpecularLookup};
+use crate::convolve::glossy::{level_weights, GlossyTable, SpecularLookup};
 use crate::convolve::reference::{self as r, Texel};
 use crate::convolve::split_sum::SplitSumFit;
 use crate::envmap::Equirect;
@@ -235,12 +235,11 @@ pub fn lookup_radiance(
     lookup: &SpecularLookup,
 ) -> DVec3 {
     let dir = (2.0 * n.dot(v) * n - v).normalize().lerp(n, f).normalize();
-    let (lo, hi, t) = level_blend((roughness * s).min(1.0), lookup);
-    if t > 0.0 {
-        prefiltered(dir, lo) * (1.0 - t) + prefiltered(dir, hi) * t
-    } else {
-        prefiltered(dir, lo)
-    }
+    level_weights((roughness * s).min(1.0), lookup)
+        .iter()
+        .filter(|(_, w)| *w != 0.0)
+        .map(|&(r, w)| prefiltered(dir, r) * w)
+        .sum()
 }
 
 /// ibl.glsl's ibl_split_sum_radiance in float64: `lookup_radiance` at `table`'s (f, s), mixed with
