@@ -106,9 +106,7 @@ fn between_level_lookup_is_its_twins_weights() {
     let dirs = reference::fibonacci_sphere(16);
     let lookup = GlossyTable::shipped().lookup();
     let steps = GLOSSY_INDICES - 2;
-    let quadratic = (1..=steps)
-        .filter(|i| lookup.quadratic & (1 << i) != 0)
-        .count();
+    let quadratic = (1..=steps).filter(|&i| lookup.is_quadratic(i)).count();
     assert!(
         quadratic > 0 && quadratic < steps as usize,
         "the shipped table has both blends (quadratic steps {:#b})",
@@ -116,12 +114,7 @@ fn between_level_lookup_is_its_twins_weights() {
     );
     let nodes: Vec<f64> = (1..GLOSSY_INDICES).map(glossy::index_roughness).collect();
     let between: Vec<f64> = (1..=steps)
-        .flat_map(|i| {
-            [0.25, 0.5, 0.75].map(|t| {
-                let (a, b) = (glossy::index_roughness(i), glossy::index_roughness(i + 1));
-                a * (b / a).powf(t)
-            })
-        })
+        .flat_map(|i| [0.25, 0.5, 0.75].map(|t| glossy::roughness_at_index(f64::from(i) + t)))
         .collect();
     let roughs: Vec<f64> = nodes.iter().chain(&between).copied().collect();
     let mut probes = Vec::new();

@@ -50,12 +50,6 @@ fn rel_rms(got: &[DVec3], truth: &[DVec3]) -> f64 {
     (s / got.len().max(1) as f64).sqrt()
 }
 
-/// Roughness at continuous index `x` >= 1 of the fitted layout.
-fn roughness_at(x: f64) -> f64 {
-    let first = f64::from(renderer::shaders::config::GLOSSY_FIRST_ROUGHNESS);
-    first.powf(1.0 - (x - 1.0) / f64::from(renderer::shaders::config::GLOSSY_STEPS))
-}
-
 /// Per map: the prefiltered values of `table` at `roughness` for each direction, through the GPU.
 fn measure(
     ctx: &Context,
@@ -119,7 +113,7 @@ pub fn run(args: FitGlossyArgs) -> Result<()> {
     let levels: Vec<f64> = (1..GLOSSY_INDICES).map(glossy::index_roughness).collect();
     // Between-level roughnesses at a quarter, half and three quarters of each step.
     let between: Vec<f64> = (1..GLOSSY_INDICES - 1)
-        .flat_map(|i| [0.25, 0.5, 0.75].map(|f| roughness_at(f64::from(i) + f)))
+        .flat_map(|i| [0.25, 0.5, 0.75].map(|f| glossy::roughness_at_index(f64::from(i) + f)))
         .collect();
     eprintln!(
         "float64 lobes: {} maps x {} roughnesses x {} directions",
@@ -329,7 +323,7 @@ fn fit(
         blend.1
     );
     for (k, (r, e)) in between.iter().zip(&per_point).enumerate() {
-        let kind = if quadratic & (1 << (k / 3 + 1)) != 0 {
+        let kind = if table.lookup().is_quadratic(k as u32 / 3 + 1) {
             "quadratic"
         } else {
             "t^blend"

@@ -34,6 +34,13 @@ pub struct SpecularLookup {
     pub quadratic: u32,
 }
 
+impl SpecularLookup {
+    /// Whether the step from index `i` to i + 1 is quadratic (`quadratic`'s bit i, i >= 1).
+    pub fn is_quadratic(&self, i: u32) -> bool {
+        i > 0 && i < 32 && self.quadratic & (1 << i) != 0
+    }
+}
+
 /// Indices of the fitted layout: the mirror, then GLOSSY_STEPS + 1 roughness levels.
 pub const GLOSSY_INDICES: u32 = config::GLOSSY_STEPS + 2;
 const _: () = assert!(config::GLOSSY_NARROW == 2 * config::GLOSSY_NARROW_LEVELS);
@@ -50,8 +57,14 @@ pub fn index_roughness(i: u32) -> f64 {
     if i == 0 {
         return 0.0;
     }
+    roughness_at_index(f64::from(i))
+}
+
+/// Perceptual roughness at continuous index `x` >= 1 (the inverse of `glossy_index` there): the
+/// levels' roughness at whole `x`, the lookup's between them.
+pub fn roughness_at_index(x: f64) -> f64 {
     let first = f64::from(config::GLOSSY_FIRST_ROUGHNESS);
-    first.powf(1.0 - f64::from(i - 1) / f64::from(config::GLOSSY_STEPS))
+    first.powf(1.0 - (x - 1.0) / f64::from(config::GLOSSY_STEPS))
 }
 
 /// Continuous index of `roughness` (glossy.glsl's glossy_index).
@@ -76,7 +89,7 @@ pub fn level_weights(roughness: f64, lookup: &SpecularLookup) -> [(f64, f64); 3]
     }
     let x = glossy_index(roughness);
     let i = (x.floor() as u32).min(config::GLOSSY_STEPS);
-    if i > 0 && lookup.quadratic & (1 << i) != 0 {
+    if lookup.is_quadratic(i) {
         let m = i.clamp(2, config::GLOSSY_STEPS);
         let u = (x - f64::from(m)).clamp(-1.0, 1.0);
         return [
@@ -664,10 +677,6 @@ mod tests {
     /// quadratic of the index reproduced exactly.
     #[test]
     fn level_weights_are_continuous_and_exact_on_levels() {
-        let roughness_at = |x: f64| {
-            let first = f64::from(config::GLOSSY_FIRST_ROUGHNESS);
-            first.powf(1.0 - (x - 1.0) / f64::from(config::GLOSSY_STEPS))
-        };
         let index_of = |r: f64| {
             (1..GLOSSY_INDICES)
                 .find(|&i| (index_roughness(i) - r).abs() < 1e-12)
@@ -684,11 +693,11 @@ mod tests {
             let f = |x: f64| 3.0 - 0.5 * x + 0.25 * x * x;
             for k in 0..=100 {
                 let x = 1.0 + f64::from(config::GLOSSY_STEPS) * f64::from(k) / 100.0;
-                let w = level_weights(roughness_at(x), &lookup);
+                let w = level_weights(roughness_at_index(x), &lookup);
                 let sum: f64 = w.iter().map(|p| p.1).sum();
                 assert!((sum - 1.0).abs() < 1e-12, "x {x}: weights {w:?}");
                 let step = (x.floor() as u32).min(config::GLOSSY_STEPS);
-                if step > 0 && quadratic & (1 << step) != 0 {
+                if lookup.is_quadratic(step) {
                     let q: f64 = w
                         .iter()
                         .filter(|p| p.1 != 0.0)
@@ -700,7 +709,7 @@ mod tests {
             for i in 1..GLOSSY_INDICES {
                 let x = f64::from(i);
                 for side in [-1e-9, 0.0, 1e-9] {
-                    let w = level_weights(roughness_at(x + side), &lookup);
+                    let w = level_weights(roughness_at_index(x + side), &lookup);
                     let on: f64 = w.iter().filter(|p| index_of(p.0) == x).map(|p| p.1).sum();
                     assert!((on - 1.0).abs() < 1e-6, "index {i}{side:+e}: {w:?}");
                 }

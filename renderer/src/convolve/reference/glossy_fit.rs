@@ -299,8 +299,10 @@ mod tests {
     /// own errors are small).
     #[test]
     fn quadratic_blend_meets_the_lobe_between_levels() {
-        use crate::convolve::glossy::{index_roughness, level_weights, SpecularLookup};
-        use crate::shaders::config::{GLOSSY_FIRST_ROUGHNESS, GLOSSY_STEPS, SPECULAR_FITTED};
+        use crate::convolve::glossy::{
+            index_roughness, level_weights, roughness_at_index, SpecularLookup,
+        };
+        use crate::shaders::config::{GLOSSY_STEPS, SPECULAR_FITTED};
         let lobe = |alpha: f64| {
             let total = integrate(0.0, FRAC_PI_2, |t| radial_weight(t, alpha));
             move |t: f64| radial_weight(t, alpha) / total
@@ -325,8 +327,7 @@ mod tests {
         let (mut quad, mut lin) = ((f64::MAX, 0.0f64), (f64::MAX, 0.0f64));
         for i in 2..=GLOSSY_STEPS {
             for t in [0.25, 0.5, 0.75] {
-                let first = f64::from(GLOSSY_FIRST_ROUGHNESS);
-                let r = first.powf(1.0 - (f64::from(i) + t - 1.0) / f64::from(GLOSSY_STEPS));
+                let r = roughness_at_index(f64::from(i) + t);
                 assert!(r > index_roughness(i) && r < index_roughness(i + 1));
                 let (q, l) = (l1(r, !0), l1(r, 0));
                 quad = (quad.0.min(q), quad.1.max(q));
