@@ -3,9 +3,10 @@
 //! over the camera frame, the result read back as a present stands in).
 //!
 //! GPU times come from timestamp queries around each pass, read one frame later: the CPU prepares
-//! frame i + 1 (the phone's frame, its upload) while the GPU runs frame i, and reads frame i's
+//! frame i + 1 (the phone's frame's upload, its commands) while the GPU runs frame i, and reads frame i's
 //! queries only after the fence it waits on anyway before reusing the upload buffers — reading them
-//! adds no stall. Per pass: median, p95 and p99 in ms and the share of the frame; the CPU frame time
+//! adds no stall. The phone's frames themselves are rendered ahead, with the GPU idle (`session`).
+//! Per pass: median, p95 and p99 in ms and the share of the frame; the CPU frame time
 //! likewise. A Chrome/Perfetto trace-event JSON (ui.perfetto.dev, chrome://tracing) holds one
 //! event per pass per frame on a "GPU" track and the CPU frames on a "CPU" track. The GPU track
 //! keeps the device's own clock (one origin for all frames, so frames queue behind each other as
@@ -18,6 +19,7 @@ use crate::{shadow_setup, CombineArg};
 use anyhow::{bail, Context as _, Result};
 use ash::vk;
 use glam::DVec3;
+use rayon::prelude::*;
 use renderer::ash;
 use renderer::capture::{Capture, CaptureSettings};
 use renderer::context::Context;
@@ -28,7 +30,7 @@ use renderer::frame::{self, ForwardDraw, FrameSlot, FrameWork};
 use renderer::gpu;
 use renderer::render::Lighting;
 use renderer::shadows::{LuminanceBound, ShadowGpu};
-use renderer::virtual_phone::{self, PhoneSettings};
+use renderer::virtual_phone::{self, PhoneFrame, PhoneSettings};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -144,6 +146,15 @@ impl gpu::Destroy for InFlight {
 
 /// How long a frame may take on the GPU before the run is an error (lavapipe, large frames).
 const FRAME_TIMEOUT_NS: u64 = renderer::context::SUBMISSION_TIMEOUT_NS;
+
+/// The same for a census's frames: lavapipe compiles a shader's variant when a dispatch first
+/// needs it, and the census's modules (every block counting itself) are large; with an empty
+/// Mesa shader cache the first census frame took 3.5 min (`--frames 4 --cube 16 --ops`, the
+/// 2-core machine; 120 s timed out), with the cache warm 5 s.
+const CENSUS_FRAME_TIMEOUT_NS: u64 = 600_000_000_000;
+
+/// The most the phone's camera frames rendered ahead of the session may hold at once (`session`).
+const CAMERA_CHUNK_BYTES: usize = 512 << 20;
 
 pub fn run(args: ProfileArgs) -> Result<()> {
     if args.frames == 0 {
@@ -276,13 +287,36 @@ fn session(
             c.read()?;
             c.reset();
         }
+        // The phone's camera frames ahead of the session, a chunk at a time (`CAMERA_CHUNK_BYTES`).
+        let mut ahead: std::collections::VecDeque<PhoneFrame> = Default::default();
+        let chunk = (CAMERA_CHUNK_BYTES / first.bytes.len().max(1)).max(1);
         for i in 0..args.frames {
-            let start = Instant::now();
-            // CPU work for frame i overlaps the GPU's frame i - 1.
-            let frame = if i == 0 {
-                None
-            } else {
-                Some(virtual_phone::capture_frame(eq, pose(i), &phone, i as u64))
+            let mut start = Instant::now();
+            if i > 0 && ahead.is_empty() && !args.soak {
+                // A phone's camera hands the app finished frames; the virtual phone renders each
+                // on the CPU (60-90 ms at 480p, one thread), and under lavapipe that CPU is also
+                // the GPU. Rendered beside the GPU's previous frame (as they were), each took one
+                // of the two cores from it for most of that frame: the GPU frame was 1.9x longer
+                // (71.9 against 38 ms median) and every pass slowed alike, with the camera's
+                // cost, in the frames at its p95 and p99. So they are rendered here, with no
+                // frame in flight, and neither clock counts it (a soak, which runs for long,
+                // renders each in the loop instead).
+                if let Some(k) = in_flight.take() {
+                    slots[k].slot.wait(ctx, FRAME_TIMEOUT_NS)?;
+                    collect(&slots[k], i - 1, &mut events)?;
+                }
+                let ids: Vec<usize> = (i..args.frames.min(i + chunk)).collect();
+                ahead = ids
+                    .into_par_iter()
+                    .map(|i| virtual_phone::capture_frame(eq, pose(i), &phone, i as u64))
+                    .collect::<Vec<_>>()
+                    .into();
+                start = Instant::now();
+            }
+            let frame = match i {
+                0 => None,
+                _ if args.soak => Some(virtual_phone::capture_frame(eq, pose(i), &phone, i as u64)),
+                _ => ahead.pop_front(),
             };
             if let Some(k) = in_flight.take() {
                 slots[k].slot.wait(ctx, FRAME_TIMEOUT_NS)?;
@@ -335,7 +369,7 @@ fn session(
             slot.submit(ctx, &[], &[])?;
             if let Some(c) = &ctx.census {
                 // One frame at a time: the counters are read with the device idle.
-                slot.wait(ctx, FRAME_TIMEOUT_NS)?;
+                slot.wait(ctx, CENSUS_FRAME_TIMEOUT_NS)?;
                 census_frames.push(c.read()?);
             }
             *submitted_ns = ns(Instant::now());

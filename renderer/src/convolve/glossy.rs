@@ -646,12 +646,14 @@ impl FittedPath {
 }
 
 /// What one summed texel of glossy_sums.comp costs for all its indices, in units of `work()`'s
-/// taps texel (a tap, or a light): calibrated on lavapipe, 4.1 ns a summed texel against 10.2 ns
-/// a unit of the 64² index's taps in the same run (0.65 before its loop lost the half vector and
-/// the angle). A GPU that is bound by ALU rather than by fetches pays more per index: the census
-/// (docs/phone) counts 82% of the glossy pass's ALU operations there, so its slices holding the
-/// sums would run longer than the others.
-const SUMS_ITERATION: f64 = 0.4;
+/// taps texel (a tap, or a light): calibrated on lavapipe, each piece timed alone in turns
+/// (min of 9): 4.4-4.5 ns a summed texel against 6.1 ns (courtyard) to 7.7 ns (grace) a unit of
+/// the 64² index's taps, so 0.59-0.72. At 0.4 (a calibration from before the taps read one MIP
+/// level each) the AR session's first glossy slices, which hold the sums, took 5.0-7.8 ms where
+/// the last took 2.4-2.9. A GPU that is bound by ALU rather than by fetches pays more per index:
+/// the census (docs/phone) counts 82% of the glossy pass's ALU operations there, so its slices
+/// holding the sums would run longer than the others.
+const SUMS_ITERATION: f64 = 0.65;
 
 /// Texels of the sums: one GLOSSY_SUMS_SIZE² cube, each texel summing every index.
 const SUMS_TEXELS: u32 = 6 * config::GLOSSY_SUMS_SIZE.pow(2);
