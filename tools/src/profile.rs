@@ -296,9 +296,10 @@ fn session(
                 // A phone's camera hands the app finished frames; the virtual phone renders each
                 // on the CPU (60-90 ms at 480p, one thread), and under lavapipe that CPU is also
                 // the GPU. Rendered beside the GPU's previous frame (as they were), each took one
-                // of the two cores from it for most of that frame: the GPU frame was 1.9x longer
-                // (71.9 against 38 ms median) and every pass slowed alike, with the camera's
-                // cost, in the frames at its p95 and p99. So they are rendered here, with no
+                // of the two cores from it for most of that frame: in two runs the GPU frame was
+                // 75.7 and 74.2 ms median and its p99 1.81x and 1.83x that, every pass slower
+                // alike in the frames at the p99; in twelve runs the same day with the frames
+                // rendered here, 37.3-61.3 ms and 1.25-1.54x. So they are rendered here, with no
                 // frame in flight, and neither clock counts it (a soak, which runs for long,
                 // renders each in the loop instead).
                 if let Some(k) = in_flight.take() {
