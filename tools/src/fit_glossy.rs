@@ -322,8 +322,9 @@ fn fit(
         "between levels (blend exponent {}, quadratic steps {quadratic:#b}):",
         blend.1
     );
+    let lookup = table.lookup();
     for (k, (r, e)) in between.iter().zip(&per_point).enumerate() {
-        let kind = if table.lookup().is_quadratic(k as u32 / 3 + 1) {
+        let kind = if lookup.is_quadratic(k as u32 / 3 + 1) {
             "quadratic"
         } else {
             "t^blend"

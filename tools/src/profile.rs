@@ -292,7 +292,16 @@ fn session(
         let chunk = (CAMERA_CHUNK_BYTES / first.bytes.len().max(1)).max(1);
         for i in 0..args.frames {
             let mut start = Instant::now();
-            if i > 0 && ahead.is_empty() && !args.soak {
+            // CPU work for frame i overlaps the GPU's frame i - 1: in a soak, the phone's frame.
+            let soak_frame = (i > 0 && args.soak)
+                .then(|| virtual_phone::capture_frame(eq, pose(i), &phone, i as u64));
+            if let Some(k) = in_flight.take() {
+                slots[k].slot.wait(ctx, FRAME_TIMEOUT_NS)?;
+                if !args.soak {
+                    collect(&slots[k], i - 1, &mut events)?;
+                }
+            }
+            if i > 0 && !args.soak && ahead.is_empty() {
                 // A phone's camera hands the app finished frames; the virtual phone renders each
                 // on the CPU (60-90 ms at 480p, one thread), and under lavapipe that CPU is also
                 // the GPU. Rendered beside the GPU's previous frame (as they were), each took one
@@ -302,29 +311,14 @@ fn session(
                 // rendered here, 37.3-61.3 ms and 1.25-1.54x. So they are rendered here, with no
                 // frame in flight, and neither clock counts it (a soak, which runs for long,
                 // renders each in the loop instead).
-                if let Some(k) = in_flight.take() {
-                    slots[k].slot.wait(ctx, FRAME_TIMEOUT_NS)?;
-                    collect(&slots[k], i - 1, &mut events)?;
-                }
-                let ids: Vec<usize> = (i..args.frames.min(i + chunk)).collect();
-                ahead = ids
+                ahead = (i..args.frames.min(i + chunk))
                     .into_par_iter()
                     .map(|i| virtual_phone::capture_frame(eq, pose(i), &phone, i as u64))
                     .collect::<Vec<_>>()
                     .into();
                 start = Instant::now();
             }
-            let frame = match i {
-                0 => None,
-                _ if args.soak => Some(virtual_phone::capture_frame(eq, pose(i), &phone, i as u64)),
-                _ => ahead.pop_front(),
-            };
-            if let Some(k) = in_flight.take() {
-                slots[k].slot.wait(ctx, FRAME_TIMEOUT_NS)?;
-                if !args.soak {
-                    collect(&slots[k], i - 1, &mut events)?;
-                }
-            }
+            let frame = soak_frame.or_else(|| ahead.pop_front());
             if args.soak && i % sample_every == 0 {
                 memory.push((i, rss_mib()));
             }
