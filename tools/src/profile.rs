@@ -64,6 +64,7 @@ pub struct ProfileArgs {
     #[arg(long, default_value = "arlight_profile.csv")]
     csv: PathBuf,
     /// Also write the summary as JSON here: {device, frames, gpu_frame_ms: {median, p95, p99},
+    /// gpu_frame_less_lighting_ms: {..} (the same frames less their lighting passes),
     /// cpu_frame_ms: {..}, lighting_frames, lighting_ms: {..} (a frame's lighting passes
     /// together), lighting_share: {..} (of its GPU frame), passes: [{name, stage, median_ms,
     /// p95_ms, p99_ms, share}]}, with stage one of capture, lighting, forward, other.
@@ -461,6 +462,13 @@ fn report(
         .zip(&gpu_frame)
         .map(|(l, f)| l / f.max(1e-12))
         .collect();
+    // The same frames less their lighting passes: what the capture, the shadow, the forward pass
+    // and the machine leave, so a run's p99 / median can be put beside what the lighting adds.
+    let rest: Vec<f64> = gpu_frame
+        .iter()
+        .zip(&lighting)
+        .map(|(f, l)| f - l)
+        .collect();
     let total_median = quantile(&gpu_frame, 0.5);
     println!(
         "{frames} frames, {}x{} NV21 into {}² faces, {} shadow spheres; coverage {:.1}% at the end",
@@ -511,20 +519,13 @@ fn report(
         quantile(&lighting, 0.99),
         100.0 * quantile(&lighting_share, 0.5)
     );
-    println!(
-        "{:<18} {:>10.3} {:>10.3} {:>10.3}",
-        "GPU frame (sum)",
-        total_median,
-        quantile(&gpu_frame, 0.95),
-        quantile(&gpu_frame, 0.99)
-    );
-    println!(
-        "{:<18} {:>10.3} {:>10.3} {:>10.3}",
-        "CPU frame",
-        quantile(&cpu, 0.5),
-        quantile(&cpu, 0.95),
-        quantile(&cpu, 0.99)
-    );
+    let row = |label: &str, v: &[f64]| {
+        let (m, p95, p99) = (quantile(v, 0.5), quantile(v, 0.95), quantile(v, 0.99));
+        println!("{label:<18} {m:>10.3} {p95:>10.3} {p99:>10.3}");
+    };
+    row("GPU frame (sum)", &gpu_frame);
+    row("  less lighting", &rest);
+    row("CPU frame", &cpu);
     if let Some(path) = &args.json {
         let quantiles = |v: &[f64]| {
             serde_json::json!({
@@ -537,6 +538,7 @@ fn report(
             "device": device,
             "frames": frames,
             "gpu_frame_ms": quantiles(&gpu_frame),
+            "gpu_frame_less_lighting_ms": quantiles(&rest),
             "cpu_frame_ms": quantiles(&cpu),
             "lighting_frames": args.lighting_frames,
             "lighting_ms": quantiles(&lighting),

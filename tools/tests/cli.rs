@@ -383,6 +383,23 @@ fn profile_trace_holds_every_pass_of_every_frame() {
                 .sum()
         })
         .collect();
+    // The frame less its lighting passes, per frame (before the lighting is sorted).
+    let mut rest: Vec<f64> = (0..frames)
+        .map(|f| {
+            let frame: f64 = gpu
+                .iter()
+                .filter(|g| g.1 == f)
+                .map(|g| g.3 as f64 / 1e6)
+                .sum();
+            frame - lighting[f]
+        })
+        .collect();
+    rest.sort_by(f64::total_cmp);
+    let rest_median = json["gpu_frame_less_lighting_ms"]["median"]
+        .as_f64()
+        .unwrap();
+    assert!((rest_median - rest[frames.div_ceil(2) - 1]).abs() <= 1e-6 * rest_median);
+    assert!(rest_median < json["gpu_frame_ms"]["median"].as_f64().unwrap());
     lighting.sort_by(f64::total_cmp);
     let lighting_median = json["lighting_ms"]["median"].as_f64().unwrap();
     assert!((lighting_median - lighting[frames.div_ceil(2) - 1]).abs() <= 1e-6 * lighting_median);
