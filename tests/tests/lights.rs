@@ -394,8 +394,36 @@ fn a_light_with_too_many_pieces_falls_back_to_its_cap() {
 /// whole map, the pieces 0.95%, the 64² texels themselves 0.42%.
 #[test]
 fn a_studio_light_as_its_pieces_against_one_cap() {
-    let e = load_equirect(&shared_data().join("env/studio.hdr")).unwrap();
-    let (n, roughness) = (64, 0.2);
+    let f = glossy_floor("studio.hdr", 0.2);
+    assert!(f.counts.iter().all(|&c| c > 0));
+    assert!(f.pieces < 0.012 && f.caps > 3.0 * f.pieces, "{f:?}");
+}
+
+/// The same float64 floor on the maps where the GPU's fitted levels are farthest off at roughness
+/// 0.2 (docs/IBL_EVAL.md: grace 3.9%, courtyard 3.5%). Measured: grace 0.67% (the 64² texels
+/// 0.53%), courtyard 0.41% (0.34%): what the GPU adds is its filtering of the residual (the taps,
+/// the tails, the stored levels' sizes), not the lights or the 64² base.
+#[test]
+fn the_lights_as_pieces_leave_a_floor_under_one_percent() {
+    for (map, bound) in [("grace_latlong.exr", 0.008), ("courtyard.hdr", 0.005)] {
+        let f = glossy_floor(map, 0.2);
+        assert!(f.pieces < bound && f.texels < bound, "{map}: {f:?}");
+    }
+}
+
+/// Relative RMS against the float64 lobe over the whole map at 300 directions: the 64² texels
+/// themselves, the residual plus each light as one cap, and plus each light as its pieces.
+#[derive(Debug)]
+struct Floor {
+    texels: f64,
+    caps: f64,
+    pieces: f64,
+    counts: Vec<usize>,
+}
+
+fn glossy_floor(map: &str, roughness: f64) -> Floor {
+    let e = load_equirect(&shared_data().join("env").join(map)).unwrap();
+    let n = 64;
     let alpha: f64 = roughness * roughness;
     let texels: Vec<DVec3> = (0..6 * n * n)
         .map(|k| reference::cube_texel_from_equirect(&e, k / (n * n), n, k % n, (k / n) % n, 4))
@@ -428,49 +456,57 @@ fn a_studio_light_as_its_pieces_against_one_cap() {
         }
         s / (48.0 * 64.0)
     };
-    // The residual at the extraction level: a taken block's texels above tau cut to it.
+    // Each texel's direction, solid angle, radiance, and its radiance in the residual (a taken
+    // block's texels above tau cut to it).
     let block = n / 16;
-    let residual: Vec<(DVec3, f64, DVec3)> = texels
+    let residual: Vec<(DVec3, f64, DVec3, DVec3)> = texels
         .iter()
         .enumerate()
         .map(|(k, l)| {
             let (face, i, j) = (k / (n * n), k % n, (k / n) % n);
             let owner = split.owner[(face * 16 + j / block) * 16 + i / block];
             let y = renderer::color::luminance(*l);
-            let l = if owner != 0 && y > split.tau {
+            let cut = if owner != 0 && y > split.tau {
                 *l * (split.tau / y)
             } else {
                 *l
             };
             let d = reference::cube_texel_dir(face, n, i, j);
-            (d, reference::cube_texel_solid_angle(n, i, j), l)
+            (d, reference::cube_texel_solid_angle(n, i, j), *l, cut)
         })
         .collect();
     let dirs = reference::fibonacci_sphere(300);
     let queries: Vec<(DVec3, f64)> = dirs.iter().map(|d| (*d, roughness)).collect();
     let truth = reference::prefiltered_ggx_many(&e, &queries);
-    let (mut caps, mut pieces) = (Vec::new(), Vec::new());
+    let (mut whole, mut caps, mut pieces) = (Vec::new(), Vec::new(), Vec::new());
     for d in &dirs {
-        let (mut num, mut den) = (DVec3::ZERO, 0.0);
-        for (l, omega, radiance) in &residual {
+        let (mut all, mut num, mut den) = (DVec3::ZERO, DVec3::ZERO, 0.0);
+        for (l, omega, radiance, cut) in &residual {
             let w = lobe(*d, *l) * omega;
-            num += *radiance * w;
+            all += *radiance * w;
+            num += *cut * w;
             den += w;
         }
         let sum = |ls: &[lights::Light]| ls.iter().map(|l| l.flux * cap_mean(*d, l)).sum::<DVec3>();
+        whole.push(all / den);
         caps.push((num + sum(&split.lights)) / den);
         pieces.push((num + sum(&split.pieces)) / den);
     }
-    let (caps, pieces) = (rel_rms(&caps, &truth).0, rel_rms(&pieces, &truth).0);
+    let floor = Floor {
+        texels: rel_rms(&whole, &truth).0,
+        caps: rel_rms(&caps, &truth).0,
+        pieces: rel_rms(&pieces, &truth).0,
+        counts: split.piece_counts.clone(),
+    };
     println!(
-        "studio, roughness 0.2: {} lights as one cap each {:.2}% RMS, as their {} pieces {:.2}%",
+        "{map}, roughness {roughness}: the 64² texels {:.2}% RMS, {} lights as one cap each {:.2}%, as their {} pieces {:.2}%",
+        floor.texels * 100.0,
         split.lights.len(),
-        caps * 100.0,
+        floor.caps * 100.0,
         split.pieces.len(),
-        pieces * 100.0
+        floor.pieces * 100.0
     );
-    assert!(split.piece_counts.iter().all(|&c| c > 0));
-    assert!(pieces < 0.012 && caps > 3.0 * pieces, "{caps} {pieces}");
+    floor
 }
 
 /// A sky brighter towards the zenith over a dim ground.
