@@ -456,44 +456,53 @@ fn glossy_floor(map: &str, roughness: f64) -> Floor {
         }
         s / (48.0 * 64.0)
     };
-    // Each texel's direction, solid angle, radiance, and its radiance in the residual (a taken
-    // block's texels above tau cut to it).
+    // The residual at the extraction level: a taken block's texels above tau cut to it.
     let block = n / 16;
-    let residual: Vec<(DVec3, f64, DVec3, DVec3)> = texels
+    let residual: Vec<reference::Texel> = texels
         .iter()
         .enumerate()
         .map(|(k, l)| {
             let (face, i, j) = (k / (n * n), k % n, (k / n) % n);
             let owner = split.owner[(face * 16 + j / block) * 16 + i / block];
             let y = renderer::color::luminance(*l);
-            let cut = if owner != 0 && y > split.tau {
-                *l * (split.tau / y)
-            } else {
-                *l
-            };
-            let d = reference::cube_texel_dir(face, n, i, j);
-            (d, reference::cube_texel_solid_angle(n, i, j), *l, cut)
+            reference::Texel {
+                dir: reference::cube_texel_dir(face, n, i, j),
+                omega: reference::cube_texel_solid_angle(n, i, j),
+                radiance: if owner != 0 && y > split.tau {
+                    *l * (split.tau / y)
+                } else {
+                    *l
+                },
+            }
         })
+        .collect();
+    // The 64² texels themselves, uncut.
+    let whole: Vec<reference::Texel> = residual
+        .iter()
+        .zip(&texels)
+        .map(|(t, l)| reference::Texel { radiance: *l, ..*t })
         .collect();
     let dirs = reference::fibonacci_sphere(300);
     let queries: Vec<(DVec3, f64)> = dirs.iter().map(|d| (*d, roughness)).collect();
     let truth = reference::prefiltered_ggx_many(&e, &queries);
-    let (mut whole, mut caps, mut pieces) = (Vec::new(), Vec::new(), Vec::new());
+    let plain: Vec<DVec3> = dirs
+        .iter()
+        .map(|d| reference::prefiltered_ggx_over(&whole, *d, roughness))
+        .collect();
+    let (mut caps, mut pieces) = (Vec::new(), Vec::new());
     for d in &dirs {
-        let (mut all, mut num, mut den) = (DVec3::ZERO, DVec3::ZERO, 0.0);
-        for (l, omega, radiance, cut) in &residual {
-            let w = lobe(*d, *l) * omega;
-            all += *radiance * w;
-            num += *cut * w;
+        let (mut num, mut den) = (DVec3::ZERO, 0.0);
+        for t in &residual {
+            let w = lobe(*d, t.dir) * t.omega;
+            num += t.radiance * w;
             den += w;
         }
         let sum = |ls: &[lights::Light]| ls.iter().map(|l| l.flux * cap_mean(*d, l)).sum::<DVec3>();
-        whole.push(all / den);
         caps.push((num + sum(&split.lights)) / den);
         pieces.push((num + sum(&split.pieces)) / den);
     }
     let floor = Floor {
-        texels: rel_rms(&whole, &truth).0,
+        texels: rel_rms(&plain, &truth).0,
         caps: rel_rms(&caps, &truth).0,
         pieces: rel_rms(&pieces, &truth).0,
         counts: split.piece_counts.clone(),
